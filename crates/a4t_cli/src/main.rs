@@ -1,0 +1,55 @@
+//! `a4t`: see transparent containers and handle them. The binary is thin: it parses the
+//! command line, sets up logging and calls into the library crates.
+
+mod commands;
+
+use clap::{Parser, Subcommand};
+
+/// a4t: affordance-guided depth reconstruction and manipulation for transparent containers.
+#[derive(Parser)]
+#[command(name = "a4t", version, about, long_about = None)]
+struct Cli {
+    /// Log level filter (error, warn, info, debug, trace), or a tracing filter directive.
+    #[arg(long, global = true, default_value = "info")]
+    log: String,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate a synthetic dataset of transparent containers (RGB, raw and true depth, labels).
+    Synth(commands::synth::Args),
+    /// Complete a depth map (global optimisation; also a drop-in for depth2depth).
+    Complete(commands::complete::Args),
+    /// Evaluate a method on a dataset and print the paper's tables.
+    #[command(subcommand)]
+    Eval(commands::eval::EvalCommand),
+    /// Benchmarks that print their figures.
+    #[command(subcommand)]
+    Bench(commands::bench::BenchCommand),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_target(false)
+        .init();
+    let result = match cli.command {
+        Command::Synth(a) => commands::synth::run(a),
+        Command::Complete(a) => commands::complete::run(a),
+        Command::Eval(c) => commands::eval::run(c),
+        Command::Bench(c) => commands::bench::run(c),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,1 @@
+//! a4t_depth (to be written).

@@ -1,0 +1,1 @@
+//! a4t_eval (to be written).

@@ -1,0 +1,1 @@
+//! a4t_geom (to be written).

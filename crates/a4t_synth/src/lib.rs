@@ -1,0 +1,1 @@
+//! a4t_synth (to be written).
