@@ -1,0 +1,67 @@
+#!/usr/bin/env python3
+"""Checks the crate layering of the a4t workspace (after rerun's check_*_dependencies.py).
+
+Each crate may depend only on crates of a strictly lower layer, and libtorch (tch,
+torch-sys) may reach only a4t_nets and the CLI: a user who only wants depth completion
+or the generator must never need a PyTorch install (DESIGN.md, "Build seams").
+Uses only `cargo metadata` (no build). Exits 1 with a message naming the offending edge.
+"""
+import json
+import subprocess
+import sys
+
+LAYERS = {
+    "a4t_core": 0,
+    "a4t_io": 1,
+    "a4t_geom": 1,
+    "a4t_eval": 1,
+    "a4t_synth": 2,
+    "a4t_nets": 2,
+    "a4t_depth": 2,
+    "a4t_manip": 3,
+    "a4t_cli": 9,
+}
+TORCH = {"tch", "torch-sys"}
+TORCH_ALLOWED = {"a4t_nets", "a4t_cli"}
+
+
+def main() -> int:
+    meta = json.loads(
+        subprocess.check_output(["cargo", "metadata", "--format-version", "1"])
+    )
+    by_id = {p["id"]: p for p in meta["packages"]}
+    members = {by_id[i]["name"]: i for i in meta["workspace_members"]}
+    nodes = {n["id"]: n for n in meta["resolve"]["nodes"]}
+    errors = []
+    for name, pid in sorted(members.items()):
+        if name not in LAYERS:
+            errors.append(f"{name}: not in scripts/check_layers.py LAYERS; give it a layer")
+            continue
+        # direct workspace dependencies (normal and build; dev-deps may reach sideways for tests)
+        for dep in nodes[pid]["deps"]:
+            kinds = {k["kind"] for k in dep["dep_kinds"]}
+            dname = by_id[dep["pkg"]]["name"]
+            if dname in LAYERS and kinds - {"dev"}:
+                if LAYERS[dname] >= LAYERS[name]:
+                    errors.append(f"{name} (layer {LAYERS[name]}) depends on {dname} (layer {LAYERS[dname]}): dependencies must point down")
+        # transitive normal dependencies: no libtorch outside the allowed crates
+        if name not in TORCH_ALLOWED:
+            seen, stack = set(), [pid]
+            while stack:
+                cur = stack.pop()
+                for dep in nodes[cur]["deps"]:
+                    if {k["kind"] for k in dep["dep_kinds"]} - {"dev"} and dep["pkg"] not in seen:
+                        seen.add(dep["pkg"])
+                        stack.append(dep["pkg"])
+            hit = sorted({by_id[p]["name"] for p in seen} & TORCH)
+            if hit:
+                errors.append(f"{name} pulls in {', '.join(hit)}: libtorch may reach only {sorted(TORCH_ALLOWED)}")
+    for e in errors:
+        print(f"check_layers: {e}", file=sys.stderr)
+    if not errors:
+        print(f"check_layers: {len(members)} crates, layering ok")
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
