@@ -111,7 +111,7 @@ impl Intrinsics {
     /// Pixel coordinates `(u, v)` of a camera-frame point with `z > 0`; `None` behind the camera.
     #[inline]
     pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
-        if !(p[2] > 0.0) {
+        if p[2].is_nan() || p[2] <= 0.0 {
             return None;
         }
         Some((

@@ -57,7 +57,11 @@ fn parse(bytes: &[u8]) -> Result<NpyArray, String> {
                 .map_err(|_| format!("bad shape {shape_txt}"))
         })
         .collect::<Result<_, _>>()?;
-    let n: usize = shape.iter().product();
+    let n = shape
+        .iter()
+        .try_fold(1usize, |a, d| a.checked_mul(*d))
+        .filter(|n| n.checked_mul(8).is_some())
+        .ok_or_else(|| format!("shape {shape:?} is too large"))?;
     let body = &bytes[start + header_len..];
     let descr = descr.trim().trim_matches('\'');
     let data = match descr {
