@@ -1,0 +1,496 @@
+//! The generator's configuration (`configs/synth.toml` holds every default, commented).
+//!
+//! Every section denies unknown keys and defaults every missing key, so an experiment's
+//! file holds only what it changes. Ranges are `[min, max]`, drawn uniformly per scene.
+
+use crate::SynthError;
+use a4t_core::labels::ObjectKind;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The only configuration version this build reads.
+pub const CONFIG_VERSION: u32 = 1;
+
+/// Everything the generator can be told.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SynthConfig {
+    /// Configuration format version ([`CONFIG_VERSION`]).
+    pub version: u32,
+    /// Output image size.
+    pub image: ImageConfig,
+    /// Camera placement.
+    pub camera: CameraConfig,
+    /// Scene content.
+    pub scene: SceneConfig,
+    /// Ray tracer.
+    pub render: RenderConfig,
+    /// Active-stereo sensor model.
+    pub sensor: SensorConfig,
+    /// Label rules.
+    pub labels: LabelConfig,
+    /// What is written.
+    pub output: OutputConfig,
+}
+
+/// Output image size; the intrinsics are D415-like (1280x720, fx = 920) scaled to it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ImageConfig {
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+}
+
+/// Camera placement around the objects.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CameraConfig {
+    /// Angle of the optical axis below the horizontal, degrees.
+    pub elevation_deg: [f64; 2],
+    /// Distance from the camera to the look-at point, metres.
+    pub distance_m: [f64; 2],
+    /// Random offset of the look-at point from the objects' centre, metres.
+    pub look_at_jitter_m: f64,
+    /// Largest roll about the optical axis, degrees.
+    pub max_roll_deg: f64,
+}
+
+/// What stands on the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SceneConfig {
+    /// Number of containers per scene.
+    pub objects: [u32; 2],
+    /// Kinds to draw from (uniformly).
+    pub kinds: Vec<ObjectKind>,
+    /// Container centres lie within this radius of the table origin, metres.
+    pub placement_radius_m: f64,
+    /// Smallest gap between two containers' footprints, metres.
+    pub min_gap_m: f64,
+    /// Factor on every container dimension.
+    pub size_scale: [f64; 2],
+    /// Probability that a (non-disposable) container is plastic rather than glass.
+    pub plastic_fraction: f64,
+    /// Half width of the table top along x, metres.
+    pub table_half_x_m: [f64; 2],
+    /// Half depth of the table top along y, metres.
+    pub table_half_y_m: [f64; 2],
+}
+
+/// Ray tracer settings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderConfig {
+    /// Longest refraction chain followed through glass (interfaces).
+    pub max_bounces: u32,
+    /// Depth of the reflection tree: 1 traces the reflection at the first glass hit fully
+    /// and shades deeper reflections from the room without objects.
+    pub reflection_bounces: u32,
+    /// Number of point lights.
+    pub lights: [u32; 2],
+    /// Index of refraction of glass.
+    pub glass_ior: f64,
+    /// Index of refraction of plastic (PET / PMMA ≈ 1.49).
+    pub plastic_ior: f64,
+    /// Exposure factor before tone mapping.
+    pub exposure: [f64; 2],
+    /// Mesh points per full turn of a round section.
+    pub mesh_segments: u32,
+}
+
+/// Active-stereo depth sensor model (D4xx-like; see `sensor` module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorConfig {
+    /// Stereo baseline, metres (D415/D435: 55 mm).
+    pub baseline_m: f64,
+    /// RMS subpixel disparity error (D4xx ≈ 0.08 px).
+    pub subpixel_rms: f64,
+    /// No depth nearer than this, metres.
+    pub min_range_m: f64,
+    /// No depth farther than this, metres.
+    pub max_range_m: f64,
+    /// Per-scene base probability that an interior transparent pixel has no depth.
+    pub transparent_missing: [f64; 2],
+    /// Increase of that probability per unit Fresnel reflectance at the first hit.
+    pub fresnel_gain: f64,
+    /// Increase per 10 px of lateral shift of the refracted background point.
+    pub distortion_gain: f64,
+    /// Per-scene probability that a transparent pixel returns its own surface
+    /// (dust, prints, scratches give the stereo matcher texture).
+    pub surface_return: [f64; 2],
+    /// Per-scene probability that a transparent pixel reads the container's far wall
+    /// (where the refracted path leaves the object), else the background behind it.
+    pub back_wall_return: [f64; 2],
+    /// Extra depth noise of such surface returns, metres (RMS).
+    pub surface_noise_m: f64,
+    /// Width of the band inside object edges, pixels.
+    pub edge_band_px: u32,
+    /// Missing probability in the edge band relative to the interior.
+    pub edge_missing_factor: f64,
+    /// Correlation length of the missing blobs, pixels at 640x360 (scaled with width).
+    pub blob_px: f64,
+    /// Per-scene dropout rate of opaque surfaces (dark, low-texture regions).
+    pub opaque_missing: [f64; 2],
+    /// Probability of a dropout next to a depth edge (jump > 2 cm).
+    pub edge_dropout_probability: f64,
+    /// Invalidate pixels the right imager cannot see (stereo occlusion shadow).
+    pub use_stereo_shadow: bool,
+    /// Surfaces seen at an incidence with cosine below this return nothing.
+    pub grazing_cos_min: f64,
+}
+
+/// Label rules (see the crate docs for their exact meaning).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LabelConfig {
+    /// Support band: outer surface below `base_thickness + fraction · height`.
+    pub support_band_fraction: f64,
+    /// Contact edge: mask-edge pixels whose 3D point is within this of the table, metres.
+    pub contact_tolerance_m: f64,
+    /// Occlusion boundary: a 4-neighbour farther by more than this, metres.
+    pub occlusion_jump_m: f64,
+    /// Boundary thickness: dilation radius in pixels (ClearGrasp draws thick outlines).
+    pub boundary_dilation_px: u32,
+}
+
+/// What is written per scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Write `preview.png`.
+    pub write_preview: bool,
+    /// `depth_raw.png` units per metre (4000 = 0.25 mm, as ClearGrasp's depth2depth input).
+    pub raw_depth_units_per_m: f64,
+}
+
+impl Default for SynthConfig {
+    fn default() -> Self {
+        Self {
+            version: CONFIG_VERSION,
+            image: ImageConfig::default(),
+            camera: CameraConfig::default(),
+            scene: SceneConfig::default(),
+            render: RenderConfig::default(),
+            sensor: SensorConfig::default(),
+            labels: LabelConfig::default(),
+            output: OutputConfig::default(),
+        }
+    }
+}
+
+impl Default for ImageConfig {
+    fn default() -> Self {
+        Self {
+            width: 640,
+            height: 360,
+        }
+    }
+}
+
+impl Default for CameraConfig {
+    fn default() -> Self {
+        Self {
+            elevation_deg: [20.0, 60.0],
+            distance_m: [0.4, 0.7],
+            look_at_jitter_m: 0.03,
+            max_roll_deg: 3.0,
+        }
+    }
+}
+
+impl Default for SceneConfig {
+    fn default() -> Self {
+        Self {
+            objects: [1, 4],
+            kinds: ObjectKind::ALL.to_vec(),
+            placement_radius_m: 0.12,
+            min_gap_m: 0.01,
+            size_scale: [0.9, 1.1],
+            plastic_fraction: 0.3,
+            table_half_x_m: [0.6, 1.0],
+            table_half_y_m: [0.45, 0.8],
+        }
+    }
+}
+
+impl Default for RenderConfig {
+    fn default() -> Self {
+        Self {
+            max_bounces: 12,
+            reflection_bounces: 1,
+            lights: [1, 3],
+            glass_ior: 1.5,
+            plastic_ior: 1.49,
+            exposure: [0.85, 1.15],
+            mesh_segments: 64,
+        }
+    }
+}
+
+impl Default for SensorConfig {
+    fn default() -> Self {
+        Self {
+            baseline_m: 0.055,
+            subpixel_rms: 0.08,
+            min_range_m: 0.2,
+            max_range_m: 4.0,
+            transparent_missing: [0.25, 0.8],
+            fresnel_gain: 1.5,
+            distortion_gain: 0.5,
+            surface_return: [0.02, 0.15],
+            back_wall_return: [0.6, 0.95],
+            surface_noise_m: 0.002,
+            edge_band_px: 4,
+            edge_missing_factor: 0.5,
+            blob_px: 3.0,
+            opaque_missing: [0.01, 0.2],
+            edge_dropout_probability: 0.5,
+            use_stereo_shadow: true,
+            grazing_cos_min: 0.1,
+        }
+    }
+}
+
+impl Default for LabelConfig {
+    fn default() -> Self {
+        Self {
+            support_band_fraction: 0.1,
+            contact_tolerance_m: 0.005,
+            occlusion_jump_m: 0.01,
+            boundary_dilation_px: 1,
+        }
+    }
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self {
+            write_preview: true,
+            raw_depth_units_per_m: 4000.0,
+        }
+    }
+}
+
+impl SynthConfig {
+    /// Reads a TOML file (unknown keys and bad types are errors naming the file and key)
+    /// and validates it.
+    pub fn load(path: &Path) -> Result<Self, SynthError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SynthError::ConfigFile {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        Self::from_toml(&text, &path.display().to_string()).map_err(|e| match e {
+            SynthError::ConfigFile { reason, .. } => SynthError::ConfigFile {
+                path: path.to_path_buf(),
+                reason,
+            },
+            other => other,
+        })
+    }
+
+    /// Parses and validates TOML text; `source_name` names it in errors.
+    pub fn from_toml(text: &str, source_name: &str) -> Result<Self, SynthError> {
+        let cfg: SynthConfig = toml::from_str(text).map_err(|e| SynthError::ConfigFile {
+            path: source_name.into(),
+            reason: e.to_string().trim_end().to_string(),
+        })?;
+        cfg.validate(source_name)?;
+        Ok(cfg)
+    }
+
+    /// Checks every value; the error names the key.
+    pub fn validate(&self, source_name: &str) -> Result<(), SynthError> {
+        let bad = |key: &str, reason: String| {
+            Err(SynthError::ConfigValue {
+                source_name: source_name.into(),
+                key: key.into(),
+                reason,
+            })
+        };
+        if self.version != CONFIG_VERSION {
+            return bad(
+                "version",
+                format!(
+                    "is {}, this build reads version {CONFIG_VERSION}",
+                    self.version
+                ),
+            );
+        }
+        for (key, v) in [
+            ("image.width", self.image.width),
+            ("image.height", self.image.height),
+        ] {
+            if !(8..=8192).contains(&v) {
+                return bad(key, format!("= {v} must be within 8..=8192 pixels"));
+            }
+        }
+        let range = |key: &str, r: [f64; 2], lo: f64, hi: f64| -> Result<(), SynthError> {
+            if !(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1] && r[0] >= lo && r[1] <= hi) {
+                return bad(
+                    key,
+                    format!(
+                        "= [{}, {}] must be [min, max] with {lo} ≤ min ≤ max ≤ {hi}",
+                        r[0], r[1]
+                    ),
+                );
+            }
+            Ok(())
+        };
+        let scalar = |key: &str, v: f64, lo: f64, hi: f64| range(key, [v, v], lo, hi);
+        range("camera.elevation_deg", self.camera.elevation_deg, 5.0, 89.0)?;
+        range("camera.distance_m", self.camera.distance_m, 0.25, 3.0)?;
+        scalar(
+            "camera.look_at_jitter_m",
+            self.camera.look_at_jitter_m,
+            0.0,
+            0.5,
+        )?;
+        scalar("camera.max_roll_deg", self.camera.max_roll_deg, 0.0, 45.0)?;
+        let o = self.scene.objects;
+        if !(o[0] >= 1 && o[0] <= o[1] && o[1] <= 8) {
+            return bad(
+                "scene.objects",
+                format!(
+                    "= [{}, {}] must be [min, max] with 1 ≤ min ≤ max ≤ 8",
+                    o[0], o[1]
+                ),
+            );
+        }
+        if self.scene.kinds.is_empty() {
+            return bad("scene.kinds", "must list at least one kind".into());
+        }
+        scalar(
+            "scene.placement_radius_m",
+            self.scene.placement_radius_m,
+            0.0,
+            1.0,
+        )?;
+        scalar("scene.min_gap_m", self.scene.min_gap_m, 0.0, 0.2)?;
+        range("scene.size_scale", self.scene.size_scale, 0.2, 5.0)?;
+        scalar(
+            "scene.plastic_fraction",
+            self.scene.plastic_fraction,
+            0.0,
+            1.0,
+        )?;
+        range("scene.table_half_x_m", self.scene.table_half_x_m, 0.2, 5.0)?;
+        range("scene.table_half_y_m", self.scene.table_half_y_m, 0.2, 5.0)?;
+        if !(1..=64).contains(&self.render.max_bounces) {
+            return bad("render.max_bounces", "must be within 1..=64".into());
+        }
+        if self.render.reflection_bounces > 4 {
+            return bad("render.reflection_bounces", "must be within 0..=4".into());
+        }
+        let l = self.render.lights;
+        if !(l[0] >= 1 && l[0] <= l[1] && l[1] <= 8) {
+            return bad(
+                "render.lights",
+                "must be [min, max] with 1 ≤ min ≤ max ≤ 8".into(),
+            );
+        }
+        scalar("render.glass_ior", self.render.glass_ior, 1.0, 3.0)?;
+        scalar("render.plastic_ior", self.render.plastic_ior, 1.0, 3.0)?;
+        range("render.exposure", self.render.exposure, 0.01, 100.0)?;
+        if !(8..=1024).contains(&self.render.mesh_segments) {
+            return bad("render.mesh_segments", "must be within 8..=1024".into());
+        }
+        let s = &self.sensor;
+        scalar("sensor.baseline_m", s.baseline_m, 1e-3, 1.0)?;
+        scalar("sensor.subpixel_rms", s.subpixel_rms, 0.0, 5.0)?;
+        range(
+            "sensor.min_range_m..max_range_m",
+            [s.min_range_m, s.max_range_m],
+            0.0,
+            100.0,
+        )?;
+        range(
+            "sensor.transparent_missing",
+            s.transparent_missing,
+            0.0,
+            1.0,
+        )?;
+        scalar("sensor.fresnel_gain", s.fresnel_gain, 0.0, 100.0)?;
+        scalar("sensor.distortion_gain", s.distortion_gain, 0.0, 100.0)?;
+        range("sensor.surface_return", s.surface_return, 0.0, 1.0)?;
+        range("sensor.back_wall_return", s.back_wall_return, 0.0, 1.0)?;
+        scalar("sensor.surface_noise_m", s.surface_noise_m, 0.0, 0.1)?;
+        if s.edge_band_px > 64 {
+            return bad("sensor.edge_band_px", "must be ≤ 64".into());
+        }
+        scalar(
+            "sensor.edge_missing_factor",
+            s.edge_missing_factor,
+            0.0,
+            10.0,
+        )?;
+        scalar("sensor.blob_px", s.blob_px, 0.0, 64.0)?;
+        range("sensor.opaque_missing", s.opaque_missing, 0.0, 1.0)?;
+        scalar(
+            "sensor.edge_dropout_probability",
+            s.edge_dropout_probability,
+            0.0,
+            1.0,
+        )?;
+        scalar("sensor.grazing_cos_min", s.grazing_cos_min, 0.0, 1.0)?;
+        let lb = &self.labels;
+        scalar(
+            "labels.support_band_fraction",
+            lb.support_band_fraction,
+            0.0,
+            1.0,
+        )?;
+        scalar(
+            "labels.contact_tolerance_m",
+            lb.contact_tolerance_m,
+            0.0,
+            0.1,
+        )?;
+        scalar("labels.occlusion_jump_m", lb.occlusion_jump_m, 1e-4, 1.0)?;
+        if lb.boundary_dilation_px > 16 {
+            return bad("labels.boundary_dilation_px", "must be ≤ 16".into());
+        }
+        let u = self.output.raw_depth_units_per_m;
+        if !(u.is_finite() && u > 0.0 && u * self.sensor.max_range_m <= 65535.0) {
+            return bad(
+                "output.raw_depth_units_per_m",
+                format!(
+                    "= {u} must be > 0 and keep sensor.max_range_m ({} m) below 65535 units",
+                    self.sensor.max_range_m
+                ),
+            );
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_empty_file_is_the_defaults() {
+        assert_eq!(
+            SynthConfig::from_toml("", "x").unwrap(),
+            SynthConfig::default()
+        );
+    }
+
+    #[test]
+    fn test_unknown_key_is_named() {
+        let e = SynthConfig::from_toml("[camera]\nelevation = [1.0, 2.0]\n", "my.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("my.toml") && e.contains("elevation"), "{e}");
+    }
+
+    #[test]
+    fn test_inverted_range_is_named() {
+        let e = SynthConfig::from_toml("[camera]\nelevation_deg = [60.0, 20.0]\n", "c.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("camera.elevation_deg"), "{e}");
+    }
+}

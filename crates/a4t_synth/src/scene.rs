@@ -1,0 +1,604 @@
+//! The scene model: a room with a textured table, containers standing on it, point lights
+//! and a camera looking down at the containers; plus ray/scene intersection.
+//!
+//! World frame = table frame: origin at the centre of the table top, z up, metres. The
+//! room is the inside of the box `|x| ≤ rx, |y| ≤ ry, z_floor ≤ z ≤ z_ceiling`; the table
+//! top is the rectangle `|x| ≤ hx, |y| ≤ hy` at `z = 0`, seen from above.
+
+use crate::config::SynthConfig;
+use crate::math::{Ray, Rigid, SceneRng, V3, fbm, hash01, value_noise};
+use crate::mesh::{Mesh, container_mesh};
+use crate::shape::{ContainerSpec, Part};
+use a4t_core::{ImageSize, Intrinsics};
+
+/// A procedural albedo pattern (linear RGB).
+#[derive(Debug, Clone)]
+pub enum Texture {
+    /// Wood: rings around a hidden axis, perturbed by noise.
+    Wood {
+        /// Light colour.
+        a: V3,
+        /// Dark colour.
+        b: V3,
+        /// Rings per metre.
+        freq: f64,
+        /// Noise key.
+        key: u64,
+    },
+    /// Square tiles with grout lines and per-tile shade.
+    Tiles {
+        /// Tile colour.
+        a: V3,
+        /// Grout colour.
+        grout: V3,
+        /// Tile size, metres.
+        size: f64,
+        /// Noise key.
+        key: u64,
+    },
+    /// Fractal noise between two colours (stone, fabric).
+    Noise {
+        /// First colour.
+        a: V3,
+        /// Second colour.
+        b: V3,
+        /// Features per metre.
+        freq: f64,
+        /// Noise key.
+        key: u64,
+    },
+    /// Stripes (wallpaper, cloth).
+    Stripes {
+        /// First colour.
+        a: V3,
+        /// Second colour.
+        b: V3,
+        /// Stripes per metre.
+        freq: f64,
+    },
+}
+
+impl Texture {
+    /// Albedo at surface coordinates `(s, t)` (metres).
+    pub fn albedo(&self, s: f64, t: f64) -> V3 {
+        match *self {
+            Texture::Wood { a, b, freq, key } => {
+                let n = fbm(key, s * 4.0, t * 12.0, 3);
+                let r = ((t + 0.3 * n) * freq + 2.0 * n).fract();
+                let w = (r * std::f64::consts::TAU).sin() * 0.5 + 0.5;
+                let grain = value_noise(key ^ 1, s * 120.0, t * 4.0) * 0.12;
+                a.lerp(b, (w * w).min(1.0)) * (0.92 + grain)
+            }
+            Texture::Tiles {
+                a,
+                grout,
+                size,
+                key,
+            } => {
+                let (u, v) = (s / size, t / size);
+                let (fu, fv) = (u - u.floor(), v - v.floor());
+                let g = 0.04;
+                if fu < g || fv < g {
+                    grout
+                } else {
+                    let h = hash01(key, u.floor() as i64, v.floor() as i64);
+                    a * (0.8 + 0.35 * h) * (0.9 + 0.2 * fbm(key ^ 7, s * 60.0, t * 60.0, 2))
+                }
+            }
+            Texture::Noise { a, b, freq, key } => {
+                let n = fbm(key, s * freq, t * freq, 4);
+                a.lerp(b, ((n - 0.3) * 2.5).clamp(0.0, 1.0))
+            }
+            Texture::Stripes { a, b, freq } => {
+                if ((s + 0.2 * t) * freq).fract() < 0.5 {
+                    a
+                } else {
+                    b
+                }
+            }
+        }
+    }
+
+    /// A random texture of one of the four families, with colours near `base`.
+    pub fn random(rng: &mut SceneRng, base: V3, allow_wood: bool) -> Self {
+        let key = rng.u64();
+        let jitter = |rng: &mut SceneRng, c: V3| {
+            V3::new(
+                c.x * rng.range(0.7, 1.3),
+                c.y * rng.range(0.7, 1.3),
+                c.z * rng.range(0.7, 1.3),
+            )
+            .min(V3::splat(0.9))
+        };
+        let a = jitter(rng, base);
+        let dim = rng.range(0.3, 0.7);
+        let b = jitter(rng, base * dim);
+        let pick = rng.int(if allow_wood { 0 } else { 1 }, 3);
+        match pick {
+            0 => Texture::Wood {
+                a: V3::new(0.55, 0.36, 0.2) * rng.range(0.7, 1.2),
+                b: V3::new(0.3, 0.17, 0.08) * rng.range(0.6, 1.1),
+                freq: rng.range(15.0, 40.0),
+                key,
+            },
+            1 => Texture::Tiles {
+                a,
+                grout: V3::splat(rng.range(0.2, 0.8)),
+                size: rng.range(0.03, 0.15),
+                key,
+            },
+            2 => Texture::Noise {
+                a,
+                b,
+                freq: rng.range(5.0, 40.0),
+                key,
+            },
+            _ => Texture::Stripes {
+                a,
+                b,
+                freq: rng.range(5.0, 30.0),
+            },
+        }
+    }
+}
+
+/// A container placed in the scene.
+#[derive(Debug, Clone)]
+pub struct Object {
+    /// Its parameters.
+    pub spec: ContainerSpec,
+    /// Its surface.
+    pub mesh: Mesh,
+    /// `world_from_object`.
+    pub world_from_obj: Rigid,
+    /// `object_from_world`.
+    pub obj_from_world: Rigid,
+    /// Absorption coefficients inside the material, per metre (Beer–Lambert), linear RGB.
+    pub absorption: V3,
+    lo: V3,
+    hi: V3,
+}
+
+/// A point light.
+#[derive(Debug, Clone, Copy)]
+pub struct Light {
+    /// Position, world frame.
+    pub pos: V3,
+    /// Linear RGB intensity (irradiance at 1 m).
+    pub intensity: V3,
+}
+
+/// What a ray hit.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Surface {
+    /// The table top.
+    Table,
+    /// The floor.
+    Floor,
+    /// A wall of the room.
+    Wall,
+    /// The ceiling (emissive).
+    Ceiling,
+    /// Container `k` (0-based index into `Scene::objects`).
+    Object(usize),
+}
+
+/// A ray hit.
+#[derive(Debug, Clone, Copy)]
+pub struct Hit {
+    /// Ray parameter (distance, the ray's direction is unit).
+    pub t: f64,
+    /// Point, world frame.
+    pub p: V3,
+    /// Shading normal, world frame (outward of the solid for containers).
+    pub n: V3,
+    /// Geometric normal, world frame (same orientation as `n`).
+    pub ng: V3,
+    /// Surface.
+    pub surface: Surface,
+    /// Container part, for containers.
+    pub part: Option<Part>,
+    /// Point in the container's frame, for containers.
+    pub local: V3,
+}
+
+/// A complete scene.
+#[derive(Debug, Clone)]
+pub struct Scene {
+    /// Containers; instance id = index + 1.
+    pub objects: Vec<Object>,
+    /// Table top half extents (x, y), metres.
+    pub table_half: [f64; 2],
+    /// Table albedo.
+    pub table_tex: Texture,
+    /// Floor albedo.
+    pub floor_tex: Texture,
+    /// Wall albedo.
+    pub wall_tex: Texture,
+    /// Room half extents (x, y), metres.
+    pub room_half: [f64; 2],
+    /// Floor height (negative), metres.
+    pub z_floor: f64,
+    /// Ceiling height, metres.
+    pub z_ceiling: f64,
+    /// Ceiling radiance.
+    pub ceiling_emission: V3,
+    /// A bright window on the wall `x = +rx`: `(y_min, y_max, z_min, z_max)` and radiance.
+    pub window: ([f64; 4], V3),
+    /// Lights.
+    pub lights: Vec<Light>,
+    /// Ambient irradiance factor.
+    pub ambient: f64,
+    /// Exposure before tone mapping.
+    pub exposure: f64,
+    /// `world_from_camera` (OpenCV camera axes).
+    pub world_from_cam: Rigid,
+    /// `camera_from_world`.
+    pub cam_from_world: Rigid,
+    /// Intrinsics.
+    pub intrinsics: Intrinsics,
+    /// Angle of the optical axis below the horizontal, degrees.
+    pub elevation_deg: f64,
+}
+
+const EPS: f64 = 1e-7;
+
+impl Scene {
+    /// Draws a scene from `rng` following `cfg`.
+    pub fn random(cfg: &SynthConfig, rng: &mut SceneRng) -> Scene {
+        let sc = &cfg.scene;
+        let n_obj = rng.int(sc.objects[0], sc.objects[1]) as usize;
+        let mut objects: Vec<Object> = Vec::new();
+        let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+        for _ in 0..n_obj {
+            let kind = sc.kinds[rng.int(0, sc.kinds.len() as u32 - 1) as usize];
+            let scale = rng.in_range(sc.size_scale);
+            let spec = ContainerSpec::random(
+                kind,
+                rng,
+                scale,
+                cfg.render.glass_ior,
+                cfg.render.plastic_ior,
+                sc.plastic_fraction,
+            );
+            let r = spec.footprint_radius();
+            let mut spot = None;
+            for _ in 0..200 {
+                let (a, d) = (rng.range(0.0, std::f64::consts::TAU), rng.f64().sqrt());
+                let (x, y) = (
+                    sc.placement_radius_m * d * a.cos(),
+                    sc.placement_radius_m * d * a.sin(),
+                );
+                if placed.iter().all(|&(px, py, pr)| {
+                    ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + sc.min_gap_m
+                }) {
+                    spot = Some((x, y));
+                    break;
+                }
+            }
+            let Some((x, y)) = spot else { continue };
+            placed.push((x, y, r));
+            let yaw = rng.range(0.0, std::f64::consts::TAU);
+            let (s, c) = yaw.sin_cos();
+            let world_from_obj = Rigid {
+                r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+                t: V3::new(x, y, 0.0),
+            };
+            let mesh = container_mesh(&spec, cfg.render.mesh_segments);
+            let (lo, hi) = mesh.bounds();
+            let absorption = if spec.glass {
+                // Soda-lime glass: iron gives a faint green-blue (more red absorbed).
+                V3::new(3.0, 0.9, 1.8) * rng.range(0.5, 1.5)
+            } else {
+                V3::new(0.6, 0.5, 0.4) * rng.range(0.5, 1.5)
+            };
+            objects.push(Object {
+                spec,
+                mesh,
+                obj_from_world: world_from_obj.inverse(),
+                world_from_obj,
+                absorption,
+                lo: lo - V3::splat(1e-6),
+                hi: hi + V3::splat(1e-6),
+            });
+        }
+
+        let table_half = [
+            rng.in_range(sc.table_half_x_m),
+            rng.in_range(sc.table_half_y_m),
+        ];
+        let base = V3::new(
+            rng.range(0.2, 0.7),
+            rng.range(0.2, 0.6),
+            rng.range(0.15, 0.5),
+        );
+        let table_tex = Texture::random(rng, base, true);
+        let base = V3::splat(rng.range(0.1, 0.4));
+        let floor_tex = Texture::random(rng, base, true);
+        let base = V3::new(
+            rng.range(0.4, 0.8),
+            rng.range(0.4, 0.8),
+            rng.range(0.4, 0.8),
+        );
+        let wall_tex = Texture::random(rng, base, false);
+        let room_half = [
+            table_half[0] + rng.range(0.8, 2.0),
+            table_half[1] + rng.range(0.8, 2.0),
+        ];
+        let wy = rng.range(-room_half[1] * 0.6, room_half[1] * 0.3);
+        let window = (
+            [
+                wy,
+                wy + rng.range(0.6, 1.4),
+                rng.range(0.1, 0.4),
+                rng.range(0.9, 1.4),
+            ],
+            V3::new(1.0, 1.0, 1.05) * rng.range(2.0, 5.0),
+        );
+        let n_lights = rng.int(cfg.render.lights[0], cfg.render.lights[1]);
+        let lights = (0..n_lights)
+            .map(|_| {
+                let warm = rng.range(-0.15, 0.15);
+                Light {
+                    pos: V3::new(
+                        rng.range(-0.9, 0.9),
+                        rng.range(-0.9, 0.9),
+                        rng.range(0.5, 1.3),
+                    ),
+                    intensity: V3::new(1.0 + warm, 1.0, 1.0 - warm)
+                        * (rng.range(0.5, 1.1) / n_lights as f64 * 1.6),
+                }
+            })
+            .collect();
+
+        // Camera: look at the objects' centre from the configured elevation and distance.
+        let (mut cx, mut cy, mut ch) = (0.0, 0.0, 0.0);
+        for o in &objects {
+            cx += o.world_from_obj.t.x;
+            cy += o.world_from_obj.t.y;
+            ch += o.spec.height;
+        }
+        let n = objects.len().max(1) as f64;
+        let j = cfg.camera.look_at_jitter_m;
+        let look = V3::new(
+            cx / n + rng.range(-j, j),
+            cy / n + rng.range(-j, j),
+            0.4 * ch / n + rng.range(-j, j).max(-0.4 * ch / n),
+        );
+        let el = rng.in_range(cfg.camera.elevation_deg).to_radians();
+        let az = rng.range(0.0, std::f64::consts::TAU);
+        let dist = rng.in_range(cfg.camera.distance_m);
+        let fwd = V3::new(-el.cos() * az.cos(), -el.cos() * az.sin(), -el.sin());
+        let eye = look - fwd * dist;
+        let right0 = fwd.cross(V3::new(0.0, 0.0, 1.0)).norm();
+        let down0 = fwd.cross(right0);
+        let roll = rng
+            .range(-cfg.camera.max_roll_deg, cfg.camera.max_roll_deg)
+            .to_radians();
+        let (sr, cr) = roll.sin_cos();
+        let right = right0 * cr + down0 * sr;
+        let down = down0 * cr - right0 * sr;
+        let world_from_cam = Rigid {
+            r: [
+                [right.x, down.x, fwd.x],
+                [right.y, down.y, fwd.y],
+                [right.z, down.z, fwd.z],
+            ],
+            t: eye,
+        };
+        let intrinsics = Intrinsics::d415_like(ImageSize::new(cfg.image.width, cfg.image.height));
+        Scene {
+            objects,
+            table_half,
+            table_tex,
+            floor_tex,
+            wall_tex,
+            room_half,
+            z_floor: -rng.range(0.7, 0.8),
+            z_ceiling: rng.range(1.6, 2.2),
+            ceiling_emission: V3::splat(rng.range(0.4, 1.0)),
+            window,
+            lights,
+            ambient: rng.range(0.15, 0.35),
+            exposure: rng.in_range(cfg.render.exposure),
+            cam_from_world: world_from_cam.inverse(),
+            world_from_cam,
+            intrinsics,
+            elevation_deg: el.to_degrees(),
+        }
+    }
+
+    /// The camera ray through pixel `(x, y)` (pixel centres at integer coordinates), world
+    /// frame, and its unit-depth direction in the camera frame.
+    pub fn camera_ray(&self, x: f64, y: f64) -> (Ray, V3) {
+        let k = &self.intrinsics;
+        let dc = V3::from_arr(k.ray(x, y));
+        (
+            Ray {
+                o: self.world_from_cam.t,
+                d: self.world_from_cam.vector(dc).norm(),
+            },
+            dc,
+        )
+    }
+
+    /// Nearest hit of the room, the table and the containers.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut best = self.intersect_static(ray);
+        let tmax = best.map_or(f64::INFINITY, |h| h.t);
+        if let Some(h) = self.intersect_objects(ray, tmax) {
+            best = Some(h);
+        }
+        best
+    }
+
+    /// Nearest container hit closer than `tmax`.
+    pub fn intersect_objects(&self, ray: &Ray, mut tmax: f64) -> Option<Hit> {
+        let mut best = None;
+        for (k, o) in self.objects.iter().enumerate() {
+            let lr = Ray {
+                o: o.obj_from_world.point(ray.o),
+                d: o.obj_from_world.vector(ray.d),
+            };
+            if !aabb_hit(o.lo, o.hi, &lr, tmax) {
+                continue;
+            }
+            if let Some(h) = o.mesh.intersect(&lr, EPS, tmax) {
+                tmax = h.t;
+                let tri = &o.mesh.tris[h.tri];
+                let mut n = tri.shading_normal(h.u, h.v);
+                let ng = tri.geometric_normal();
+                if n.dot(ng) <= 0.0 {
+                    n = ng;
+                }
+                let local = lr.o + lr.d * h.t;
+                best = Some(Hit {
+                    t: h.t,
+                    p: ray.o + ray.d * h.t,
+                    n: o.world_from_obj.vector(n),
+                    ng: o.world_from_obj.vector(ng),
+                    surface: Surface::Object(k),
+                    part: Some(tri.part),
+                    local,
+                });
+            }
+        }
+        best
+    }
+
+    /// Hit of the room and the table only (no containers).
+    pub fn intersect_static(&self, ray: &Ray) -> Option<Hit> {
+        let (o, d) = (ray.o, ray.d);
+        let mut best: Option<(f64, Surface, V3)> = None;
+        let mut consider = |t: f64, s: Surface, n: V3| {
+            if t > EPS && best.is_none_or(|b| t < b.0) {
+                best = Some((t, s, n));
+            }
+        };
+        // A ray leaving a container through its base starts a hair below z = 0 (the
+        // origin offset): it still meets the table right there.
+        if o.z > -1e-4 && d.z < 0.0 {
+            let t = (-o.z / d.z).max(2.0 * EPS);
+            let p = o + d * t;
+            if p.x.abs() <= self.table_half[0] && p.y.abs() <= self.table_half[1] {
+                consider(t, Surface::Table, V3::new(0.0, 0.0, 1.0));
+            }
+        }
+        let [rx, ry] = self.room_half;
+        if d.x > 0.0 {
+            consider((rx - o.x) / d.x, Surface::Wall, V3::new(-1.0, 0.0, 0.0));
+        } else if d.x < 0.0 {
+            consider((-rx - o.x) / d.x, Surface::Wall, V3::new(1.0, 0.0, 0.0));
+        }
+        if d.y > 0.0 {
+            consider((ry - o.y) / d.y, Surface::Wall, V3::new(0.0, -1.0, 0.0));
+        } else if d.y < 0.0 {
+            consider((-ry - o.y) / d.y, Surface::Wall, V3::new(0.0, 1.0, 0.0));
+        }
+        if d.z < 0.0 {
+            consider(
+                (self.z_floor - o.z) / d.z,
+                Surface::Floor,
+                V3::new(0.0, 0.0, 1.0),
+            );
+        } else if d.z > 0.0 {
+            consider(
+                (self.z_ceiling - o.z) / d.z,
+                Surface::Ceiling,
+                V3::new(0.0, 0.0, -1.0),
+            );
+        }
+        best.map(|(t, surface, n)| Hit {
+            t,
+            p: o + d * t,
+            n,
+            ng: n,
+            surface,
+            part: None,
+            local: V3::default(),
+        })
+    }
+
+    /// Albedo of a diffuse hit (table, floor, walls, painted marks).
+    pub fn albedo(&self, h: &Hit) -> V3 {
+        match h.surface {
+            Surface::Table => self.table_tex.albedo(h.p.x, h.p.y),
+            Surface::Floor => self.floor_tex.albedo(h.p.x, h.p.y),
+            Surface::Wall => {
+                let s = if h.n.x.abs() > 0.5 { h.p.y } else { h.p.x };
+                self.wall_tex.albedo(s, h.p.z)
+            }
+            Surface::Ceiling => V3::splat(0.8),
+            Surface::Object(_) => V3::splat(0.85),
+        }
+    }
+
+    /// Emitted radiance (ceiling and window), zero elsewhere.
+    pub fn emission(&self, h: &Hit) -> V3 {
+        match h.surface {
+            Surface::Ceiling => self.ceiling_emission,
+            Surface::Wall if h.n.x < -0.5 => {
+                let ([y0, y1, z0, z1], e) = self.window;
+                if h.p.y >= y0 && h.p.y <= y1 && h.p.z >= z0 && h.p.z <= z1 {
+                    e
+                } else {
+                    V3::default()
+                }
+            }
+            _ => V3::default(),
+        }
+    }
+
+    /// Whether `h` is a painted mark on a container (rendered and sensed as diffuse).
+    pub fn painted(&self, h: &Hit) -> bool {
+        match (h.surface, h.part) {
+            (Surface::Object(k), Some(Part::OuterWall)) => self.objects[k].spec.painted(h.local),
+            _ => false,
+        }
+    }
+
+    /// Light transmitted from `p` to light `l`: 1 unblocked, 0.72 per container crossed
+    /// (clear glass passes most light; caustics and the thin paint marks are ignored).
+    pub fn visibility(&self, p: V3, l: &Light) -> f64 {
+        let to = l.pos - p;
+        let dist = to.len();
+        let ray = Ray {
+            o: p,
+            d: to * (1.0 / dist),
+        };
+        let mut vis = 1.0;
+        for o in &self.objects {
+            let lr = Ray {
+                o: o.obj_from_world.point(ray.o),
+                d: o.obj_from_world.vector(ray.d),
+            };
+            if aabb_hit(o.lo, o.hi, &lr, dist) && o.mesh.occluded(&lr, 1e-6, dist) {
+                vis *= 0.72;
+            }
+        }
+        vis
+    }
+}
+
+fn aabb_hit(lo: V3, hi: V3, r: &Ray, tmax: f64) -> bool {
+    let mut t0 = 0.0f64;
+    let mut t1 = tmax;
+    for a in 0..3 {
+        let inv = 1.0 / r.d.get(a);
+        let mut ta = (lo.get(a) - r.o.get(a)) * inv;
+        let mut tb = (hi.get(a) - r.o.get(a)) * inv;
+        if ta > tb {
+            std::mem::swap(&mut ta, &mut tb);
+        }
+        if ta > t0 {
+            t0 = ta;
+        }
+        if tb < t1 {
+            t1 = tb;
+        }
+        if t0 > t1 {
+            return false;
+        }
+    }
+    true
+}
