@@ -1,0 +1,410 @@
+//! Checkpoints as safetensors (<https://github.com/huggingface/safetensors>) with the model
+//! configuration embedded as JSON in the header's metadata, so a checkpoint alone says which
+//! network it belongs to. Tensor names are the var store's (torchvision names for
+//! backbones), so torchvision weights converted to safetensors load through the same path
+//! ([`LoadMode::AllowUnused`] skips their `fc.*` when the backbone has no classifier).
+//!
+//! Every mismatch is an error naming the tensor and the shape the network expects.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, View};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use crate::error::{NetsError, Result};
+
+/// Metadata key of the embedded configuration (JSON).
+pub const CONFIG_KEY: &str = "a4t.config";
+/// Metadata key of the checkpoint format version.
+pub const FORMAT_KEY: &str = "a4t.format";
+/// The current format version.
+pub const FORMAT_VERSION: &str = "a4t_nets.checkpoint.v1";
+
+/// How strictly [`Checkpoint::load_into`] treats tensors the network does not have.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LoadMode {
+    /// Every tensor of the file must be used (own checkpoints).
+    Strict,
+    /// Tensors the network lacks are skipped and reported (e.g. torchvision's `fc.*`).
+    AllowUnused,
+}
+
+/// What a load did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LoadInfo {
+    /// Variables filled.
+    pub loaded: usize,
+    /// Names in the file that the network does not have, sorted.
+    pub unused: Vec<String>,
+}
+
+/// A checkpoint read into memory (CPU tensors).
+#[derive(Debug)]
+pub struct Checkpoint {
+    path: String,
+    tensors: BTreeMap<String, Tensor>,
+    metadata: HashMap<String, String>,
+}
+
+/// A tensor's bytes in the layout safetensors writes.
+struct OwnedView {
+    dtype: Dtype,
+    shape: Vec<usize>,
+    data: Vec<u8>,
+}
+
+impl View for &OwnedView {
+    fn dtype(&self) -> Dtype {
+        self.dtype
+    }
+    fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+    fn data(&self) -> std::borrow::Cow<'_, [u8]> {
+        std::borrow::Cow::Borrowed(&self.data)
+    }
+    fn data_len(&self) -> usize {
+        self.data.len()
+    }
+}
+
+fn owned_view(tensor: &Tensor) -> Result<OwnedView> {
+    let t = tensor.detach().to_device(Device::Cpu).contiguous();
+    let dtype = Dtype::try_from(t.kind())?;
+    let shape = t.size().iter().map(|&d| d as usize).collect();
+    let mut data = vec![0u8; t.numel() * t.kind().elt_size_in_bytes()];
+    t.f_copy_data_u8(&mut data, t.numel())?;
+    Ok(OwnedView { dtype, shape, data })
+}
+
+/// Writes every variable of `vs` to `path` (atomically: a temporary file, then a rename),
+/// with `config` as JSON under [`CONFIG_KEY`] and `extra` metadata entries (e.g. the epoch).
+pub fn save_checkpoint<C: Serialize>(
+    vs: &VarStore,
+    config: &C,
+    extra: &[(&str, String)],
+    path: impl AsRef<Path>,
+) -> Result<()> {
+    let path = path.as_ref();
+    let shown = path.display().to_string();
+    let format_err = |reason: String| NetsError::CheckpointFormat {
+        path: shown.clone(),
+        reason,
+    };
+    let config_json =
+        serde_json::to_string(config).map_err(|e| format_err(format!("config: {e}")))?;
+    let mut metadata: HashMap<String, String> = extra
+        .iter()
+        .map(|(k, v)| (k.to_string(), v.clone()))
+        .collect();
+    metadata.insert(CONFIG_KEY.into(), config_json);
+    metadata.insert(FORMAT_KEY.into(), FORMAT_VERSION.into());
+    let variables: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
+    let views = variables
+        .iter()
+        .map(|(name, t)| Ok((name.clone(), owned_view(t)?)))
+        .collect::<Result<Vec<_>>>()?;
+    let bytes =
+        safetensors::tensor::serialize(views.iter().map(|(n, v)| (n.as_str(), v)), &Some(metadata))
+            .map_err(|e| format_err(e.to_string()))?;
+    let tmp = path.with_extension("safetensors.tmp");
+    std::fs::write(&tmp, bytes).map_err(|source| NetsError::Io {
+        path: tmp.display().to_string(),
+        source,
+    })?;
+    std::fs::rename(&tmp, path).map_err(|source| NetsError::Io {
+        path: shown.clone(),
+        source,
+    })
+}
+
+impl Checkpoint {
+    /// Reads a safetensors file (own checkpoints or converted torchvision weights).
+    pub fn read(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let shown = path.display().to_string();
+        let bytes = std::fs::read(path).map_err(|source| NetsError::Io {
+            path: shown.clone(),
+            source,
+        })?;
+        let format_err = |reason: String| NetsError::CheckpointFormat {
+            path: shown.clone(),
+            reason,
+        };
+        let (_, header) = SafeTensors::read_metadata(&bytes)
+            .map_err(|e| format_err(format!("not a safetensors file: {e:?}")))?;
+        let metadata = header.metadata().clone().unwrap_or_default();
+        let file = SafeTensors::deserialize(&bytes).map_err(|e| format_err(format!("{e:?}")))?;
+        let mut tensors = BTreeMap::new();
+        for (name, view) in file.tensors() {
+            let t =
+                Tensor::try_from(view).map_err(|e| format_err(format!("tensor `{name}`: {e}")))?;
+            tensors.insert(name, t);
+        }
+        Ok(Self {
+            path: shown,
+            tensors,
+            metadata,
+        })
+    }
+
+    /// The file this was read from.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Tensor names and shapes, sorted by name.
+    pub fn shapes(&self) -> Vec<(String, Vec<i64>)> {
+        self.tensors
+            .iter()
+            .map(|(k, t)| (k.clone(), t.size()))
+            .collect()
+    }
+
+    /// A metadata entry.
+    pub fn metadata(&self, key: &str) -> Option<&str> {
+        self.metadata.get(key).map(String::as_str)
+    }
+
+    /// The embedded configuration, or an error when it is absent or not a `C`.
+    pub fn config<C: DeserializeOwned>(&self) -> Result<C> {
+        let err = |reason: String| NetsError::CheckpointConfig {
+            path: self.path.clone(),
+            reason,
+        };
+        let json = self.metadata(CONFIG_KEY).ok_or_else(|| {
+            err(format!(
+                "no embedded configuration (metadata `{CONFIG_KEY}`)"
+            ))
+        })?;
+        serde_json::from_str(json)
+            .map_err(|e| err(format!("embedded configuration does not fit: {e}")))
+    }
+
+    /// Copies the file's tensors into the variables of `vs` (converted to each variable's
+    /// device). Every variable must be present with its exact shape and element type.
+    pub fn load_into(&self, vs: &VarStore, mode: LoadMode) -> Result<LoadInfo> {
+        let variables: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
+        // Check everything first, so a mismatch leaves the network untouched.
+        for (name, var) in &variables {
+            let Some(src) = self.tensors.get(name) else {
+                return Err(NetsError::MissingTensor {
+                    path: self.path.clone(),
+                    name: name.clone(),
+                    expected: var.size(),
+                });
+            };
+            if src.size() != var.size() {
+                return Err(NetsError::TensorShape {
+                    path: self.path.clone(),
+                    name: name.clone(),
+                    expected: var.size(),
+                    actual: src.size(),
+                });
+            }
+            if !same_kind_family(src.kind(), var.kind()) {
+                return Err(NetsError::TensorKind {
+                    path: self.path.clone(),
+                    name: name.clone(),
+                    expected: format!("{:?}", var.kind()),
+                    actual: format!("{:?}", src.kind()),
+                });
+            }
+        }
+        let unused: Vec<String> = self
+            .tensors
+            .keys()
+            .filter(|k| !variables.contains_key(*k))
+            .cloned()
+            .collect();
+        if mode == LoadMode::Strict && !unused.is_empty() {
+            return Err(NetsError::UnexpectedTensors {
+                path: self.path.clone(),
+                count: unused.len(),
+                first: unused[0].clone(),
+            });
+        }
+        tch::no_grad(|| -> Result<()> {
+            for (name, var) in &variables {
+                let mut var = var.shallow_clone();
+                var.f_copy_(&self.tensors[name])?;
+            }
+            Ok(())
+        })?;
+        Ok(LoadInfo {
+            loaded: variables.len(),
+            unused,
+        })
+    }
+}
+
+/// Floating-point variables accept any floating-point tensor (f16/bf16/f64 weights convert);
+/// integer buffers (`num_batches_tracked`) need integers.
+fn same_kind_family(a: Kind, b: Kind) -> bool {
+    let float = |k| matches!(k, Kind::Half | Kind::BFloat16 | Kind::Float | Kind::Double);
+    a == b || (float(a) && float(b))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backbone::{ResNet, ResNetConfig};
+    use crate::seg::{DeepLabConfig, NormalsNet};
+
+    fn tiny_resnet(seed: i64, config: &ResNetConfig) -> (VarStore, ResNet) {
+        tch::manual_seed(seed);
+        let vs = VarStore::new(Device::Cpu);
+        let net = ResNet::new(vs.root(), config).unwrap();
+        (vs, net)
+    }
+
+    #[test]
+    fn test_round_trip_restores_outputs_and_config() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("normals.safetensors");
+        tch::manual_seed(1);
+        let vs = VarStore::new(Device::Cpu);
+        let config = DeepLabConfig::tiny();
+        let net = NormalsNet::new(vs.root(), &config).unwrap();
+        let image = Tensor::rand([1, 3, 32, 32], (Kind::Float, Device::Cpu));
+        let before = net.forward_t(&image, false).unwrap();
+        save_checkpoint(&vs, &config, &[("epoch", "3".to_string())], &path).unwrap();
+
+        let ckpt = Checkpoint::read(&path).unwrap();
+        let restored: DeepLabConfig = ckpt.config().unwrap();
+        assert_eq!(restored, config);
+        assert_eq!(ckpt.metadata("epoch"), Some("3"));
+        assert_eq!(ckpt.metadata(FORMAT_KEY), Some(FORMAT_VERSION));
+        tch::manual_seed(2); // different initial weights
+        let vs2 = VarStore::new(Device::Cpu);
+        let net2 = NormalsNet::new(vs2.root(), &restored).unwrap();
+        assert!(
+            !net2
+                .forward_t(&image, false)
+                .unwrap()
+                .allclose(&before, 1e-6, 1e-6, false)
+        );
+        let info = ckpt.load_into(&vs2, LoadMode::Strict).unwrap();
+        assert_eq!(info.loaded, vs.variables().len());
+        assert!(info.unused.is_empty());
+        let after = net2.forward_t(&image, false).unwrap();
+        assert!(after.allclose(&before, 0.0, 0.0, false));
+        // The int64 buffers survive as int64.
+        let nbt = ckpt
+            .tensors
+            .get("backbone.bn1.num_batches_tracked")
+            .unwrap();
+        assert_eq!(nbt.kind(), Kind::Int64);
+    }
+
+    #[test]
+    fn test_shape_mismatch_names_tensor_and_expected_shape() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("w8.safetensors");
+        let (vs8, _) = tiny_resnet(0, &ResNetConfig::tiny());
+        save_checkpoint(&vs8, &ResNetConfig::tiny(), &[], &path).unwrap();
+        let (vs16, _) = tiny_resnet(0, &ResNetConfig::tiny().with_width(16));
+        let err = Checkpoint::read(&path)
+            .unwrap()
+            .load_into(&vs16, LoadMode::Strict)
+            .unwrap_err();
+        match &err {
+            NetsError::TensorShape {
+                name,
+                expected,
+                actual,
+                ..
+            } => {
+                assert_eq!(name, "bn1.bias");
+                assert_eq!(expected, &vec![16]);
+                assert_eq!(actual, &vec![8]);
+            }
+            other => panic!("unexpected error {other}"),
+        }
+        assert!(
+            err.to_string()
+                .contains("`bn1.bias` has shape [8], expected [16]"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn test_missing_and_unused_tensors() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("with_fc.safetensors");
+        let with_fc = ResNetConfig::tiny().with_classifier(10);
+        let (vs_fc, _) = tiny_resnet(0, &with_fc);
+        save_checkpoint(&vs_fc, &with_fc, &[], &path).unwrap();
+        let ckpt = Checkpoint::read(&path).unwrap();
+        // A backbone without classifier: strict refuses, AllowUnused skips fc.* (torchvision case).
+        let (vs, _) = tiny_resnet(0, &ResNetConfig::tiny());
+        assert!(matches!(
+            ckpt.load_into(&vs, LoadMode::Strict),
+            Err(NetsError::UnexpectedTensors { count: 2, .. })
+        ));
+        let info = ckpt.load_into(&vs, LoadMode::AllowUnused).unwrap();
+        assert_eq!(info.unused, ["fc.bias", "fc.weight"]);
+        // The other way round, the classifier is missing from the file.
+        let path2 = dir.path().join("no_fc.safetensors");
+        save_checkpoint(&vs, &ResNetConfig::tiny(), &[], &path2).unwrap();
+        let err = Checkpoint::read(&path2)
+            .unwrap()
+            .load_into(&vs_fc, LoadMode::AllowUnused)
+            .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("missing tensor `fc.bias` (expected shape [10])"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn test_corrupt_and_foreign_files() {
+        let dir = tempfile::tempdir().unwrap();
+        let junk = dir.path().join("junk.safetensors");
+        std::fs::write(&junk, b"definitely not a checkpoint").unwrap();
+        let err = Checkpoint::read(&junk).unwrap_err();
+        assert!(matches!(err, NetsError::CheckpointFormat { .. }), "{err}");
+        assert!(err.to_string().contains("junk.safetensors"));
+        // Truncated valid file.
+        let good = dir.path().join("good.safetensors");
+        let (vs, _) = tiny_resnet(0, &ResNetConfig::tiny());
+        save_checkpoint(&vs, &ResNetConfig::tiny(), &[], &good).unwrap();
+        let bytes = std::fs::read(&good).unwrap();
+        std::fs::write(&junk, &bytes[..bytes.len() / 2]).unwrap();
+        assert!(matches!(
+            Checkpoint::read(&junk),
+            Err(NetsError::CheckpointFormat { .. })
+        ));
+        // A missing file names the path.
+        let err = Checkpoint::read(dir.path().join("nope.safetensors")).unwrap_err();
+        assert!(
+            matches!(err, NetsError::Io { .. }) && err.to_string().contains("nope.safetensors")
+        );
+        // The wrong configuration type is reported as such.
+        let ckpt = Checkpoint::read(&good).unwrap();
+        assert!(matches!(
+            ckpt.config::<DeepLabConfig>(),
+            Err(NetsError::CheckpointConfig { .. })
+        ));
+        // A file without config (converted torchvision weights) still loads its tensors.
+        Tensor::write_safetensors(
+            &[("x", Tensor::zeros([1], (Kind::Float, Device::Cpu)))],
+            &junk,
+        )
+        .unwrap();
+        let foreign = Checkpoint::read(&junk).unwrap();
+        assert!(
+            foreign
+                .config::<ResNetConfig>()
+                .unwrap_err()
+                .to_string()
+                .contains("no embedded configuration")
+        );
+        assert_eq!(foreign.shapes(), vec![("x".to_string(), vec![1])]);
+    }
+}

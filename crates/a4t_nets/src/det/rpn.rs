@@ -1,0 +1,396 @@
+//! Region proposal network pieces (Faster R-CNN, Ren et al. 2015, Section 3.1), as
+//! torchvision 0.26 `models/detection/rpn.py` and `_utils.py`: the head (3x3 conv + ReLU,
+//! then 1x1 objectness and 1x1 box deltas), the IoU [`Matcher`] that labels anchors, and
+//! proposal filtering (top-k by objectness, decode, clip, drop tiny boxes, NMS, top-k).
+
+use serde::{Deserialize, Serialize};
+use tch::nn::{self, Module};
+use tch::{Device, Kind, Tensor};
+
+use crate::det::box_coder::BoxCoder;
+use crate::det::nms::{boxes_from_tensor, nms};
+use crate::error::{NetsError, Result};
+use crate::layers::nchw;
+
+/// The RPN head, with torchvision's variable names (`conv.0.0`, `cls_logits`, `bbox_pred`)
+/// and initialisation (normal, std 0.01, zero bias).
+#[derive(Debug)]
+pub struct RpnHead {
+    conv: nn::Conv2D,
+    cls_logits: nn::Conv2D,
+    bbox_pred: nn::Conv2D,
+    anchors_per_cell: i64,
+}
+
+/// The RPN head's outputs for one feature map, flattened in anchor order (cell-major, then
+/// the cell's anchors, as [`crate::det::AnchorGenerator::grid_anchors`]).
+#[derive(Debug)]
+pub struct RpnOutput {
+    /// Objectness logits `[N, H·W·A]`.
+    pub objectness: Tensor,
+    /// Box deltas `[N, H·W·A, 4]` against the anchors.
+    pub deltas: Tensor,
+}
+
+impl RpnHead {
+    /// A head over `in_channels` features with `anchors_per_cell` anchors per cell.
+    pub fn new(path: nn::Path, in_channels: i64, anchors_per_cell: i64) -> Self {
+        let config = nn::ConvConfig {
+            padding: 1,
+            ws_init: nn::Init::Randn {
+                mean: 0.0,
+                stdev: 0.01,
+            },
+            bs_init: nn::Init::Const(0.0),
+            ..Default::default()
+        };
+        let one = nn::ConvConfig {
+            padding: 0,
+            ..config
+        };
+        Self {
+            conv: nn::conv2d(&path / "conv" / 0 / 0, in_channels, in_channels, 3, config),
+            cls_logits: nn::conv2d(&path / "cls_logits", in_channels, anchors_per_cell, 1, one),
+            bbox_pred: nn::conv2d(
+                &path / "bbox_pred",
+                in_channels,
+                4 * anchors_per_cell,
+                1,
+                one,
+            ),
+            anchors_per_cell,
+        }
+    }
+
+    /// Objectness and deltas of `features` `[N, C, H, W]`.
+    pub fn forward(&self, features: &Tensor) -> Result<RpnOutput> {
+        let Some([n, _, h, w]) = nchw(features) else {
+            return Err(NetsError::InputShape {
+                name: "features".into(),
+                expected: "[N, C, H, W]".into(),
+                actual: features.size(),
+            });
+        };
+        let a = self.anchors_per_cell;
+        let t = self.conv.forward(features).relu();
+        let objectness = self
+            .cls_logits
+            .forward(&t)
+            .permute([0, 2, 3, 1])
+            .reshape([n, h * w * a]);
+        let deltas = self
+            .bbox_pred
+            .forward(&t)
+            .view([n, a, 4, h, w])
+            .permute([0, 3, 4, 1, 2])
+            .reshape([n, h * w * a, 4]);
+        Ok(RpnOutput { objectness, deltas })
+    }
+}
+
+/// The label of a reference box (anchor or proposal) after matching.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Match {
+    /// Matched to this ground-truth box (a positive).
+    Gt(usize),
+    /// Best IoU below the low threshold (a negative).
+    Background,
+    /// Best IoU between the thresholds: ignored in the loss.
+    Ignored,
+}
+
+/// torchvision's `Matcher`: each reference box takes the ground truth of highest IoU; below
+/// `low` it is background, in `[low, high)` ignored. With `allow_low_quality_matches`, every
+/// ground truth also keeps the references of its highest IoU (ties included), whatever the
+/// thresholds (Faster R-CNN, Section 3.1.2: 0.7 / 0.3 for the RPN).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Matcher {
+    /// IoU at or above which a reference is a positive.
+    pub high: f32,
+    /// IoU below which a reference is background.
+    pub low: f32,
+    /// Keep each ground truth's best references as positives.
+    pub allow_low_quality_matches: bool,
+}
+
+impl Matcher {
+    /// The RPN's matcher: 0.7 / 0.3 with low-quality matches.
+    pub fn rpn() -> Self {
+        Self {
+            high: 0.7,
+            low: 0.3,
+            allow_low_quality_matches: true,
+        }
+    }
+
+    /// Labels of `n_ref` references from the IoU matrix `iou[g · n_ref + r]` of `n_gt`
+    /// ground-truth boxes (rows) against the references (columns).
+    pub fn assign(&self, iou: &[f32], n_gt: usize, n_ref: usize) -> Result<Vec<Match>> {
+        if iou.len() != n_gt * n_ref {
+            return Err(NetsError::InputShape {
+                name: "iou".into(),
+                expected: format!("[{n_gt}, {n_ref}]"),
+                actual: vec![iou.len() as i64],
+            });
+        }
+        if n_gt == 0 {
+            return Ok(vec![Match::Background; n_ref]);
+        }
+        // Best ground truth per reference (first on ties, as torch.max).
+        let best: Vec<(usize, f32)> = (0..n_ref)
+            .map(|r| {
+                (0..n_gt).fold((0, f32::NEG_INFINITY), |acc, g| {
+                    let v = iou[g * n_ref + r];
+                    if v > acc.1 { (g, v) } else { acc }
+                })
+            })
+            .collect();
+        let mut matches: Vec<Match> = best
+            .iter()
+            .map(|&(g, v)| {
+                if v < self.low {
+                    Match::Background
+                } else if v < self.high {
+                    Match::Ignored
+                } else {
+                    Match::Gt(g)
+                }
+            })
+            .collect();
+        if self.allow_low_quality_matches {
+            for g in 0..n_gt {
+                let row = &iou[g * n_ref..(g + 1) * n_ref];
+                let top = row.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+                for (r, &v) in row.iter().enumerate() {
+                    if v == top {
+                        matches[r] = Match::Gt(best[r].0);
+                    }
+                }
+            }
+        }
+        Ok(matches)
+    }
+}
+
+/// Proposal selection knobs (torchvision's defaults for training in brackets).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProposalParams {
+    /// Boxes kept by objectness before NMS (2000).
+    pub pre_nms_top_n: usize,
+    /// Boxes kept after NMS (2000).
+    pub post_nms_top_n: usize,
+    /// NMS IoU threshold (0.7).
+    pub nms_threshold: f32,
+    /// Minimum width and height in pixels (1e-3).
+    pub min_size: f32,
+    /// Minimum objectness probability (0).
+    pub score_threshold: f32,
+}
+
+impl Default for ProposalParams {
+    fn default() -> Self {
+        Self {
+            pre_nms_top_n: 2000,
+            post_nms_top_n: 2000,
+            nms_threshold: 0.7,
+            min_size: 1e-3,
+            score_threshold: 0.0,
+        }
+    }
+}
+
+/// The proposals of one image: boxes `[P, 4]` and objectness probabilities `[P]`, detached.
+#[derive(Debug)]
+pub struct Proposals {
+    /// `(x1, y1, x2, y2)` boxes clipped to the image.
+    pub boxes: Tensor,
+    /// Sigmoid of the objectness logits.
+    pub scores: Tensor,
+}
+
+/// Proposals of one image from its objectness logits `[A_total]`, deltas `[A_total, 4]` and
+/// anchors `[A_total, 4]`, for an image of `height`x`width` pixels (torchvision's
+/// `filter_proposals` for one feature level).
+pub fn select_proposals(
+    objectness: &Tensor,
+    deltas: &Tensor,
+    anchors: &Tensor,
+    image_size: [i64; 2],
+    params: &ProposalParams,
+) -> Result<Proposals> {
+    let n = anchors.size()[0];
+    if objectness.size() != [n] || deltas.size() != [n, 4] {
+        return Err(NetsError::InputShape {
+            name: "objectness/deltas".into(),
+            expected: format!("[{n}] and [{n}, 4] (one per anchor)"),
+            actual: [objectness.size(), deltas.size()].concat(),
+        });
+    }
+    let (objectness, deltas, anchors) = (objectness.detach(), deltas.detach(), anchors.detach());
+    let top = (params.pre_nms_top_n as i64).min(n);
+    let (logits, idx) = objectness.topk(top, 0, true, true);
+    let boxes = BoxCoder::rpn().decode(
+        &deltas.index_select(0, &idx),
+        &anchors.index_select(0, &idx),
+    )?;
+    let [h, w] = image_size;
+    let x = boxes.narrow(1, 0, 1).clamp(0.0, w as f64);
+    let y = boxes.narrow(1, 1, 1).clamp(0.0, h as f64);
+    let x2 = boxes.narrow(1, 2, 1).clamp(0.0, w as f64);
+    let y2 = boxes.narrow(1, 3, 1).clamp(0.0, h as f64);
+    let boxes = Tensor::cat(&[x, y, x2, y2], 1);
+    let scores = logits.sigmoid();
+    let cpu_boxes = boxes_from_tensor(&boxes)?;
+    let cpu_scores = Vec::<f32>::try_from(scores.to_device(Device::Cpu).to_kind(Kind::Float))?;
+    let candidates: Vec<usize> = (0..cpu_boxes.len())
+        .filter(|&i| {
+            let b = cpu_boxes[i];
+            b[2] - b[0] >= params.min_size
+                && b[3] - b[1] >= params.min_size
+                && cpu_scores[i] >= params.score_threshold
+        })
+        .collect();
+    let kb: Vec<[f32; 4]> = candidates.iter().map(|&i| cpu_boxes[i]).collect();
+    let ks: Vec<f32> = candidates.iter().map(|&i| cpu_scores[i]).collect();
+    let mut keep: Vec<i64> = nms(&kb, &ks, params.nms_threshold)?
+        .into_iter()
+        .map(|k| candidates[k] as i64)
+        .collect();
+    keep.truncate(params.post_nms_top_n);
+    let keep = Tensor::from_slice(&keep).to_device(boxes.device());
+    Ok(Proposals {
+        boxes: boxes.index_select(0, &keep),
+        scores: scores.index_select(0, &keep),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_head_shapes_and_names() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let head = RpnHead::new(vs.root() / "rpn", 8, 3);
+        let out = head
+            .forward(&Tensor::rand([2, 8, 5, 7], (Kind::Float, Device::Cpu)))
+            .unwrap();
+        assert_eq!(out.objectness.size(), [2, 5 * 7 * 3]);
+        assert_eq!(out.deltas.size(), [2, 5 * 7 * 3, 4]);
+        let vars = vs.variables();
+        assert_eq!(vars["rpn.conv.0.0.weight"].size(), [8, 8, 3, 3]);
+        assert_eq!(vars["rpn.cls_logits.weight"].size(), [3, 8, 1, 1]);
+        assert_eq!(vars["rpn.bbox_pred.bias"].size(), [12]);
+    }
+
+    /// The flattening matches the anchor order: anchor a of cell (y, x) is row (y·W + x)·A + a,
+    /// and its 4 deltas are channels 4a..4a+4 of the 1x1 box conv.
+    #[test]
+    fn test_flattening_matches_anchor_order() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let head = RpnHead::new(vs.root(), 4, 2);
+        let feats = Tensor::rand([1, 4, 3, 5], (Kind::Float, Device::Cpu));
+        let out = head.forward(&feats).unwrap();
+        let t = head.conv.forward(&feats).relu();
+        let raw_cls = head.cls_logits.forward(&t); // [1, 2, 3, 5]
+        let raw_box = head.bbox_pred.forward(&t); // [1, 8, 3, 5]
+        let (y, x, a) = (2, 3, 1);
+        let row = (y * 5 + x) * 2 + a;
+        let want = raw_cls.double_value(&[0, a, y, x]);
+        assert!((out.objectness.double_value(&[0, row]) - want).abs() < 1e-7);
+        for j in 0..4 {
+            let want = raw_box.double_value(&[0, 4 * a + j, y, x]);
+            assert!((out.deltas.double_value(&[0, row, j]) - want).abs() < 1e-7);
+        }
+    }
+
+    #[test]
+    fn test_matcher_hand_cases() {
+        // 2 ground truths x 4 references.
+        let iou = [
+            0.80, 0.50, 0.10, 0.20, // gt 0
+            0.75, 0.20, 0.25, 0.20, // gt 1: best 0.75 at ref 0 (taken by gt 0 there)
+        ];
+        let m = Matcher {
+            allow_low_quality_matches: false,
+            ..Matcher::rpn()
+        };
+        assert_eq!(
+            m.assign(&iou, 2, 4).unwrap(),
+            [
+                Match::Gt(0),
+                Match::Ignored,
+                Match::Background,
+                Match::Background
+            ]
+        );
+        // Low-quality matches: gt 1's best reference is ref 0 (already gt 0's), so nothing
+        // changes there; make gt 1's best a lonely reference instead.
+        let iou = [
+            0.80, 0.50, 0.10, 0.20, // gt 0
+            0.10, 0.20, 0.25, 0.20, // gt 1: best 0.25 at ref 2
+        ];
+        assert_eq!(
+            Matcher::rpn().assign(&iou, 2, 4).unwrap(),
+            [
+                Match::Gt(0),
+                Match::Ignored,
+                Match::Gt(1),
+                Match::Background
+            ]
+        );
+        assert_eq!(
+            Matcher::rpn().assign(&[], 0, 2).unwrap(),
+            [Match::Background; 2]
+        );
+        assert!(Matcher::rpn().assign(&iou, 2, 3).is_err());
+    }
+
+    /// Three anchors with zero deltas: the best (highest logit) anchor suppresses its
+    /// neighbour (IoU 0.82), a distant one survives, boxes are clipped to the image.
+    #[test]
+    fn test_select_proposals_by_hand() {
+        let anchors =
+            Tensor::from_slice(&[0f32, 0., 10., 10., 1., 0., 11., 10., 30., 30., 50., 50.])
+                .view([3, 4]);
+        let deltas = Tensor::zeros([3, 4], (Kind::Float, Device::Cpu));
+        let logits = Tensor::from_slice(&[2.0f32, 3.0, 1.0]);
+        let p = select_proposals(
+            &logits,
+            &deltas,
+            &anchors,
+            [40, 45],
+            &ProposalParams::default(),
+        )
+        .unwrap();
+        let boxes = Vec::<f32>::try_from(p.boxes.view([-1])).unwrap();
+        assert_eq!(boxes, [1., 0., 11., 10., 30., 30., 45., 40.]);
+        let scores = Vec::<f32>::try_from(p.scores).unwrap();
+        assert!((scores[0] - 1.0 / (1.0 + (-3.0f32).exp())).abs() < 1e-6);
+        // post_nms_top_n keeps the best one only; pre_nms_top_n = 1 sees only anchor 1.
+        let one = ProposalParams {
+            post_nms_top_n: 1,
+            ..Default::default()
+        };
+        assert_eq!(
+            select_proposals(&logits, &deltas, &anchors, [40, 45], &one)
+                .unwrap()
+                .boxes
+                .size(),
+            [1, 4]
+        );
+        // A box clipped to zero width is dropped by min_size.
+        let outside = Tensor::from_slice(&[60f32, 0., 70., 10.]).view([1, 4]);
+        let p = select_proposals(
+            &Tensor::from_slice(&[1f32]),
+            &Tensor::zeros([1, 4], (Kind::Float, Device::Cpu)),
+            &outside,
+            [40, 45],
+            &ProposalParams::default(),
+        )
+        .unwrap();
+        assert_eq!(p.boxes.size(), [0, 4]);
+    }
+}

@@ -1,0 +1,209 @@
+//! Small building blocks shared by the networks: named convolution specs (instead of rows of
+//! bare integers) and a batch norm that carries torchvision's `num_batches_tracked` buffer.
+
+use tch::nn::{self, Init, Module, ModuleT};
+use tch::{Kind, Tensor};
+
+/// A 2-D convolution, by field name. Padding is derived from the kernel and the dilation
+/// ("same" for odd kernels at stride 1), as in torchvision's `conv3x3`/`conv1x1` helpers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ConvSpec {
+    /// Input channels.
+    pub in_channels: i64,
+    /// Output channels.
+    pub out_channels: i64,
+    /// Square kernel size.
+    pub kernel: i64,
+    /// Stride.
+    pub stride: i64,
+    /// Dilation (atrous rate).
+    pub dilation: i64,
+    /// Whether the convolution has a bias (false when a batch norm follows).
+    pub bias: bool,
+}
+
+impl ConvSpec {
+    /// A `k`x`k` convolution at stride 1, dilation 1, without bias.
+    pub fn new(in_channels: i64, out_channels: i64, kernel: i64) -> Self {
+        Self {
+            in_channels,
+            out_channels,
+            kernel,
+            stride: 1,
+            dilation: 1,
+            bias: false,
+        }
+    }
+
+    /// The same convolution with another stride.
+    pub fn stride(self, stride: i64) -> Self {
+        Self { stride, ..self }
+    }
+
+    /// The same convolution with another dilation.
+    pub fn dilation(self, dilation: i64) -> Self {
+        Self { dilation, ..self }
+    }
+
+    /// The same convolution with a bias.
+    pub fn with_bias(self) -> Self {
+        Self { bias: true, ..self }
+    }
+
+    /// Zero padding on each side: `dilation * (kernel - 1) / 2`.
+    pub fn padding(&self) -> i64 {
+        self.dilation * (self.kernel - 1) / 2
+    }
+}
+
+/// Builds a convolution named `weight` (and `bias`) under `path`, initialised as torchvision's
+/// ResNet does: Kaiming-normal with fan-out and the ReLU gain (He et al. 2015), zero bias.
+pub fn conv2d(path: nn::Path, spec: ConvSpec) -> nn::Conv2D {
+    let config = nn::ConvConfig {
+        stride: spec.stride,
+        padding: spec.padding(),
+        dilation: spec.dilation,
+        bias: spec.bias,
+        ws_init: Init::Kaiming {
+            dist: nn::init::NormalOrUniform::Normal,
+            fan: nn::init::FanInOut::FanOut,
+            non_linearity: nn::init::NonLinearity::ReLU,
+        },
+        bs_init: Init::Const(0.0),
+        ..Default::default()
+    };
+    nn::conv2d(
+        path,
+        spec.in_channels,
+        spec.out_channels,
+        spec.kernel,
+        config,
+    )
+}
+
+/// `BatchNorm2d` with PyTorch's defaults (eps 1e-5, momentum 0.1, weight 1, bias 0) and the
+/// int64 `num_batches_tracked` buffer of PyTorch's state dicts, so that parameter names and
+/// the state-dict layout match torchvision checkpoints entry for entry.
+#[derive(Debug)]
+pub struct BatchNorm2d {
+    inner: nn::BatchNorm,
+    num_batches_tracked: Tensor,
+}
+
+impl BatchNorm2d {
+    /// A batch norm over `channels` channels, with variables under `path`.
+    pub fn new(path: nn::Path, channels: i64) -> Self {
+        let num_batches_tracked = path.add(
+            "num_batches_tracked",
+            Tensor::zeros([], (Kind::Int64, path.device())),
+            false,
+        );
+        let inner = nn::batch_norm2d(&path, channels, Default::default());
+        Self {
+            inner,
+            num_batches_tracked,
+        }
+    }
+}
+
+impl ModuleT for BatchNorm2d {
+    fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        if train {
+            tch::no_grad(|| {
+                let mut count = self.num_batches_tracked.shallow_clone();
+                let _ = count.g_add_scalar_(1);
+            });
+        }
+        self.inner.forward_t(xs, train)
+    }
+}
+
+/// Convolution, batch norm and ReLU, the unit of ASPP and the DeepLabv3+ decoder
+/// (variables `conv.*` and `bn.*`).
+#[derive(Debug)]
+pub struct ConvBnRelu {
+    conv: nn::Conv2D,
+    bn: BatchNorm2d,
+}
+
+impl ConvBnRelu {
+    /// Builds the unit under `path`.
+    pub fn new(path: nn::Path, spec: ConvSpec) -> Self {
+        Self {
+            conv: conv2d(&path / "conv", spec),
+            bn: BatchNorm2d::new(&path / "bn", spec.out_channels),
+        }
+    }
+}
+
+impl ModuleT for ConvBnRelu {
+    fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        self.bn.forward_t(&self.conv.forward(xs), train).relu()
+    }
+}
+
+/// The shape of a 4-D tensor as `[n, c, h, w]`, or `None` if it is not 4-D.
+pub(crate) fn nchw(xs: &Tensor) -> Option<[i64; 4]> {
+    match xs.size().as_slice() {
+        &[n, c, h, w] => Some([n, c, h, w]),
+        _ => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use tch::Device;
+
+    #[test]
+    fn test_padding_keeps_size_at_stride_one() {
+        assert_eq!(ConvSpec::new(1, 1, 3).padding(), 1);
+        assert_eq!(ConvSpec::new(1, 1, 3).dilation(6).padding(), 6);
+        assert_eq!(ConvSpec::new(1, 1, 1).padding(), 0);
+        assert_eq!(ConvSpec::new(1, 1, 7).stride(2).padding(), 3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let conv = conv2d(vs.root(), ConvSpec::new(2, 4, 3).dilation(2).with_bias());
+        let ys = conv.forward(&Tensor::zeros([1, 2, 9, 11], (Kind::Float, Device::Cpu)));
+        assert_eq!(ys.size(), [1, 4, 9, 11]);
+    }
+
+    /// Kaiming-normal with fan-out: std = sqrt(2 / (out · k · k)), as torchvision's ResNet.
+    #[test]
+    fn test_conv_init_scale() {
+        tch::manual_seed(0);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let conv = conv2d(vs.root(), ConvSpec::new(64, 128, 3));
+        let std = conv.ws.std(true).double_value(&[]);
+        let want = (2.0f64 / (128.0 * 9.0)).sqrt();
+        assert!((std / want - 1.0).abs() < 0.02, "{std} vs {want}");
+        assert!(conv.bs.is_none());
+    }
+
+    #[test]
+    fn test_batch_norm_buffers_and_counter() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let bn = BatchNorm2d::new(vs.root() / "bn", 3);
+        let vars = vs.variables();
+        let mut names: Vec<_> = vars.keys().cloned().collect();
+        names.sort();
+        assert_eq!(
+            names,
+            [
+                "bn.bias",
+                "bn.num_batches_tracked",
+                "bn.running_mean",
+                "bn.running_var",
+                "bn.weight"
+            ]
+        );
+        let xs = Tensor::rand([2, 3, 4, 4], (Kind::Float, Device::Cpu)) * 4.0 + 1.0;
+        let _ = bn.forward_t(&xs, true);
+        let _ = bn.forward_t(&xs, true);
+        let _ = bn.forward_t(&xs, false);
+        assert_eq!(vars["bn.num_batches_tracked"].int64_value(&[]), 2);
+        // Running mean moved by momentum 0.1 twice towards the batch mean (≈ 3).
+        let mean = xs.mean_dim([0i64, 2, 3].as_slice(), false, Kind::Float);
+        let want = &mean * (1.0 - 0.9f64 * 0.9);
+        assert!(vars["bn.running_mean"].allclose(&want, 1e-5, 1e-5, false));
+    }
+}

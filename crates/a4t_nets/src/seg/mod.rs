@@ -1,0 +1,7 @@
+//! Dense prediction networks: DeepLabv3+ and its two a4t models (surface normals, boundaries).
+
+pub mod deeplab;
+pub mod heads;
+
+pub use deeplab::{DeepLabConfig, DeepLabV3Plus};
+pub use heads::{BoundaryLoss, BoundaryNet, NormalsNet, boundary_loss, cosine_loss};
