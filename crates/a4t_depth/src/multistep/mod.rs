@@ -1,0 +1,1186 @@
+//! Affordance-guided multi-step depth reconstruction, per object instance.
+//!
+//! A4T (Jiang, Cao, Do, Luo, "A4T: Hierarchical Affordance Detection for Transparent
+//! Objects Depth Reconstruction and Manipulation", IEEE RA-L 2022, Sec. III-C; DESIGN.md
+//! "Multi-step reconstruction"):
+//!
+//! 1. crop the frame to the instance box plus a margin and drop the depth of every
+//!    transparent pixel (the sensor's depth there is unreliable);
+//! 2. solve the affordance regions with contact edges on their border first (normally
+//!    support and wrap-grasp), observed through the surrounding opaque depth;
+//! 3. across each edge between a solved region and an unsolved neighbour: if the edge is
+//!    depth-continuous, solve the neighbour with the solved depth as observation; if it is
+//!    depth-discontinuous (the rim), fit a plane to the solved rim points (table-parallel
+//!    when the table's normal is known: DESIGN.md "RANSAC plane fitting"), intersect the
+//!    camera rays of the neighbour's other boundary pixels with it and use those depths as
+//!    the neighbour's observation;
+//! 4. paste every object back. An object without a depth-discontinuous edge (no contain
+//!    region) degenerates to one global optimisation: the one-step method.
+//!
+//! The order of the steps comes from the label maps ([`regions::plan_steps`]), every step's
+//! intermediate depth is kept in a [`ReconstructionTrace`], and [`panel`] draws it.
+//!
+//! Every solve is the depth2depth energy of [`crate::solver`] in masked mode: the step's
+//! target pixels are unknowns, known pixels are pinned, pixels without depth take no part.
+//! Where this departs from DESIGN.md's literal recipe, and why (each measured with
+//! `a4t eval depth`, see the crate README / report):
+//!
+//! - **Occlusion links cut.** Links between a target pixel and a pixel across an
+//!   occlusion boundary (either labelled occlusion) are cut by leaving that pixel out of
+//!   the step: the depth jumps there, so the link can only pull the object onto the
+//!   surface behind it (ClearGrasp damps the same links with B = (1 − P_occ)³).
+//! - **Continuous regions solved together.** The first step solves the contact regions
+//!   with every region joined to them by continuous edges
+//!   ([`regions::RegionParams::merge_continuous`]); the literal one-region-per-step order
+//!   is available.
+//! - **Sensor holes around the object are unknowns** of every step, as in a whole-image
+//!   solve, so that a contact edge next to a dropout is still anchored by the table.
+//! - **Rim depth at the pixel edge.** Rim points and the target's plane observations sit
+//!   where the rim is, on the edge between the two pixels, and are carried to the pixel
+//!   centre along that pixel's tangent plane (its normal) instead of intersecting the
+//!   pixel-centre ray with the plane (a few mm on steep walls).
+//! - **Near and far rim told apart by the plane.** A target boundary pair is on the near
+//!   rim (its target pixel sees the inside, not the rim) when stepping out of the target
+//!   brings the rim plane nearer the camera; the far rim and the sides get plane depths.
+//!   Only when the plane shows no slope do the occlusion labels decide.
+//! - **Fallback attempts per step.** Pixels the cut solve leaves unanchored are retried
+//!   with the object's own raw depth as a weak anchor (only readings well in front of the
+//!   table plane, which the sensor cannot get from the background; needed when another
+//!   object hides the contact edge), then with every link kept. Pixels solved this way are
+//!   not used as rim points.
+//! - **The table plane** is fitted to the whole frame's reliable depth (it is the
+//!   dominant plane; the crop of an object at the back may show more wall than table).
+//!
+//! Entry points: [`reconstruct_scene`] for a frame ([`SceneEvidence`]), or
+//! [`ObjectEvidence::from_scene`] and [`reconstruct_object`] for one instance.
+//!
+//! Bad input: mismatched sizes and invalid intrinsics are errors; an instance id that has
+//! no pixel is [`DepthError::Object`]; a crop without any reliable depth is retried with the
+//! whole frame as the crop, then reported; [`reconstruct_scene`] falls back per object to
+//! the one-step whole-frame solve and, if even that has no observation (all depth
+//! missing), fails with the solver's [`DepthError::NoObservations`]. Outputs never
+//! contain NaN (unsolvable pixels stay 0, "no depth").
+
+pub mod panel;
+pub mod regions;
+
+use crate::DepthError;
+use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
+use a4t_core::labels::{Affordance, Boundary};
+use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
+use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
+use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
+
+/// A rectangle of the full frame (the object's crop).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub struct CropWindow {
+    /// First column.
+    pub x0: usize,
+    /// First row.
+    pub y0: usize,
+    /// Size of the crop.
+    pub size: ImageSize,
+}
+
+impl CropWindow {
+    /// The bounding box of the pixels of `labels` equal to `id`, grown by `margin_px` on
+    /// every side and clipped to the image; `None` when no pixel has that id.
+    pub fn around_label(labels: &LabelMap, id: u8, margin_px: usize) -> Option<Self> {
+        let (w, h) = (labels.width(), labels.height());
+        let (mut y0, mut x0, mut y1, mut x1) = (usize::MAX, usize::MAX, 0, 0);
+        for y in 0..h {
+            for x in 0..w {
+                if labels.get(y, x) == id {
+                    y0 = y0.min(y);
+                    x0 = x0.min(x);
+                    y1 = y1.max(y);
+                    x1 = x1.max(x);
+                }
+            }
+        }
+        if y0 == usize::MAX {
+            return None;
+        }
+        let (ya, xa) = (y0.saturating_sub(margin_px), x0.saturating_sub(margin_px));
+        let (yb, xb) = ((y1 + margin_px).min(h - 1), (x1 + margin_px).min(w - 1));
+        Some(Self {
+            x0: xa,
+            y0: ya,
+            size: ImageSize::new(xb - xa + 1, yb - ya + 1),
+        })
+    }
+
+    /// The whole image.
+    pub fn full(size: ImageSize) -> Self {
+        Self { x0: 0, y0: 0, size }
+    }
+
+    /// The camera of the crop: the same focal lengths, the principal point shifted.
+    pub fn intrinsics(&self, k: &Intrinsics) -> Intrinsics {
+        Intrinsics {
+            width: self.size.width,
+            height: self.size.height,
+            cx: k.cx - self.x0 as f64,
+            cy: k.cy - self.y0 as f64,
+            ..*k
+        }
+    }
+
+    /// Cuts this window out of `img`.
+    pub fn crop<T: Clone, const C: usize>(&self, img: &Image<T, C>) -> Image<T, C> {
+        img.crop(self.y0, self.x0, self.size)
+    }
+}
+
+/// One frame's evidence: depth, the camera, and the per-pixel labels the networks (or the
+/// ground truth, "oracle") provide. All images have the intrinsics' size.
+#[derive(Debug, Clone, Copy)]
+pub struct SceneEvidence<'a> {
+    /// The camera (OpenCV meaning).
+    pub intrinsics: &'a Intrinsics,
+    /// Raw sensor depth, metres; 0 or non-finite = missing.
+    pub raw_depth: &'a DepthMap,
+    /// Instance ids: 0 background, k = object k. Every non-zero pixel is transparent.
+    pub instances: &'a LabelMap,
+    /// Affordance ids (0 background, 1 contain, 2 wrap-grasp, 3 support).
+    pub affordance: &'a LabelMap,
+    /// Boundary ids (0 none, 1 occlusion, 2 contact edge).
+    pub boundary: &'a LabelMap,
+    /// Camera-frame normals, a4t (OpenCV) convention; (0,0,0) invalid.
+    pub normals: &'a NormalMap,
+    /// B_p of the energy; `None` = [`boundary_weight_from_labels`] of `boundary`.
+    pub boundary_weight: Option<&'a Image<f32, 1>>,
+}
+
+impl SceneEvidence<'_> {
+    /// Checks intrinsics and sizes.
+    pub fn validate(&self) -> Result<(), DepthError> {
+        self.intrinsics
+            .validate()
+            .map_err(|e| DepthError::InvalidIntrinsics {
+                reason: e.to_string(),
+            })?;
+        let size = self.intrinsics.size();
+        let check = |what: &'static str, s: ImageSize| {
+            if s == size {
+                Ok(())
+            } else {
+                Err(DepthError::SizeMismatch {
+                    what,
+                    expected_width: size.width,
+                    expected_height: size.height,
+                    actual_width: s.width,
+                    actual_height: s.height,
+                })
+            }
+        };
+        check("raw_depth", self.raw_depth.size())?;
+        check("instances", self.instances.size())?;
+        check("affordance", self.affordance.size())?;
+        check("boundary", self.boundary.size())?;
+        check("normals", self.normals.size())?;
+        if let Some(b) = self.boundary_weight {
+            check("boundary_weight", b.size())?;
+        }
+        Ok(())
+    }
+
+    /// The instance ids present, ascending.
+    pub fn instance_ids(&self) -> Vec<u8> {
+        let mut seen = [false; 256];
+        for &v in self.instances.as_slice() {
+            seen[v as usize] = true;
+        }
+        (1..=255u8).filter(|&k| seen[k as usize]).collect()
+    }
+
+    /// The raw depth with every transparent (instance) pixel and every invalid value set
+    /// to 0: the reliable observation of all methods that distrust the sensor on glass.
+    pub fn opaque_depth(&self) -> DepthMap {
+        let inst = self.instances.as_slice();
+        let mut d = self.raw_depth.sanitized();
+        for (v, &k) in d.as_mut_slice().iter_mut().zip(inst) {
+            if k != 0 {
+                *v = 0.0;
+            }
+        }
+        d
+    }
+}
+
+/// B_p from boundary labels, as ClearGrasp derives it from its boundary network:
+/// B = (1 − P_occlusion)³ written as uint16 × 1000 with 0 → 1 and 1000 → 999 (DESIGN.md,
+/// "Global optimisation"), with P_occlusion = 1 on occlusion-boundary pixels and 0
+/// elsewhere: 0.001 on the occlusion boundary, 0.999 everywhere else.
+pub fn boundary_weight_from_labels(boundary: &LabelMap) -> Image<f32, 1> {
+    boundary.map(|b| {
+        [if b[0] == Boundary::Occlusion as u8 {
+            0.001
+        } else {
+            0.999
+        }]
+    })
+}
+
+/// One instance, cropped: everything a reconstruction of it needs.
+#[derive(Debug, Clone)]
+pub struct ObjectEvidence {
+    /// The instance id in the frame.
+    pub instance_id: u8,
+    /// Where the crop lies in the frame.
+    pub window: CropWindow,
+    /// The crop's camera.
+    pub intrinsics: Intrinsics,
+    /// 1 = this object's pixels.
+    pub mask: LabelMap,
+    /// Reliable depth: the raw depth with every transparent pixel (of any instance) removed.
+    pub observed_depth: DepthMap,
+    /// The raw sensor depth as measured (invalid → 0), transparent pixels included: only a
+    /// last-resort anchor for a region nothing else anchors.
+    pub raw_depth: DepthMap,
+    /// 1 = a pixel of any instance (its depth is unknown, it is never a filled hole).
+    pub transparent: LabelMap,
+    /// The table plane (camera frame), if known: fitted to the whole frame's reliable
+    /// depth by [`ObjectEvidence::from_scene`] (the table is the frame's dominant plane; a
+    /// crop of an object at the back may hold more wall than table).
+    pub table: Option<Plane>,
+    /// Affordance ids.
+    pub affordance: LabelMap,
+    /// Boundary ids.
+    pub boundary: LabelMap,
+    /// Normals (a4t convention).
+    pub normals: NormalMap,
+    /// B_p.
+    pub boundary_weight: Image<f32, 1>,
+}
+
+impl ObjectEvidence {
+    /// Crops instance `instance_id` of `scene` with `margin_px` around its box.
+    pub fn from_scene(
+        scene: &SceneEvidence<'_>,
+        instance_id: u8,
+        margin_px: usize,
+    ) -> Result<Self, DepthError> {
+        scene.validate()?;
+        let window =
+            CropWindow::around_label(scene.instances, instance_id, margin_px).ok_or_else(|| {
+                DepthError::Object {
+                    instance_id,
+                    reason: "the instance mask is empty".into(),
+                }
+            })?;
+        Ok(Self::with_window(scene, instance_id, window))
+    }
+
+    fn with_window(scene: &SceneEvidence<'_>, instance_id: u8, window: CropWindow) -> Self {
+        let weight = match scene.boundary_weight {
+            Some(b) => window.crop(b),
+            None => boundary_weight_from_labels(&window.crop(scene.boundary)),
+        };
+        Self {
+            instance_id,
+            window,
+            intrinsics: window.intrinsics(scene.intrinsics),
+            mask: window
+                .crop(scene.instances)
+                .map(|k| [u8::from(k[0] == instance_id)]),
+            observed_depth: window.crop(&scene.opaque_depth()),
+            raw_depth: window.crop(&scene.raw_depth.sanitized()),
+            transparent: window.crop(scene.instances).map(|k| [u8::from(k[0] != 0)]),
+            table: fit_table_plane(
+                &scene.opaque_depth(),
+                scene.instances,
+                scene.intrinsics,
+                &RansacConfig::default(),
+                0.3,
+            ),
+            affordance: window.crop(scene.affordance),
+            boundary: window.crop(scene.boundary),
+            normals: window.crop(scene.normals),
+            boundary_weight: weight.map(|b| [if b[0].is_finite() { b[0].max(0.0) } else { 0.0 }]),
+        }
+    }
+}
+
+/// How the rim plane of a [`StepKind::RimPlane`] step is fitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RimPlaneMode {
+    /// Normal fixed to the table's (fitted to the surrounding opaque points), offset by
+    /// 1-point RANSAC; falls back to [`RimPlaneMode::Free`] without a table fit.
+    TableParallel,
+    /// 3-point RANSAC with SVD refit on the rim points.
+    Free,
+}
+
+/// Knobs of the multi-step reconstruction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MultistepParams {
+    /// The global optimisation's weights (ClearGrasp's by default).
+    pub completion: CompletionParams,
+    /// Region analysis.
+    pub regions: RegionParams,
+    /// Rim and table RANSAC.
+    pub ransac: RansacConfig,
+    /// Rim plane variant.
+    pub rim_plane: RimPlaneMode,
+    /// Give a rim step's target its plane depths (off: an ablation that solves it from
+    /// whatever else anchors it).
+    pub use_rim_plane: bool,
+    /// Crop margin around the instance box, as a fraction of the box's larger side …
+    pub margin_frac: f64,
+    /// … but at least this many pixels.
+    pub margin_min_px: usize,
+    /// Cut links across occlusion boundaries to pinned pixels (see the module doc).
+    pub cut_occlusion_links: bool,
+    /// Last-resort raw readings on glass are used only this far in front of the table
+    /// plane (metres); nearer to it they saw the table through the glass.
+    pub raw_margin_m: f64,
+    /// … and only within this depth of the nearest tenth of those readings (metres; a
+    /// container's depth extent).
+    pub raw_extent_m: f64,
+    /// Solve the crop's opaque pixels without depth (sensor holes) together with each
+    /// step, as a whole-image solve does, so that a contact edge next to a hole is still
+    /// anchored by the table beyond it.
+    pub fill_surround_holes: bool,
+    /// Put rim points on the pixel edge between the rim's two sides (each side's tangent
+    /// plane met by the ray through the edge midpoint) instead of at pixel centres: a
+    /// pixel next to the rim sees the surface up to one pixel beyond it, which at
+    /// 640x360 and 0.5 m is a few millimetres of depth on a steep wall.
+    pub subpixel_rim: bool,
+    /// Tangent-plane extrapolation is used only where the view ray and the normal make an
+    /// angle with |cos| at least this (not grazing).
+    pub min_view_cos: f64,
+    /// A boundary pair of a rim step is on the near rim when stepping out of the target
+    /// brings the rim plane nearer by more than this (metres per pixel); a pair with less
+    /// slope either way (the rim's sides) is judged by the labels.
+    pub near_rim_slope_m: f64,
+    /// A free-fit rim plane more than this far from parallel to the table is rejected
+    /// (radians).
+    pub max_rim_tilt_rad: f64,
+    /// A plane depth is used only within this factor of the rim points' median depth.
+    pub max_plane_depth_ratio: f64,
+}
+
+impl Default for MultistepParams {
+    /// ClearGrasp's weights; margins and RANSAC tuned for 256x144–640x360 frames of
+    /// containers at 0.3–1.5 m.
+    fn default() -> Self {
+        Self {
+            completion: CompletionParams {
+                poorly_anchored: PoorlyAnchoredPolicy::Report,
+                ..CompletionParams::CLEARGRASP
+            },
+            regions: RegionParams::default(),
+            ransac: RansacConfig::default(),
+            rim_plane: RimPlaneMode::TableParallel,
+            use_rim_plane: true,
+            margin_frac: 0.25,
+            margin_min_px: 8,
+            cut_occlusion_links: true,
+            fill_surround_holes: true,
+            raw_margin_m: 0.01,
+            raw_extent_m: 0.15,
+            subpixel_rim: true,
+            min_view_cos: 0.2,
+            max_plane_depth_ratio: 1.5,
+            max_rim_tilt_rad: 30f64.to_radians(),
+            near_rim_slope_m: 1e-4,
+        }
+    }
+}
+
+/// One executed step, kept for debugging and for the panel.
+#[derive(Debug, Clone)]
+pub struct TraceStep {
+    /// What the step did.
+    pub kind: StepKind,
+    /// Classes solved.
+    pub targets: Vec<Affordance>,
+    /// Classes propagated from.
+    pub sources: Vec<Affordance>,
+    /// The unknowns of the step's first solve: its target pixels plus the filled sensor
+    /// holes around the object.
+    pub solve_mask: LabelMap,
+    /// The observation that solve saw (pinned pixels and the target's own observations,
+    /// e.g. the rim plane's depths).
+    pub observation: DepthMap,
+    /// The crop's depth after the step (surround plus every object pixel solved so far).
+    pub depth: DepthMap,
+    /// The rim plane, for a rim step.
+    pub plane: Option<Plane>,
+    /// Rim points the plane was fitted to.
+    pub rim_points: usize,
+    /// Target boundary pixels that got a plane depth.
+    pub plane_observations: usize,
+    /// Anything unusual (a fallback taken), for the log.
+    pub note: Option<String>,
+}
+
+/// Every step of one object's reconstruction.
+#[derive(Debug, Clone)]
+pub struct ReconstructionTrace {
+    /// The instance.
+    pub instance_id: u8,
+    /// Where the crop lies in the frame.
+    pub window: CropWindow,
+    /// 1 = the object's pixels in the crop.
+    pub mask: LabelMap,
+    /// The steps in order.
+    pub steps: Vec<TraceStep>,
+    /// The crop's final depth.
+    pub depth: DepthMap,
+    /// Object pixels left without depth (0) at the end.
+    pub unsolved_px: usize,
+}
+
+impl ReconstructionTrace {
+    /// Writes the object's reconstructed pixels into the full-frame `dst`.
+    pub fn paste_into(&self, dst: &mut DepthMap) {
+        let w = self.window;
+        for y in 0..w.size.height {
+            for x in 0..w.size.width {
+                if self.mask.get(y, x) != 0 {
+                    let (fy, fx) = (w.y0 + y, w.x0 + x);
+                    if fy < dst.height() && fx < dst.width() {
+                        dst.set(fy, fx, self.depth.get(y, x));
+                    }
+                }
+            }
+        }
+    }
+
+    /// The step kinds in order (for logs and tests).
+    pub fn kinds(&self) -> Vec<StepKind> {
+        self.steps.iter().map(|s| s.kind).collect()
+    }
+}
+
+/// 4-neighbours of linear index `p` in a `w`×`h` image.
+fn neighbours(p: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (y, x) = (p / w, p % w);
+    [
+        (y > 0).then(|| p - w),
+        (y + 1 < h).then(|| p + w),
+        (x > 0).then(|| p - 1),
+        (x + 1 < w).then(|| p + 1),
+    ]
+    .into_iter()
+    .flatten()
+}
+
+/// The table plane from reliable non-transparent points (RANSAC plane, DESIGN.md
+/// "RANSAC plane fitting": the table's normal fitted from the table pixels); `None` when
+/// there are fewer than 30 points or the best plane holds less than `min_fraction` of them.
+fn fit_table_plane(
+    depth: &DepthMap,
+    transparent: &LabelMap,
+    k: &Intrinsics,
+    ransac: &RansacConfig,
+    min_fraction: f64,
+) -> Option<Plane> {
+    let (w, h) = (depth.width(), depth.height());
+    let mut pts = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let d = depth.get(y, x);
+            if transparent.get(y, x) == 0 && d.is_finite() && d > 0.0 {
+                pts.push(k.unproject(x as f64, y as f64, d as f64));
+            }
+        }
+    }
+    // Subsample to bound the cost (RANSAC scores every point per hypothesis).
+    let stride = (pts.len() / 4000).max(1);
+    let pts: Vec<[f64; 3]> = pts.into_iter().step_by(stride).collect();
+    if pts.len() < 30 {
+        return None;
+    }
+    let r = fit_plane_ransac(&pts, ransac).ok()?;
+    (r.num_inliers() as f64 >= min_fraction * pts.len() as f64)
+        .then_some(r.model)
+        .flatten()
+}
+
+/// Reconstructs one object (see the module doc); the result's `depth` is the crop with
+/// the object's pixels filled.
+pub fn reconstruct_object(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+) -> Result<ReconstructionTrace, DepthError> {
+    let size = ev.mask.size();
+    let (w, h) = (size.width, size.height);
+    let n = size.area();
+    let bad = |reason: String| DepthError::Object {
+        instance_id: ev.instance_id,
+        reason,
+    };
+    for (what, s) in [
+        ("observed_depth", ev.observed_depth.size()),
+        ("raw_depth", ev.raw_depth.size()),
+        ("transparent", ev.transparent.size()),
+        ("affordance", ev.affordance.size()),
+        ("boundary", ev.boundary.size()),
+        ("normals", ev.normals.size()),
+        ("boundary_weight", ev.boundary_weight.size()),
+        ("intrinsics", ev.intrinsics.size()),
+    ] {
+        if s != size {
+            return Err(DepthError::SizeMismatch {
+                what,
+                expected_width: w,
+                expected_height: h,
+                actual_width: s.width,
+                actual_height: s.height,
+            });
+        }
+    }
+    let object: Vec<bool> = ev.mask.as_slice().iter().map(|&m| m != 0).collect();
+    if !object.iter().any(|&o| o) {
+        return Err(bad("the instance mask is empty".into()));
+    }
+    let graph = RegionGraph::build(&ev.mask, &ev.affordance, &ev.boundary, &params.regions)
+        .ok_or_else(|| bad("label maps of different sizes".into()))?;
+    let mut plan = plan_steps(&graph, &params.regions);
+    // Object pixels outside every region (unlabelled) are solved with the last step.
+    let in_region: Vec<bool> = {
+        let mut v = vec![false; n];
+        for r in &graph.regions {
+            for &p in &r.pixels {
+                v[p] = true;
+            }
+        }
+        v
+    };
+    let unlabelled: Vec<usize> = (0..n).filter(|&p| object[p] && !in_region[p]).collect();
+    if plan.is_empty()
+        || (!unlabelled.is_empty()
+            && plan
+                .last()
+                .is_some_and(|s| s.kind != StepKind::Fill && s.kind != StepKind::OneStep))
+    {
+        plan.push(PlannedStep {
+            kind: if plan.is_empty() {
+                StepKind::OneStep
+            } else {
+                StepKind::Fill
+            },
+            targets: Vec::new(),
+            sources: Vec::new(),
+        });
+    }
+    let occl: Vec<bool> = ev
+        .boundary
+        .as_slice()
+        .iter()
+        .map(|&b| b == Boundary::Occlusion as u8)
+        .collect();
+    let observed = ev.observed_depth.sanitized();
+    if !observed.as_slice().iter().any(|&d| d > 0.0) {
+        return Err(DepthError::NoObservations {
+            width: w,
+            height: h,
+            unknowns: object.iter().filter(|&&o| o).count(),
+        });
+    }
+    let mut depth: Vec<f32> = observed.as_slice().to_vec();
+    let mut solved = vec![false; n];
+    // Pixels solved only by a fallback attempt (weakly anchored): not used as rim points.
+    let mut weak = vec![false; n];
+    // The frame's table plane, else one fitted in the crop.
+    let table = ev.table.or_else(|| {
+        fit_table_plane(
+            &ev.observed_depth,
+            &ev.transparent,
+            &ev.intrinsics,
+            &params.ransac,
+            0.5,
+        )
+    });
+    let table_n = match params.rim_plane {
+        RimPlaneMode::TableParallel => table.map(|t| t.normal),
+        RimPlaneMode::Free => None,
+    };
+    let aff_of = |rs: &[usize]| -> Vec<Affordance> {
+        rs.iter().map(|&r| graph.regions[r].affordance).collect()
+    };
+
+    let mut steps = Vec::new();
+    let last = plan.len() - 1;
+    for (si, step) in plan.iter().enumerate() {
+        // The step's target pixels.
+        let mut target = vec![false; n];
+        match step.kind {
+            StepKind::OneStep => {
+                target.copy_from_slice(&object);
+            }
+            _ => {
+                for &r in &step.targets {
+                    for &p in &graph.regions[r].pixels {
+                        target[p] = true;
+                    }
+                }
+            }
+        }
+        if si == last {
+            // Whatever is still unsolved (unlabelled pixels, failed steps) goes last.
+            for p in 0..n {
+                if object[p] && !solved[p] {
+                    target[p] = true;
+                }
+            }
+        }
+        let mut note = None;
+        let mut obs: Vec<f32> = depth.clone();
+        for p in 0..n {
+            if target[p] || (object[p] && !solved[p]) {
+                obs[p] = 0.0;
+            }
+        }
+        // The rim plane: observations on the target's boundary away from the rim.
+        let (mut plane, mut rim_points, mut plane_obs) = (None, 0, 0);
+        if step.kind == StepKind::RimPlane && params.use_rim_plane {
+            let mut source = vec![false; n];
+            for &r in &step.sources {
+                for &p in &graph.regions[r].pixels {
+                    source[p] = true;
+                }
+            }
+            match rim_plane(ev, params, table_n, &target, &source, &depth, &weak) {
+                Ok((pl, count, median)) => {
+                    rim_points = count;
+                    let k = &ev.intrinsics;
+                    let ratio = params.max_plane_depth_ratio;
+                    let plane_z = |u: f64, v: f64| pl.intersect_pixel(k, u, v).map(|(z, _)| z);
+                    for p in 0..n {
+                        if !target[p] {
+                            continue;
+                        }
+                        // The target's boundary pairs that are not across the
+                        // discontinuous edge from the solved source ("the rest of the
+                        // neighbour's boundary", DESIGN.md step 3).
+                        let (y, x) = ((p / w) as f64, (p % w) as f64);
+                        let (mut sum, mut cnt) = (0.0, 0usize);
+                        for q in neighbours(p, w, h) {
+                            if target[q] {
+                                continue;
+                            }
+                            let (qy, qx) = ((q / w) as f64, (q % w) as f64);
+                            // Which side of the rim is this? Stepping out of the target
+                            // towards where the rim plane comes nearer the camera crosses
+                            // the near rim: the target's pixels there see deeper surfaces
+                            // (the inside), not the rim. Elsewhere (the far rim, the sides)
+                            // the target's surface meets the rim. When the plane is seen
+                            // face-on (no depth slope), fall back to the labels: a pair
+                            // with the solved source across an occlusion boundary.
+                            let slope = plane_z(qx, qy).zip(plane_z(x, y)).map(|(zq, zp)| zq - zp);
+                            let near_side = match slope {
+                                Some(dz) if dz.abs() > 1e-5 => dz < -params.near_rim_slope_m,
+                                _ => source[q] && (occl[p] || occl[q]),
+                            };
+                            if near_side
+                                || (slope.is_some_and(|dz| dz.abs() <= params.near_rim_slope_m)
+                                    && source[q]
+                                    && (occl[p] || occl[q]))
+                            {
+                                continue;
+                            }
+                            let z = if params.subpixel_rim {
+                                // The rim lies between p and q: meet the plane on the ray
+                                // through their midpoint, then follow p's tangent plane
+                                // back to p's ray.
+                                pl.intersect_pixel(k, (x + qx) / 2.0, (y + qy) / 2.0)
+                                    .and_then(|(_, xe)| {
+                                        depth_on_tangent(
+                                            k,
+                                            x,
+                                            y,
+                                            xe,
+                                            ev.normals.at(p / w, p % w),
+                                            params.min_view_cos,
+                                        )
+                                    })
+                            } else {
+                                pl.intersect_pixel(k, x, y).map(|(z, _)| z)
+                            };
+                            if let Some(z) = z.filter(|z| {
+                                z.is_finite() && *z > median / ratio && *z < median * ratio
+                            }) {
+                                sum += z;
+                                cnt += 1;
+                            }
+                        }
+                        if cnt > 0 {
+                            obs[p] = (sum / cnt as f64) as f32;
+                            plane_obs += 1;
+                        }
+                    }
+                    plane = Some(pl);
+                    if plane_obs == 0 {
+                        note = Some("rim plane gave no boundary observation".to_string());
+                    }
+                }
+                Err(why) => note = Some(format!("no rim plane ({why}); solved as fill")),
+            }
+        }
+        // Pixels left out of this step: pinned or hole pixels across an occlusion
+        // boundary from a target pixel (module doc).
+        let cut = if params.cut_occlusion_links {
+            occlusion_cut(&target, &occl, w, h)
+        } else {
+            vec![false; n]
+        };
+        // Attempts, best first: links across occlusion boundaries cut; then the same with
+        // the target's own raw sensor depth as a weak anchor (an object whose contact
+        // edge is hidden has nothing else); then every link kept, as a whole-image solve.
+        let mut attempts = Vec::new();
+        if params.cut_occlusion_links {
+            attempts.push(Attempt::Cut);
+            attempts.push(Attempt::CutWithRawDepth);
+        }
+        attempts.push(Attempt::AllLinks);
+        // Each attempt solves the target pixels still unsolved, with those solved by an
+        // earlier attempt pinned.
+        let mut remaining = target.clone();
+        let mut first_view: Option<(DepthMap, LabelMap)> = None;
+        let mut last_err = None;
+        let mut used = Vec::new();
+        for (ai, &attempt) in attempts.iter().enumerate() {
+            if !remaining.iter().any(|&r| r) {
+                break;
+            }
+            let final_try = ai + 1 == attempts.len();
+            let mut o = obs.clone();
+            for p in 0..n {
+                if target[p] && !remaining[p] {
+                    o[p] = depth[p];
+                }
+            }
+            let use_cut = attempt != Attempt::AllLinks;
+            if use_cut {
+                for q in 0..n {
+                    if cut[q] {
+                        o[q] = 0.0;
+                    }
+                }
+            }
+            if attempt == Attempt::CutWithRawDepth {
+                let raw = ev.raw_depth.as_slice();
+                let mut any = false;
+                for p in 0..n {
+                    if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
+                        continue;
+                    }
+                    // Glass stands on the table, in front of it: a reading at or behind
+                    // the table plane along the ray saw the background through the glass.
+                    let (y, x) = ((p / w) as f64, (p % w) as f64);
+                    let in_front = table
+                        .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
+                        .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
+                    if in_front {
+                        o[p] = raw[p];
+                        any = true;
+                    }
+                }
+                // The sensor almost never reads glass too near (DESIGN.md, "Details worth
+                // knowing"), but through the glass it may see a far wall that is in front
+                // of the (infinite) table plane: keep the readings within the object's
+                // plausible depth extent of the nearest ones.
+                let mut zs: Vec<f32> = (0..n)
+                    .filter(|&p| remaining[p] && o[p] > 0.0)
+                    .map(|p| o[p])
+                    .collect();
+                if !zs.is_empty() {
+                    zs.sort_by(f32::total_cmp);
+                    let near = zs[zs.len() / 10];
+                    for p in 0..n {
+                        if remaining[p] && o[p] > near + params.raw_extent_m as f32 {
+                            o[p] = 0.0;
+                        }
+                    }
+                }
+                if !any {
+                    continue;
+                }
+            }
+            // Unknowns: the remaining target, plus the crop's opaque pixels without depth
+            // (sensor holes, often right at contact edges), solved with it as a
+            // whole-image solve would, unless cut.
+            let transparent = ev.transparent.as_slice();
+            let candidate: Vec<bool> = (0..n)
+                .map(|p| {
+                    params.fill_surround_holes
+                        && !remaining[p]
+                        && transparent[p] == 0
+                        && o[p] <= 0.0
+                        && !(use_cut && cut[p])
+                })
+                .collect();
+            let unknown: Vec<bool> = (0..n).map(|p| remaining[p] || candidate[p]).collect();
+            let keep = anchored_unknowns(&unknown, &o, w, h);
+            let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
+            let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
+            let o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
+            let policy = if final_try {
+                PoorlyAnchoredPolicy::Report
+            } else {
+                PoorlyAnchoredPolicy::SetZero
+            };
+            match solve(ev, params, &o, &mask, policy) {
+                Ok(sol) => {
+                    let mut got = 0;
+                    for p in 0..n {
+                        let v = sol.as_slice()[p];
+                        if remaining[p] && v.is_finite() && v > 0.0 {
+                            depth[p] = v;
+                            solved[p] = true;
+                            weak[p] = ai > 0;
+                            remaining[p] = false;
+                            got += 1;
+                        }
+                    }
+                    if got > 0 && ai > 0 {
+                        used.push(attempt.note());
+                    }
+                }
+                Err(e) => last_err = Some(e.to_string()),
+            }
+            if first_view.is_none() {
+                first_view = Some((o, mask));
+            }
+        }
+        if !used.is_empty() {
+            note = Some(used.join("; "));
+        } else if remaining.iter().any(|&r| r)
+            && let Some(e) = last_err
+        {
+            note = Some(format!("solve failed: {e}"));
+        }
+        let (obs_map, solve_mask) = match first_view {
+            Some(v) => v,
+            None => (
+                DepthMap::try_new(size, obs).map_err(|e| bad(e.to_string()))?,
+                LabelMap::try_new(size, target.iter().map(|&t| u8::from(t)).collect())
+                    .map_err(|e| bad(e.to_string()))?,
+            ),
+        };
+        steps.push(TraceStep {
+            kind: step.kind,
+            targets: aff_of(&step.targets),
+            sources: aff_of(&step.sources),
+            solve_mask,
+            observation: obs_map,
+            depth: DepthMap::try_new(size, depth.clone()).map_err(|e| bad(e.to_string()))?,
+            plane,
+            rim_points,
+            plane_observations: plane_obs,
+            note,
+        });
+    }
+    let unsolved_px = (0..n).filter(|&p| object[p] && !solved[p]).count();
+    for p in 0..n {
+        if object[p] && !solved[p] {
+            depth[p] = 0.0;
+        }
+    }
+    if unsolved_px == object.iter().filter(|&&o| o).count() {
+        let why = steps
+            .iter()
+            .rev()
+            .find_map(|s| s.note.clone())
+            .unwrap_or_else(|| "no step solved any pixel".into());
+        return Err(bad(why));
+    }
+    Ok(ReconstructionTrace {
+        instance_id: ev.instance_id,
+        window: ev.window,
+        mask: ev.mask.clone(),
+        steps,
+        depth: DepthMap::try_new(size, depth).map_err(|e| bad(e.to_string()))?,
+        unsolved_px,
+    })
+}
+
+/// How a step's solve is set up (see the attempts in [`reconstruct_object`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Attempt {
+    Cut,
+    CutWithRawDepth,
+    AllLinks,
+}
+
+impl Attempt {
+    fn note(self) -> &'static str {
+        match self {
+            Attempt::Cut => "",
+            Attempt::CutWithRawDepth => {
+                "nothing anchors the region across continuous edges: its raw sensor depth was used as observation"
+            }
+            Attempt::AllLinks => {
+                "nothing anchors the region: links across occlusion boundaries kept"
+            }
+        }
+    }
+}
+
+/// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed
+/// unknown or a pinned neighbour. A component cut off from every observation would make
+/// the system singular (or drift to 0); its pixels wait for a later attempt.
+fn anchored_unknowns(unknown: &[bool], obs: &[f32], w: usize, h: usize) -> Vec<bool> {
+    let mut keep = vec![false; w * h];
+    let mut stack: Vec<usize> = (0..w * h)
+        .filter(|&p| {
+            unknown[p] && (obs[p] > 0.0 || neighbours(p, w, h).any(|q| !unknown[q] && obs[q] > 0.0))
+        })
+        .collect();
+    for &p in &stack {
+        keep[p] = true;
+    }
+    while let Some(p) = stack.pop() {
+        for q in neighbours(p, w, h) {
+            if unknown[q] && !keep[q] {
+                keep[q] = true;
+                stack.push(q);
+            }
+        }
+    }
+    keep
+}
+
+/// The non-target pixels that touch a target pixel across an occlusion boundary (either
+/// pixel labelled occlusion): they are left out of the step (module doc).
+fn occlusion_cut(target: &[bool], occl: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut cut = vec![false; w * h];
+    for p in 0..w * h {
+        if !target[p] {
+            continue;
+        }
+        for q in neighbours(p, w, h) {
+            if !target[q] && (occl[p] || occl[q]) {
+                cut[q] = true;
+            }
+        }
+    }
+    cut
+}
+
+/// One masked global optimisation on the crop.
+fn solve(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    obs: &DepthMap,
+    mask: &LabelMap,
+    policy: PoorlyAnchoredPolicy,
+) -> Result<DepthMap, DepthError> {
+    let input = CompletionInput {
+        intrinsics: &ev.intrinsics,
+        observed_depth: obs,
+        normals: &ev.normals,
+        boundary_weight: Some(&ev.boundary_weight),
+        solve_mask: Some(mask),
+    };
+    let completion = CompletionParams {
+        poorly_anchored: policy,
+        ..params.completion
+    };
+    complete_depth(&input, &completion).map(|(d, _)| d)
+}
+
+/// The rim plane of a discontinuous step, fitted to one rim point per 4-neighbour pair
+/// (solved source pixel, target pixel); returns the plane, the point count and the
+/// points' median depth.
+fn rim_plane(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    table_n: Option<[f64; 3]>,
+    target: &[bool],
+    source: &[bool],
+    depth: &[f32],
+    weak: &[bool],
+) -> Result<(Plane, usize, f64), String> {
+    let (w, h) = (ev.mask.width(), ev.mask.height());
+    let k = &ev.intrinsics;
+    let mut pts = Vec::new();
+    let mut zs = Vec::new();
+    // Well-anchored source pixels only, unless fewer than 3 rim points are left then.
+    let strong_pairs = (0..w * h)
+        .filter(|&s| source[s] && depth[s] > 0.0 && !weak[s])
+        .map(|s| neighbours(s, w, h).filter(|&t| target[t]).count())
+        .sum::<usize>();
+    let skip_weak = strong_pairs >= 3;
+    for s in 0..w * h {
+        if !source[s] || depth[s] <= 0.0 || (skip_weak && weak[s]) {
+            continue;
+        }
+        let (y, x) = ((s / w) as f64, (s % w) as f64);
+        let xs = k.unproject(x, y, depth[s] as f64);
+        for t in neighbours(s, w, h).filter(|&t| target[t]) {
+            // The rim point on the edge between s and t: s's tangent plane met by the ray
+            // through the midpoint (the pixel centre itself when that is ill-conditioned).
+            let (ty, tx) = ((t / w) as f64, (t % w) as f64);
+            let n_s = ev.normals.at(s / w, s % w);
+            let pt = params
+                .subpixel_rim
+                .then(|| {
+                    let (u, v) = ((x + tx) / 2.0, (y + ty) / 2.0);
+                    tangent_point(k, u, v, xs, n_s, params.min_view_cos)
+                })
+                .flatten()
+                .unwrap_or(xs);
+            pts.push(pt);
+            zs.push(pt[2]);
+        }
+    }
+    if pts.len() < 3 {
+        return Err(format!("{} rim point(s) with known depth", pts.len()));
+    }
+    zs.sort_by(f64::total_cmp);
+    let median = zs[zs.len() / 2];
+    let fitted = match table_n {
+        Some(nrm) => fit_plane_with_normal_ransac(&pts, nrm, &params.ransac)
+            .ok()
+            .filter(|res| res.num_inliers() * 2 >= pts.len())
+            .and_then(|res| res.model),
+        None => None,
+    };
+    let plane = match fitted {
+        Some(p) => p,
+        None => {
+            let p = fit_plane_ransac(&pts, &params.ransac)
+                .map_err(|e| e.to_string())?
+                .model
+                .ok_or("RANSAC found no rim plane")?;
+            // A container's rim is parallel to the table it stands on: a free fit far
+            // from that is a degenerate sample (e.g. only the near arc of the rim).
+            if let Some(t) = table_n.and_then(|n| Plane::try_new(n, 0.0).ok())
+                && p.angle_to(&t) > params.max_rim_tilt_rad
+            {
+                return Err(format!(
+                    "free rim plane tilted {:.0}° from the table",
+                    p.angle_to(&t).to_degrees()
+                ));
+            }
+            p
+        }
+    };
+    Ok((plane, pts.len(), median))
+}
+
+/// Whether the (unit-z) ray `r` sees a surface of normal `n` at an angle whose cosine is
+/// at least `min_cos`, i.e. not grazing.
+fn well_viewed(r: [f64; 3], n: [f64; 3], min_cos: f64) -> Option<f64> {
+    let rn = dot(r, n);
+    let (lr, ln) = (dot(r, r).sqrt(), dot(n, n).sqrt());
+    (ln > 0.5 && rn.abs() >= min_cos * lr * ln).then_some(rn)
+}
+
+/// The point where the ray through `(u, v)` meets the plane through `x0` with normal `n`
+/// (a pixel's tangent plane); `None` if the normal is invalid or the view grazing.
+fn tangent_point(
+    k: &Intrinsics,
+    u: f64,
+    v: f64,
+    x0: [f64; 3],
+    n: [f32; 3],
+    min_cos: f64,
+) -> Option<[f64; 3]> {
+    let n = n.map(|c| c as f64);
+    let r = k.ray(u, v);
+    let rn = well_viewed(r, n, min_cos)?;
+    let t = dot(x0, n) / rn;
+    (t.is_finite() && t > 0.0).then(|| r.map(|c| c * t))
+}
+
+/// Depth of pixel `(x, y)` on the plane through `x0` with normal `n` (its tangent plane).
+fn depth_on_tangent(
+    k: &Intrinsics,
+    x: f64,
+    y: f64,
+    x0: [f64; 3],
+    n: [f32; 3],
+    min_cos: f64,
+) -> Option<f64> {
+    tangent_point(k, x, y, x0, n, min_cos).map(|p| p[2])
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// A reconstructed frame.
+#[derive(Debug, Clone)]
+pub struct SceneReconstruction {
+    /// The frame's depth: raw depth on opaque pixels (invalid → 0), reconstructed depth on
+    /// every instance; never NaN.
+    pub depth: DepthMap,
+    /// One trace per object reconstructed by the multi-step method.
+    pub traces: Vec<ReconstructionTrace>,
+    /// Objects that fell back to the one-step whole-frame solve, with the reason.
+    pub fallbacks: Vec<(u8, String)>,
+}
+
+/// Reconstructs every instance of a frame (module doc), in instance-id order.
+pub fn reconstruct_scene(
+    scene: &SceneEvidence<'_>,
+    params: &MultistepParams,
+) -> Result<SceneReconstruction, DepthError> {
+    scene.validate()?;
+    let mut out = scene.opaque_depth();
+    let mut traces = Vec::new();
+    let mut fallbacks = Vec::new();
+    for id in scene.instance_ids() {
+        let attempt = (|| {
+            let window = CropWindow::around_label(scene.instances, id, 0).ok_or_else(|| {
+                DepthError::Object {
+                    instance_id: id,
+                    reason: "the instance mask is empty".into(),
+                }
+            })?;
+            let side = window.size.width.max(window.size.height) as f64;
+            let margin = ((params.margin_frac * side).ceil() as usize).max(params.margin_min_px);
+            let ev = ObjectEvidence::from_scene(scene, id, margin)?;
+            match reconstruct_object(&ev, params) {
+                Err(DepthError::NoObservations { .. }) => {
+                    // Nothing reliable around the box: try the whole frame as the crop.
+                    let full = CropWindow::full(scene.intrinsics.size());
+                    reconstruct_object(&ObjectEvidence::with_window(scene, id, full), params)
+                }
+                other => other,
+            }
+        })();
+        match attempt {
+            Ok(t) => {
+                t.paste_into(&mut out);
+                traces.push(t);
+            }
+            Err(e) => fallbacks.push((id, e.to_string())),
+        }
+    }
+    if !fallbacks.is_empty() {
+        let derived;
+        let weighted = match scene.boundary_weight {
+            Some(_) => *scene,
+            None => {
+                derived = boundary_weight_from_labels(scene.boundary);
+                SceneEvidence {
+                    boundary_weight: Some(&derived),
+                    ..*scene
+                }
+            }
+        };
+        let one = crate::baselines::cleargrasp_style(&(&weighted).into(), &params.completion)?;
+        let inst = scene.instances.as_slice();
+        for (id, why) in &fallbacks {
+            tracing::warn!(instance = id, reason = %why, "multi-step failed; one-step fallback");
+            for (p, &k) in inst.iter().enumerate() {
+                if k == *id {
+                    out.as_mut_slice()[p] = one.as_slice()[p];
+                }
+            }
+        }
+    }
+    Ok(SceneReconstruction {
+        depth: out.sanitized(),
+        traces,
+        fallbacks,
+    })
+}

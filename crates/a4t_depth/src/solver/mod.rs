@@ -1,0 +1,452 @@
+//! The global optimisation of depth2depth (Zhang & Funkhouser, "Deep Depth Completion of a
+//! Single RGB-D Image", CVPR 2018), as ClearGrasp (Sajjan et al., ICRA 2020) uses it.
+//!
+//! # The energy (DESIGN.md, "Global optimisation"; every residual weighted, then squared)
+//!
+//! With `P_p = D_p · r_p` the 3D point of pixel p = (row y, column x) on its camera ray
+//! `r_p = ((x − cx)/fx, (y − cy)/fy, 1)` (OpenCV frame, pixel centres at integer indices):
+//!
+//! - E_D, every observed pixel: `w_D · (D_p − d_p)`;
+//! - E_S, every pixel p and every in-image 4-neighbour q: `w_S · (D_q − D_p)` (each
+//!   unordered pair counted twice), observed or not;
+//! - E_N, every pixel p whose normal faces the camera (`n_z < −1e-6` here, `n_z > 1e-6` in
+//!   ClearGrasp's convention) and whose boundary weight `B_p ≠ 0`, every in-image
+//!   4-neighbour q: `tangent_weight · fx · B_p · (P_q − P_p)·n_p`. Only p's normal and B_p
+//!   enter; q's normal is not checked.
+//!
+//! `AᵀA D = Aᵀb` is solved once (linearised at 0, no depth bounds). In ClearGrasp's frame
+//! (y up, z towards the camera, rows counted from the bottom: principal point
+//! `(cx, H−1−cy)`) both the ray's and the normal's y and z flip, so `P·n` and therefore the
+//! whole system are the same: [`dropin`] converts depth2depth's flags and files.
+//!
+//! # Entry points
+//!
+//! [`complete_depth`] with a [`CompletionInput`] and [`CompletionParams`]
+//! (`Default` = ClearGrasp's flags). Three modes:
+//! - whole image, [`SolveStrategy::FullImage`]: one sparse Cholesky (faer, AMD ordering,
+//!   f64) of all pixels, as depth2depth;
+//! - whole image, [`SolveStrategy::Decomposed`] (default): the same solution, faster (the
+//!   pixels without observation plus a ring are factored, the observed rest is solved by
+//!   CG, alternated to convergence);
+//! - masked (`solve_mask = Some`): only the masked pixels are unknowns. Every pixel outside
+//!   the mask with an observation is hard-pinned at its observed depth (the limit
+//!   `w_D → ∞` there, which is the documented approximation to a whole-image solve: in a
+//!   whole-image solve the observed pixels move slightly, by the tangent and smoothness
+//!   terms). Terms between a masked pixel and an outside pixel use the outside pixel's
+//!   observed depth; terms touching an outside pixel without observation are dropped.
+//!   Masked pixels with an observation keep their data term (zero their depth to drop it).
+//!   Outside pixels are returned as observed (0 where no observation).
+//!
+//! # Input assumptions and fallbacks
+//!
+//! - Depth that is 0, negative or non-finite is "no observation" (counted in
+//!   [`CompletionInfo::ignored_depth_pixels`] when not 0).
+//! - Normals are used as given (not renormalised, as depth2depth). Zero-length and
+//!   non-finite normals are invalid: such pixels emit no tangent terms of their own.
+//! - Boundary weights must be finite and ≥ 0 ([`DepthError::InvalidPixel`] otherwise).
+//! - Mismatched sizes, invalid intrinsics and weights, and an image without any observation
+//!   are errors; an empty mask returns the observed depth unchanged (no unknowns).
+//! - Negative solved depths (possible far from observations) are returned as 0 and counted.
+//!   The output never contains NaN ([`DepthError::NonFinite`] otherwise).
+//! - Regions no observation anchors are reported in [`CompletionInfo::anchoring`] and
+//!   handled by [`CompletionParams::poorly_anchored`].
+
+mod anchoring;
+pub mod dropin;
+mod params;
+mod problem;
+mod system;
+
+pub use anchoring::{AnchoringReport, PoorlyAnchoredRegion};
+pub use params::{CompletionParams, PoorlyAnchoredPolicy, SolveStrategy};
+
+use crate::DepthError;
+use a4t_core::{DepthMap, Image, Intrinsics, LabelMap, NormalMap};
+use faer::Par;
+use problem::Problem;
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+pub use system::SymbolicCache;
+use system::{Factor, Roles, Stencil};
+
+/// The inputs of one completion. All images must have the observed depth's size.
+#[derive(Debug, Clone, Copy)]
+pub struct CompletionInput<'a> {
+    /// Camera intrinsics, OpenCV meaning (principal point from the top-left pixel centre).
+    pub intrinsics: &'a Intrinsics,
+    /// Observed depth in metres; 0 (or non-finite) = no observation.
+    pub observed_depth: &'a DepthMap,
+    /// a4t convention: OpenCV frame, pointing towards the camera; (0,0,0) = invalid.
+    pub normals: &'a NormalMap,
+    /// B_p, depth2depth's occlusion weight / 1000 (ClearGrasp: (1 − P_occlusion)³);
+    /// `None` = 1 everywhere.
+    pub boundary_weight: Option<&'a Image<f32, 1>>,
+    /// Nonzero = pixel whose depth is unknown and solved; `None` = whole image.
+    pub solve_mask: Option<&'a LabelMap>,
+}
+
+/// Wall-clock time of each phase, seconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompletionTimings {
+    /// Validation and per-pixel precomputation.
+    pub setup_s: f64,
+    /// Building the normal equations.
+    pub assembly_s: f64,
+    /// Fill-reducing ordering and symbolic factorisation (summed over independent blocks,
+    /// which run in parallel).
+    pub symbolic_s: f64,
+    /// Numeric Cholesky factorisation (summed over blocks, as above).
+    pub numeric_s: f64,
+    /// Triangular solves (all sweeps).
+    pub solve_s: f64,
+    /// Conjugate gradients on the observed block (all sweeps).
+    pub cg_s: f64,
+    /// Anchoring analysis.
+    pub anchoring_s: f64,
+    /// Everything.
+    pub total_s: f64,
+}
+
+/// What a completion did, for diagnostics and benchmarks.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CompletionInfo {
+    /// Pixels whose depth was solved (all pixels in whole-image modes).
+    pub unknowns: usize,
+    /// Unknowns that went through the sparse Cholesky factorisation.
+    pub factored_unknowns: usize,
+    /// Stored entries of the factored matrix's upper triangle.
+    pub nonzeros: usize,
+    /// Stored values of its Cholesky factor (fill-in included).
+    pub factor_nonzeros: usize,
+    /// Pixels with an observation.
+    pub observed_pixels: usize,
+    /// Depth inputs that were negative or non-finite and were treated as "no observation".
+    pub ignored_depth_pixels: usize,
+    /// Normal inputs with a non-finite component, treated as invalid.
+    pub non_finite_normals: usize,
+    /// Pixels that emit tangent terms (normal facing the camera and B ≠ 0).
+    pub tangent_pixels: usize,
+    /// Schwarz sweeps (decomposed strategy: CG solves of the observed block).
+    pub sweeps: usize,
+    /// Largest change, in the last sweep, of a depth that feeds the factored block (m).
+    pub last_sweep_change_m: f64,
+    /// Conjugate-gradient iterations, all sweeps together.
+    pub cg_iterations: usize,
+    /// Solved depths below 0 returned as 0.
+    pub clamped_negative: usize,
+    /// Regions not anchored by any observation.
+    pub anchoring: AnchoringReport,
+    /// Time per phase.
+    pub timings: CompletionTimings,
+}
+
+/// Completes `input.observed_depth` by minimising the depth2depth energy (module docs).
+/// Returns the depth in metres (never NaN; ≥ 0) and what the solve did.
+pub fn complete_depth(
+    input: &CompletionInput<'_>,
+    params: &CompletionParams,
+) -> Result<(DepthMap, CompletionInfo), DepthError> {
+    let (depth, info) = complete_depth_f64(input, params)?;
+    let size = input.observed_depth.size();
+    let out = DepthMap::try_new(size, depth.iter().map(|d| *d as f32).collect()).map_err(|e| {
+        DepthError::Factorization {
+            reason: e.to_string(),
+        }
+    })?;
+    Ok((out, info))
+}
+
+/// [`complete_depth`] with the depth kept in f64 (row-major), e.g. to quantise exactly.
+pub fn complete_depth_f64(
+    input: &CompletionInput<'_>,
+    params: &CompletionParams,
+) -> Result<(Vec<f64>, CompletionInfo), DepthError> {
+    complete_depth_cached(input, params, None)
+}
+
+/// [`complete_depth_f64`] reusing (and filling) `cache`: repeated solves with the same
+/// unknown pixels (same holes, mask and size) skip the ordering and symbolic analysis.
+/// The result is identical to an uncached solve.
+pub fn complete_depth_cached(
+    input: &CompletionInput<'_>,
+    params: &CompletionParams,
+    cache: Option<&SymbolicCache>,
+) -> Result<(Vec<f64>, CompletionInfo), DepthError> {
+    let t_start = Instant::now();
+    let problem = Problem::new(input, params)?;
+    let (w, h) = (problem.size.width, problem.size.height);
+    let n = w * h;
+    let par = faer::get_global_parallelism();
+    let mut info = CompletionInfo {
+        observed_pixels: problem.observed,
+        ignored_depth_pixels: problem.ignored_depth,
+        non_finite_normals: problem.non_finite_normals,
+        tangent_pixels: problem.tangent_pixels,
+        ..Default::default()
+    };
+    info.timings.setup_s = t_start.elapsed().as_secs_f64();
+    let no_obs = |unknowns| DepthError::NoObservations {
+        width: w,
+        height: h,
+        unknowns,
+    };
+
+    // x holds the current depth of every pixel; fixed pixels keep their observation.
+    let mut x = problem.obs.clone();
+    let anchoring_roles = match input.solve_mask {
+        Some(mask) => {
+            let m = mask.as_slice();
+            let roles = Roles::new(n, |p| m[p] != 0, |p| problem.obs[p] > 0.0);
+            info.unknowns = roles.pixels.len();
+            if roles.pixels.is_empty() {
+                info.timings.total_s = t_start.elapsed().as_secs_f64();
+                return Ok((x, info));
+            }
+            let t = Instant::now();
+            let stencil = Stencil::assemble(&problem, &roles);
+            info.timings.assembly_s = t.elapsed().as_secs_f64();
+            let any_obs = roles.pixels.iter().any(|p| problem.obs[*p as usize] > 0.0);
+            if !any_obs && stencil.couplings.is_empty() {
+                return Err(no_obs(roles.pixels.len()));
+            }
+            direct_solve(&stencil, &mut x, par, cache, &mut info)?;
+            roles
+        }
+        None => {
+            info.unknowns = n;
+            if problem.observed == 0 {
+                return Err(no_obs(n));
+            }
+            match params.strategy {
+                SolveStrategy::FullImage => full_solve(&problem, &mut x, par, cache, &mut info)?,
+                SolveStrategy::Decomposed {
+                    ring_px,
+                    max_sweeps,
+                    tolerance_m,
+                } => decomposed_solve(
+                    &problem,
+                    (ring_px, max_sweeps, tolerance_m),
+                    &mut x,
+                    par,
+                    cache,
+                    &mut info,
+                )?,
+            }
+            Roles::new(n, |_| true, |_| false)
+        }
+    };
+
+    let t = Instant::now();
+    let anchored = anchoring::analyse(&problem, &anchoring_roles, params.anchor_min_weight_sq);
+    info.anchoring = anchoring::report(&problem, &anchored, &x, info.unknowns);
+    info.timings.anchoring_s = t.elapsed().as_secs_f64();
+    if let Some(r) = info.anchoring.regions.first() {
+        let a = &info.anchoring;
+        tracing::warn!(
+            regions = a.regions.len(),
+            pixels = a.poorly_anchored_pixels,
+            largest = r.pixels,
+            "depth completion: regions not anchored by any observation (their depth drifts towards 0)"
+        );
+        match params.poorly_anchored {
+            PoorlyAnchoredPolicy::Report => {}
+            PoorlyAnchoredPolicy::SetZero => {
+                for (p, a) in anchored.iter().enumerate() {
+                    if !a {
+                        x[p] = 0.0;
+                    }
+                }
+            }
+            PoorlyAnchoredPolicy::Fail => {
+                return Err(DepthError::PoorlyAnchored {
+                    regions: a.regions.len(),
+                    pixels: a.poorly_anchored_pixels,
+                    largest_pixels: r.pixels,
+                    y: r.seed_yx[0],
+                    x: r.seed_yx[1],
+                });
+            }
+        }
+    }
+
+    for (p, v) in x.iter_mut().enumerate() {
+        if !v.is_finite() {
+            return Err(DepthError::NonFinite { y: p / w, x: p % w });
+        }
+        if *v < 0.0 {
+            *v = 0.0;
+            info.clamped_negative += 1;
+        }
+    }
+    info.timings.total_s = t_start.elapsed().as_secs_f64();
+    Ok((x, info))
+}
+
+/// Factors `stencil` and writes its solution (fixed pixels at `x`) into `x`.
+fn direct_solve(
+    stencil: &Stencil,
+    x: &mut [f64],
+    par: Par,
+    cache: Option<&SymbolicCache>,
+    info: &mut CompletionInfo,
+) -> Result<Factor, DepthError> {
+    let factor = Factor::new(stencil, par, cache)?;
+    info.factored_unknowns += stencil.len();
+    info.nonzeros += stencil.nonzeros();
+    info.factor_nonzeros += factor.factor_nonzeros();
+    info.timings.symbolic_s += factor.symbolic_s;
+    info.timings.numeric_s += factor.numeric_s;
+    let t = Instant::now();
+    let mut b = stencil.rhs(x);
+    factor.solve_in_place(&mut b, par);
+    for (j, &p) in stencil.pixels.iter().enumerate() {
+        x[p as usize] = b[j];
+    }
+    info.timings.solve_s += t.elapsed().as_secs_f64();
+    Ok(factor)
+}
+
+/// depth2depth's solve: every pixel an unknown, one factorisation.
+fn full_solve(
+    problem: &Problem,
+    x: &mut [f64],
+    par: Par,
+    cache: Option<&SymbolicCache>,
+    info: &mut CompletionInfo,
+) -> Result<(), DepthError> {
+    let n = problem.size.area();
+    let roles = Roles::new(n, |_| true, |_| false);
+    let t = Instant::now();
+    let stencil = Stencil::assemble(problem, &roles);
+    info.timings.assembly_s += t.elapsed().as_secs_f64();
+    direct_solve(&stencil, x, par, cache, info)?;
+    Ok(())
+}
+
+/// Alternating Schwarz between two overlapping blocks: U = pixels without observation
+/// dilated by `ring_px`, solved by the sparse Cholesky factor, and O = every observed pixel
+/// (the ring is in both), solved by CG (well conditioned: each has the data weight). Each
+/// block is solved exactly given the other's values outside it, so the sweeps converge to
+/// the whole-image solution (Schwarz 1870; Lions 1988); the overlap makes the contraction
+/// per sweep about the data-weight damping across the ring, twice (measured: a 4 px ring
+/// leaves ~0.3 per sweep at the ring's edge without overlap).
+fn decomposed_solve(
+    problem: &Problem,
+    (ring_px, max_sweeps, tolerance_m): (usize, usize, f64),
+    x: &mut [f64],
+    par: Par,
+    cache: Option<&SymbolicCache>,
+    info: &mut CompletionInfo,
+) -> Result<(), DepthError> {
+    let (w, h) = (problem.size.width, problem.size.height);
+    let n = w * h;
+    let in_u = dilate(&problem.obs, w, h, ring_px);
+    let u_count = in_u.iter().filter(|b| **b).count();
+    if u_count == n {
+        return full_solve(problem, x, par, cache, info);
+    }
+    let t = Instant::now();
+    // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
+    // so each sweep contracts the error by the decay across the whole ring twice.
+    let roles_o = Roles::new(n, |p| problem.obs[p] > 0.0, |_| true);
+    let stencil_o = Stencil::assemble(problem, &roles_o);
+    // U splits into independent blocks (one per connected group of holes with its ring):
+    // factored and solved in parallel, each with its own (smaller) AMD ordering.
+    let blocks: Vec<(Stencil, Factor)> = if u_count > 0 {
+        let roles_u = Roles::new(n, |p| in_u[p], |_| true);
+        let s = Stencil::assemble(problem, &roles_u);
+        let parts = s.split_components();
+        drop(s);
+        info.timings.assembly_s += t.elapsed().as_secs_f64();
+        let factored: Result<Vec<(Stencil, Factor)>, DepthError> = {
+            use rayon::prelude::*;
+            parts
+                .into_par_iter()
+                .map(|s| Factor::new(&s, par, cache).map(|f| (s, f)))
+                .collect()
+        };
+        let blocks = factored?;
+        for (s, f) in &blocks {
+            info.factored_unknowns += s.len();
+            info.nonzeros += s.nonzeros();
+            info.factor_nonzeros += f.factor_nonzeros();
+            info.timings.symbolic_s += f.symbolic_s;
+            info.timings.numeric_s += f.numeric_s;
+        }
+        solve_blocks(&blocks, x, par, info);
+        blocks
+    } else {
+        info.timings.assembly_s += t.elapsed().as_secs_f64();
+        Vec::new()
+    };
+    let mut xo: Vec<f64> = stencil_o.pixels.iter().map(|p| x[*p as usize]).collect();
+    for _ in 0..max_sweeps.max(1) {
+        let t = Instant::now();
+        let b = stencil_o.rhs(x);
+        // A residual r on this block (every pixel observed) means an error of ≈ r / w_D²,
+        // spread over a few pixels: aim 10× below the tolerance.
+        let residual_tol = 0.1 * tolerance_m * problem.data_w2;
+        info.cg_iterations += stencil_o.cg(&b, &mut xo, residual_tol, 5000);
+        // Only O's values outside U feed the U solve: if they did not move, U is converged.
+        let mut change_outside_u = 0.0f64;
+        for (j, &p) in stencil_o.pixels.iter().enumerate() {
+            let p = p as usize;
+            if !in_u[p] {
+                change_outside_u = change_outside_u.max((x[p] - xo[j]).abs());
+            }
+            x[p] = xo[j];
+        }
+        info.timings.cg_s += t.elapsed().as_secs_f64();
+        info.sweeps += 1;
+        info.last_sweep_change_m = change_outside_u;
+        if blocks.is_empty() {
+            break; // O alone: solved exactly by CG in one go.
+        }
+        if change_outside_u < tolerance_m {
+            break;
+        }
+        solve_blocks(&blocks, x, par, info);
+    }
+    Ok(())
+}
+
+/// Solves every factored block with the current values of its fixed neighbours, in
+/// parallel, and writes the results into `x`.
+fn solve_blocks(blocks: &[(Stencil, Factor)], x: &mut [f64], par: Par, info: &mut CompletionInfo) {
+    use rayon::prelude::*;
+    let t = Instant::now();
+    let xr: &[f64] = x;
+    let sols: Vec<Vec<f64>> = blocks
+        .par_iter()
+        .map(|(s, f)| {
+            let mut b = s.rhs(xr);
+            f.solve_in_place(&mut b, par);
+            b
+        })
+        .collect();
+    for ((s, _), b) in blocks.iter().zip(sols) {
+        for (j, &p) in s.pixels.iter().enumerate() {
+            x[p as usize] = b[j];
+        }
+    }
+    info.timings.solve_s += t.elapsed().as_secs_f64();
+}
+
+/// Pixels without observation, dilated by `ring` steps of 4-neighbour distance.
+fn dilate(obs: &[f64], w: usize, h: usize, ring: usize) -> Vec<bool> {
+    let mut inside: Vec<bool> = obs.iter().map(|d| *d <= 0.0).collect();
+    let mut frontier: Vec<usize> = (0..w * h).filter(|p| inside[*p]).collect();
+    for _ in 0..ring {
+        let mut next = Vec::new();
+        for &p in &frontier {
+            anchoring::for_neighbours(p, w, h, |q| {
+                if !inside[q] {
+                    inside[q] = true;
+                    next.push(q);
+                }
+            });
+        }
+        frontier = next;
+    }
+    inside
+}

@@ -1,0 +1,197 @@
+//! The energy's per-pixel data and the normal-equation coefficients of one 4-neighbour pair.
+//!
+//! Source of every formula: DESIGN.md, "Global optimisation", which transcribes what
+//! depth2depth (Zhang & Funkhouser, "Deep Depth Completion of a Single RGB-D Image",
+//! CVPR 2018; program `depth2depth` in their repository, as called by ClearGrasp, Sajjan
+//! et al., ICRA 2020) computes.
+
+use super::{CompletionInput, CompletionParams};
+use crate::DepthError;
+use a4t_core::ImageSize;
+
+/// Per-pixel inputs in the form the assembly needs, all f64.
+pub(crate) struct Problem {
+    /// Image size.
+    pub size: ImageSize,
+    /// Observed depth in metres; 0 = no observation (non-finite and negative inputs too).
+    pub obs: Vec<f64>,
+    /// Normal per pixel (OpenCV frame), only meaningful where `tangent[p] != 0`.
+    pub normal: Vec<[f64; 3]>,
+    /// `tangent_weight · fx · B_p` where the pixel emits tangent terms, else 0.
+    pub tangent: Vec<f64>,
+    /// `w_D²`.
+    pub data_w2: f64,
+    /// `2·w_S²` (each unordered pair is counted once from each side).
+    pub smooth_w2x2: f64,
+    /// Intrinsics (OpenCV meaning).
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    /// Pixels with an observation.
+    pub observed: usize,
+    /// Depth inputs that were non-finite or negative and were ignored.
+    pub ignored_depth: usize,
+    /// Normal inputs with a non-finite component, treated as invalid.
+    pub non_finite_normals: usize,
+    /// Pixels that emit tangent terms (normal facing the camera and B ≠ 0).
+    pub tangent_pixels: usize,
+}
+
+impl Problem {
+    /// Validates `input` and converts it.
+    pub fn new(input: &CompletionInput<'_>, params: &CompletionParams) -> Result<Self, DepthError> {
+        params.validate()?;
+        let size = input.observed_depth.size();
+        let k = input.intrinsics;
+        k.validate().map_err(|e| DepthError::InvalidIntrinsics {
+            reason: e.to_string(),
+        })?;
+        let mismatch = |what, w: usize, h: usize| {
+            if (w, h) != (size.width, size.height) {
+                Err(DepthError::SizeMismatch {
+                    what,
+                    expected_width: size.width,
+                    expected_height: size.height,
+                    actual_width: w,
+                    actual_height: h,
+                })
+            } else {
+                Ok(())
+            }
+        };
+        mismatch("intrinsics", k.width, k.height)?;
+        mismatch("normals", input.normals.width(), input.normals.height())?;
+        if let Some(b) = input.boundary_weight {
+            mismatch("boundary_weight", b.width(), b.height())?;
+        }
+        if let Some(m) = input.solve_mask {
+            mismatch("solve_mask", m.width(), m.height())?;
+        }
+
+        let n = size.area();
+        let mut obs = Vec::with_capacity(n);
+        let mut ignored_depth = 0;
+        for &d in input.observed_depth.as_slice() {
+            if d.is_finite() && d > 0.0 {
+                obs.push(d as f64);
+            } else {
+                if d != 0.0 {
+                    ignored_depth += 1;
+                }
+                obs.push(0.0);
+            }
+        }
+        let observed = obs.iter().filter(|d| **d > 0.0).count();
+
+        let mut normal = Vec::with_capacity(n);
+        let mut tangent = Vec::with_capacity(n);
+        let mut non_finite_normals = 0;
+        let t_fx = params.tangent_weight * k.fx;
+        let normals = input.normals.as_slice();
+        let weights = input.boundary_weight.map(|b| b.as_slice());
+        for p in 0..n {
+            let nv = [normals[3 * p], normals[3 * p + 1], normals[3 * p + 2]];
+            let b = match weights {
+                Some(w) => {
+                    let b = w[p];
+                    if !(b.is_finite() && b >= 0.0) {
+                        return Err(DepthError::InvalidPixel {
+                            what: "boundary_weight",
+                            y: p / size.width,
+                            x: p % size.width,
+                            value: b,
+                        });
+                    }
+                    b as f64
+                }
+                None => 1.0,
+            };
+            let finite = nv.iter().all(|v| v.is_finite());
+            if !finite {
+                non_finite_normals += 1;
+            }
+            let nf = [nv[0] as f64, nv[1] as f64, nv[2] as f64];
+            // Facing the camera: n_z > 1e-6 in ClearGrasp's convention (z towards the
+            // camera), i.e. n_z < −1e-6 in the OpenCV frame. Zero-length (invalid) normals
+            // fail this test and emit no terms, as in depth2depth.
+            let facing = finite && -nf[2] > 1e-6;
+            let c = if facing && b != 0.0 { t_fx * b } else { 0.0 };
+            normal.push(if finite { nf } else { [0.0; 3] });
+            tangent.push(c);
+        }
+        let tangent_pixels = tangent.iter().filter(|c| **c != 0.0).count();
+        Ok(Self {
+            size,
+            obs,
+            normal,
+            tangent,
+            data_w2: params.data_weight * params.data_weight,
+            smooth_w2x2: 2.0 * params.smoothness_weight * params.smoothness_weight,
+            fx: k.fx,
+            fy: k.fy,
+            cx: k.cx,
+            cy: k.cy,
+            observed,
+            ignored_depth,
+            non_finite_normals,
+            tangent_pixels,
+        })
+    }
+
+    /// The camera ray with unit z through pixel `(y, x)` (OpenCV frame, pixel centres at
+    /// integer indices, no +0.5, as depth2depth).
+    #[inline]
+    pub fn ray(&self, y: usize, x: usize) -> [f64; 3] {
+        [
+            (x as f64 - self.cx) / self.fx,
+            (y as f64 - self.cy) / self.fy,
+            1.0,
+        ]
+    }
+
+    /// Normal-equation contributions `(h_pp, h_qq, h_pq)` of every residual that involves
+    /// the 4-neighbours `p` and `q` (with rays `rp`, `rq`):
+    /// - E_S from p and from q: `w_S (D_q − D_p)` twice → `2w_S²·[1, 1, −1]`;
+    /// - E_N from p's normal: `c_p (D_q r_q − D_p r_p)·n_p` (only p's normal and B_p);
+    /// - E_N from q's normal: `c_q (D_p r_p − D_q r_q)·n_q`.
+    ///
+    /// A residual `α D_p + β D_q` contributes `α²`, `β²`, `αβ`.
+    #[inline]
+    pub fn pair(&self, p: usize, q: usize, rp: [f64; 3], rq: [f64; 3]) -> [f64; 3] {
+        let s = self.smooth_w2x2;
+        let (mut hpp, mut hqq, mut hpq) = (s, s, -s);
+        let cp = self.tangent[p];
+        if cp != 0.0 {
+            let n = self.normal[p];
+            let alpha = -cp * dot(rp, n);
+            let beta = cp * dot(rq, n);
+            hpp += alpha * alpha;
+            hqq += beta * beta;
+            hpq += alpha * beta;
+        }
+        let cq = self.tangent[q];
+        if cq != 0.0 {
+            let n = self.normal[q];
+            let alpha = cq * dot(rp, n);
+            let beta = -cq * dot(rq, n);
+            hpp += alpha * alpha;
+            hqq += beta * beta;
+            hpq += alpha * beta;
+        }
+        [hpp, hqq, hpq]
+    }
+
+    /// Whether the link p–q anchors scale: a tangent row across it with weight² at least
+    /// `min_w2` (see `CompletionParams::anchor_min_weight_sq`).
+    #[inline]
+    pub fn strong_link(&self, p: usize, q: usize, min_w2: f64) -> bool {
+        let (a, b) = (self.tangent[p], self.tangent[q]);
+        (a != 0.0 && a * a >= min_w2) || (b != 0.0 && b * b >= min_w2)
+    }
+}
+
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}

@@ -1,0 +1,519 @@
+//! Assembly of the normal equations `AᵀA x = Aᵀb` over a subset of pixels (the others fixed
+//! at given values or absent), their sparse Cholesky factorisation (faer, AMD ordering) and
+//! a Jacobi-preconditioned conjugate-gradient solve for well-conditioned blocks.
+
+use super::problem::Problem;
+use crate::DepthError;
+use faer::dyn_stack::{MemBuffer, MemStack};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, Par, Side};
+
+/// Role marker: the pixel's depth is fixed at the value given to the assembly.
+pub(crate) const FIXED: u32 = u32::MAX - 1;
+/// Role marker: the pixel takes no part (no value; terms touching it are dropped).
+pub(crate) const ABSENT: u32 = u32::MAX;
+/// No neighbour.
+const NONE: u32 = u32::MAX;
+
+/// For each pixel, its unknown index, or [`FIXED`] / [`ABSENT`].
+pub(crate) struct Roles {
+    /// Per pixel.
+    pub index: Vec<u32>,
+    /// Unknown index → pixel.
+    pub pixels: Vec<u32>,
+}
+
+impl Roles {
+    /// Unknowns = pixels where `unknown(p)`; the rest fixed where `fixed(p)`, else absent.
+    pub fn new(n: usize, unknown: impl Fn(usize) -> bool, fixed: impl Fn(usize) -> bool) -> Self {
+        let mut index = vec![ABSENT; n];
+        let mut pixels = Vec::new();
+        for (p, slot) in index.iter_mut().enumerate() {
+            if unknown(p) {
+                *slot = pixels.len() as u32;
+                pixels.push(p as u32);
+            } else if fixed(p) {
+                *slot = FIXED;
+            }
+        }
+        Self { index, pixels }
+    }
+}
+
+/// The normal equations of the unknowns as a 5-point stencil (upper part: up and left links).
+pub(crate) struct Stencil {
+    /// Image width (to name pixels in errors).
+    pub width: usize,
+    /// Unknown → pixel.
+    pub pixels: Vec<u32>,
+    /// Diagonal.
+    pub diag: Vec<f64>,
+    /// Unknown index of the up neighbour, or NONE.
+    pub up: Vec<u32>,
+    /// Coefficient of the up link.
+    pub up_val: Vec<f64>,
+    /// Unknown index of the left neighbour, or NONE.
+    pub left: Vec<u32>,
+    /// Coefficient of the left link.
+    pub left_val: Vec<f64>,
+    /// Right-hand side from the data term.
+    pub rhs_base: Vec<f64>,
+    /// `(unknown, fixed pixel, h)`: the right-hand side gets `−h · value[pixel]`.
+    pub couplings: Vec<(u32, u32, f64)>,
+}
+
+impl Stencil {
+    /// Assembles the unknowns of `roles`.
+    pub fn assemble(problem: &Problem, roles: &Roles) -> Self {
+        let m = roles.pixels.len();
+        let (w, h) = (problem.size.width, problem.size.height);
+        let mut s = Self {
+            width: w,
+            pixels: roles.pixels.clone(),
+            diag: vec![0.0; m],
+            up: vec![NONE; m],
+            up_val: vec![0.0; m],
+            left: vec![NONE; m],
+            left_val: vec![0.0; m],
+            rhs_base: vec![0.0; m],
+            couplings: Vec::new(),
+        };
+        let role = &roles.index;
+        for y in 0..h {
+            for x in 0..w {
+                let p = y * w + x;
+                let rp_role = role[p];
+                if rp_role == ABSENT {
+                    continue;
+                }
+                // E_D: w_D (D_p − d_p) on every observed unknown.
+                if rp_role < FIXED && problem.obs[p] > 0.0 {
+                    let j = rp_role as usize;
+                    s.diag[j] += problem.data_w2;
+                    s.rhs_base[j] += problem.data_w2 * problem.obs[p];
+                }
+                let rp = problem.ray(y, x);
+                for (q, qy, qx, is_right) in [(p + 1, y, x + 1, true), (p + w, y + 1, x, false)] {
+                    if qx >= w || qy >= h {
+                        continue;
+                    }
+                    let rq_role = role[q];
+                    if rq_role == ABSENT || (rp_role >= FIXED && rq_role >= FIXED) {
+                        continue;
+                    }
+                    let [hpp, hqq, hpq] = problem.pair(p, q, rp, problem.ray(qy, qx));
+                    match (rp_role < FIXED, rq_role < FIXED) {
+                        (true, true) => {
+                            let (i, j) = (rp_role as usize, rq_role as usize);
+                            s.diag[i] += hpp;
+                            s.diag[j] += hqq;
+                            if is_right {
+                                s.left[j] = i as u32;
+                                s.left_val[j] = hpq;
+                            } else {
+                                s.up[j] = i as u32;
+                                s.up_val[j] = hpq;
+                            }
+                        }
+                        (true, false) => {
+                            s.diag[rp_role as usize] += hpp;
+                            s.couplings.push((rp_role, q as u32, hpq));
+                        }
+                        (false, true) => {
+                            s.diag[rq_role as usize] += hqq;
+                            s.couplings.push((rq_role, p as u32, hpq));
+                        }
+                        (false, false) => {}
+                    }
+                }
+            }
+        }
+        s
+    }
+
+    /// Number of unknowns.
+    pub fn len(&self) -> usize {
+        self.pixels.len()
+    }
+
+    /// Stored entries of the upper triangle.
+    pub fn nonzeros(&self) -> usize {
+        self.len()
+            + self.up.iter().filter(|i| **i != NONE).count()
+            + self.left.iter().filter(|i| **i != NONE).count()
+    }
+
+    /// The right-hand side with the fixed pixels at `values` (full-image slice).
+    pub fn rhs(&self, values: &[f64]) -> Vec<f64> {
+        let mut b = self.rhs_base.clone();
+        for &(j, p, h) in &self.couplings {
+            b[j as usize] -= h * values[p as usize];
+        }
+        b
+    }
+
+    /// `y = H x` through the symmetric 4-neighbour lists (gather form, parallel).
+    fn matvec(&self, nb: &Neighbours, x: &[f64], y: &mut [f64]) {
+        use rayon::prelude::*;
+        const CHUNK: usize = 8192;
+        y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| {
+            let base = c * CHUNK;
+            for (k, yj) in ys.iter_mut().enumerate() {
+                let j = base + k;
+                let mut acc = self.diag[j] * x[j];
+                for s in 0..4 {
+                    let i = nb.idx[4 * j + s];
+                    if i != NONE {
+                        acc += nb.val[4 * j + s] * x[i as usize];
+                    }
+                }
+                *yj = acc;
+            }
+        });
+    }
+
+    /// The first unknown (as pixel) whose diagonal is zero: no term determines it.
+    pub fn zero_diagonal(&self) -> Option<usize> {
+        self.diag
+            .iter()
+            .position(|d| *d <= 0.0)
+            .map(|j| self.pixels[j] as usize)
+    }
+
+    /// Jacobi-preconditioned conjugate gradients from `x` (warm start), until
+    /// `‖b − Hx‖∞ ≤ residual_tol` or `max_iter`. Returns the iterations used.
+    /// Meant for blocks where every unknown carries the data weight: then
+    /// `H = w_D² I + K` with K ⪰ 0 coupling only neighbours, so a residual r causes a
+    /// local error of about `r / w_D²` (the caller sets the tolerance from that), and the
+    /// condition number is small (≈ 1 + 8(t·fx)²|r|²/w_D², about 10 at 1280x720).
+    pub fn cg(&self, b: &[f64], x: &mut [f64], residual_tol: f64, max_iter: usize) -> usize {
+        let m = self.len();
+        let inv_d: Vec<f64> = self.diag.iter().map(|d| 1.0 / d).collect();
+        let nb = self.neighbours();
+        let mut r = vec![0.0; m];
+        self.matvec(&nb, x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        let mut p: Vec<f64> = r.iter().zip(&inv_d).map(|(a, d)| a * d).collect();
+        let mut rz: f64 = r.iter().zip(&p).map(|(a, b)| a * b).sum();
+        let mut ap = vec![0.0; m];
+        for it in 0..max_iter {
+            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if rmax <= residual_tol {
+                return it;
+            }
+            self.matvec(&nb, &p, &mut ap);
+            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+            if pap.is_nan() || pap <= 0.0 {
+                return it;
+            }
+            let alpha = rz / pap;
+            let mut rz_new = 0.0;
+            for ((((xi, pi), ri), api), di) in
+                x.iter_mut().zip(&p).zip(r.iter_mut()).zip(&ap).zip(&inv_d)
+            {
+                *xi += alpha * pi;
+                *ri -= alpha * api;
+                rz_new += *ri * *ri * di;
+            }
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for ((pi, ri), di) in p.iter_mut().zip(&r).zip(&inv_d) {
+                *pi = ri * di + beta * *pi;
+            }
+        }
+        max_iter
+    }
+}
+
+impl Stencil {
+    /// Splits the system into its independent blocks: the 4-connected components of the
+    /// unknowns (no term couples two components), each with local indices.
+    pub fn split_components(&self) -> Vec<Stencil> {
+        let m = self.len();
+        // Union-find over the up/left links.
+        let mut parent: Vec<u32> = (0..m as u32).collect();
+        fn find(parent: &mut [u32], mut i: u32) -> u32 {
+            while parent[i as usize] != i {
+                let g = parent[parent[i as usize] as usize];
+                parent[i as usize] = g;
+                i = g;
+            }
+            i
+        }
+        for j in 0..m {
+            for i in [self.up[j], self.left[j]] {
+                if i != NONE {
+                    let (a, b) = (find(&mut parent, i), find(&mut parent, j as u32));
+                    if a != b {
+                        parent[a.max(b) as usize] = a.min(b);
+                    }
+                }
+            }
+        }
+        let mut comp_of_root = vec![NONE; m];
+        let mut comp = vec![0u32; m];
+        let mut local = vec![0u32; m];
+        let mut parts: Vec<Stencil> = Vec::new();
+        for j in 0..m {
+            let r = find(&mut parent, j as u32) as usize;
+            if comp_of_root[r] == NONE {
+                comp_of_root[r] = parts.len() as u32;
+                parts.push(Stencil {
+                    width: self.width,
+                    pixels: Vec::new(),
+                    diag: Vec::new(),
+                    up: Vec::new(),
+                    up_val: Vec::new(),
+                    left: Vec::new(),
+                    left_val: Vec::new(),
+                    rhs_base: Vec::new(),
+                    couplings: Vec::new(),
+                });
+            }
+            let c = comp_of_root[r];
+            comp[j] = c;
+            let part = &mut parts[c as usize];
+            local[j] = part.pixels.len() as u32;
+            let map = |i: u32| if i == NONE { NONE } else { local[i as usize] };
+            part.pixels.push(self.pixels[j]);
+            part.diag.push(self.diag[j]);
+            part.up.push(map(self.up[j]));
+            part.up_val.push(self.up_val[j]);
+            part.left.push(map(self.left[j]));
+            part.left_val.push(self.left_val[j]);
+            part.rhs_base.push(self.rhs_base[j]);
+        }
+        for &(j, p, h) in &self.couplings {
+            parts[comp[j as usize] as usize]
+                .couplings
+                .push((local[j as usize], p, h));
+        }
+        parts
+    }
+}
+
+/// The 4 neighbours of each unknown (up, left, right, down) and their coefficients.
+struct Neighbours {
+    idx: Vec<u32>,
+    val: Vec<f64>,
+}
+
+impl Stencil {
+    fn neighbours(&self) -> Neighbours {
+        let m = self.len();
+        let mut idx = vec![NONE; 4 * m];
+        let mut val = vec![0.0; 4 * m];
+        for j in 0..m {
+            if self.up[j] != NONE {
+                let i = self.up[j] as usize;
+                idx[4 * j] = i as u32;
+                val[4 * j] = self.up_val[j];
+                idx[4 * i + 3] = j as u32;
+                val[4 * i + 3] = self.up_val[j];
+            }
+            if self.left[j] != NONE {
+                let i = self.left[j] as usize;
+                idx[4 * j + 1] = i as u32;
+                val[4 * j + 1] = self.left_val[j];
+                idx[4 * i + 2] = j as u32;
+                val[4 * i + 2] = self.left_val[j];
+            }
+        }
+        Neighbours { idx, val }
+    }
+}
+
+/// Symbolic factorisations kept per sparsity pattern (the set of unknown pixels and the
+/// image width determine it), so that a repeated solve with the same holes skips the AMD
+/// ordering and the symbolic analysis (faer's symbolic/numeric split). Holds the last
+/// [`SymbolicCache::CAPACITY`] patterns; safe to share between threads.
+#[derive(Default)]
+pub struct SymbolicCache {
+    entries: std::sync::Mutex<Vec<CacheEntry>>,
+}
+
+struct CacheEntry {
+    width: usize,
+    pixels: Vec<u32>,
+    symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
+}
+
+impl SymbolicCache {
+    /// Patterns kept.
+    pub const CAPACITY: usize = 16;
+
+    /// An empty cache.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    fn get(&self, width: usize, pixels: &[u32]) -> Option<std::sync::Arc<SymbolicCholesky<u32>>> {
+        let entries = self.entries.lock().ok()?;
+        entries
+            .iter()
+            .find(|e| e.width == width && e.pixels == pixels)
+            .map(|e| e.symbolic.clone())
+    }
+
+    fn put(&self, width: usize, pixels: &[u32], symbolic: std::sync::Arc<SymbolicCholesky<u32>>) {
+        if let Ok(mut entries) = self.entries.lock() {
+            if entries.len() >= Self::CAPACITY {
+                entries.remove(0);
+            }
+            entries.push(CacheEntry {
+                width,
+                pixels: pixels.to_vec(),
+                symbolic,
+            });
+        }
+    }
+}
+
+/// A numeric sparse Cholesky factorisation of a [`Stencil`].
+pub(crate) struct Factor {
+    symbolic: std::sync::Arc<SymbolicCholesky<u32>>,
+    values: Vec<f64>,
+    pixels: Vec<u32>,
+    /// Time of the symbolic analysis (AMD ordering, elimination tree, supernodes), s.
+    pub symbolic_s: f64,
+    /// Time of the numeric factorisation, s.
+    pub numeric_s: f64,
+}
+
+impl Factor {
+    /// Orders with AMD (never the natural order: 100× slower on images, DESIGN.md) and
+    /// factors `H = LLᵀ` in f64.
+    pub fn new(
+        stencil: &Stencil,
+        par: Par,
+        cache: Option<&SymbolicCache>,
+    ) -> Result<Self, DepthError> {
+        if let Some(p) = stencil.zero_diagonal() {
+            let w = stencil.width;
+            return Err(DepthError::Singular {
+                y: p / w,
+                x: p % w,
+                reason: "zero diagonal".into(),
+            });
+        }
+        let m = stencil.len();
+        // Upper-triangular CSC: column j holds rows up[j] < left[j] < j (row-major order).
+        let mut col_ptr = Vec::with_capacity(m + 1);
+        let mut row_idx = Vec::with_capacity(stencil.nonzeros());
+        let mut vals = Vec::with_capacity(stencil.nonzeros());
+        col_ptr.push(0u32);
+        for j in 0..m {
+            if stencil.up[j] != NONE {
+                row_idx.push(stencil.up[j]);
+                vals.push(stencil.up_val[j]);
+            }
+            if stencil.left[j] != NONE {
+                row_idx.push(stencil.left[j]);
+                vals.push(stencil.left_val[j]);
+            }
+            row_idx.push(j as u32);
+            vals.push(stencil.diag[j]);
+            col_ptr.push(row_idx.len() as u32);
+        }
+        let t0 = std::time::Instant::now();
+        let sym = SymbolicSparseColMatRef::new_checked(m, m, &col_ptr, None, &row_idx);
+        // AMD (measured: a geometric nested dissection gave 1.2–2.8× more fill here).
+        let cached = cache.and_then(|c| c.get(stencil.width, &stencil.pixels));
+        let symbolic = match cached {
+            Some(s) => s,
+            None => {
+                let s = std::sync::Arc::new(
+                    factorize_symbolic_cholesky(
+                        sym,
+                        Side::Upper,
+                        SymmetricOrdering::Amd,
+                        Default::default(),
+                    )
+                    .map_err(|e| DepthError::Factorization {
+                        reason: format!("symbolic analysis: {e:?}"),
+                    })?,
+                );
+                if let Some(c) = cache {
+                    c.put(stencil.width, &stencil.pixels, s.clone());
+                }
+                s
+            }
+        };
+        let symbolic_s = t0.elapsed().as_secs_f64();
+        let t1 = std::time::Instant::now();
+        let mut values = Vec::new();
+        values
+            .try_reserve_exact(symbolic.len_val())
+            .map_err(|_| DepthError::Factorization {
+                reason: format!("out of memory for {} factor values", symbolic.len_val()),
+            })?;
+        values.resize(symbolic.len_val(), 0.0f64);
+        let mat = SparseColMatRef::new(sym, &vals);
+        let mut mem = MemBuffer::try_new(
+            symbolic.factorize_numeric_llt_scratch::<f64>(par, Default::default()),
+        )
+        .map_err(|_| DepthError::Factorization {
+            reason: "out of memory for the factorisation workspace".into(),
+        })?;
+        let res = symbolic.factorize_numeric_llt::<f64>(
+            &mut values,
+            mat,
+            Side::Upper,
+            LltRegularization::default(),
+            par,
+            MemStack::new(&mut mem),
+            Default::default(),
+        );
+        if let Err(e) = res {
+            let reason = format!("{e:?}");
+            let faer::linalg::cholesky::llt::factor::LltError::NonPositivePivot { index } = e;
+            let index = Some(index);
+            return match index {
+                Some(k) => {
+                    // The pivot index is in the permuted order.
+                    let j = match symbolic.perm() {
+                        Some(perm) => perm.arrays().0[k.min(m - 1)] as usize,
+                        None => k.min(m - 1),
+                    };
+                    let p = stencil.pixels[j] as usize;
+                    let w = stencil.width;
+                    Err(DepthError::Singular {
+                        y: p / w,
+                        x: p % w,
+                        reason: format!("non-positive pivot: {reason}"),
+                    })
+                }
+                None => Err(DepthError::Factorization { reason }),
+            };
+        }
+        let numeric_s = t1.elapsed().as_secs_f64();
+        Ok(Self {
+            symbolic,
+            values,
+            pixels: stencil.pixels.clone(),
+            symbolic_s,
+            numeric_s,
+        })
+    }
+
+    /// Stored values of the factor L.
+    pub fn factor_nonzeros(&self) -> usize {
+        self.values.len()
+    }
+
+    /// Solves `H x = b` in place.
+    pub fn solve_in_place(&self, b: &mut [f64], par: Par) {
+        let m = b.len();
+        debug_assert_eq!(m, self.pixels.len());
+        let llt = LltRef::new(&self.symbolic, &self.values);
+        let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
+        let rhs = MatMut::from_column_major_slice_mut(b, m, 1);
+        llt.solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+    }
+}

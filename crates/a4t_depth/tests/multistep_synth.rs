@@ -1,0 +1,63 @@
+//! a4t's multi-step reconstruction against the ClearGrasp-style one-step baseline on a few
+//! small scenes of the generator (`a4t_synth`, in memory), with oracle affordances,
+//! normals and boundaries: the direction of the issue's targets (issue #3, section 6) —
+//! a4t's contain-region RMSE at most half the baseline's, and no worse on wrap-grasp and
+//! support. The metrics are `a4t_eval`'s (per image, then averaged over images).
+
+use a4t_core::ImageSize;
+use a4t_depth::baselines::Method;
+use a4t_depth::multistep::{MultistepParams, SceneEvidence, boundary_weight_from_labels};
+use a4t_eval::depth::{DepthAccumulator, DepthRegion};
+use a4t_synth::{SynthConfig, generate_scene};
+
+#[test]
+fn test_a4t_beats_cleargrasp_style_on_generated_scenes() {
+    let mut cfg = SynthConfig::default();
+    cfg.image.width = 320;
+    cfg.image.height = 180;
+    cfg.output.write_preview = false;
+    let params = MultistepParams::default();
+    let (mut acc_cg, mut acc_a4t) = (DepthAccumulator::new(), DepthAccumulator::new());
+    for index in 0..6 {
+        let s = generate_scene(&cfg, 11, index).sample;
+        assert_eq!(s.raw_depth.size(), ImageSize::new(320, 180));
+        let w = boundary_weight_from_labels(&s.boundary);
+        let ev = SceneEvidence {
+            intrinsics: &s.intrinsics,
+            raw_depth: &s.raw_depth,
+            instances: &s.instances,
+            affordance: &s.affordance,
+            boundary: &s.boundary,
+            normals: &s.normals,
+            boundary_weight: Some(&w),
+        };
+        let cg = Method::ClearGrasp.run(&ev, &params).unwrap();
+        let a4t = Method::A4t.run(&ev, &params).unwrap();
+        assert!(a4t.as_slice().iter().all(|d| d.is_finite()));
+        // Affordance ids are 0 off the instances: the evaluated pixels are the objects'.
+        let labels = &s.affordance;
+        acc_cg.add_image(&cg, &s.gt_depth, labels).unwrap();
+        acc_a4t.add_image(&a4t, &s.gt_depth, labels).unwrap();
+    }
+    let rmse = |acc: &DepthAccumulator, r| acc.mean(r).map(|m| m.rmse_m).unwrap();
+    let (cg_c, a4t_c) = (
+        rmse(&acc_cg, DepthRegion::Contain),
+        rmse(&acc_a4t, DepthRegion::Contain),
+    );
+    let (cg_w, a4t_w) = (
+        rmse(&acc_cg, DepthRegion::WrapGrasp),
+        rmse(&acc_a4t, DepthRegion::WrapGrasp),
+    );
+    let (cg_s, a4t_s) = (
+        rmse(&acc_cg, DepthRegion::Support),
+        rmse(&acc_a4t, DepthRegion::Support),
+    );
+    eprintln!(
+        "RMSE ClearGrasp-style → a4t: contain {cg_c:.4} → {a4t_c:.4}, wrap-grasp {cg_w:.4} → {a4t_w:.4}, support {cg_s:.4} → {a4t_s:.4}"
+    );
+    // The issue's targets. Over seeds 1–8 of this test at 320x180 the contain ratio was
+    // 0.01–0.21, wrap-grasp 0.2–0.6 and support 0.07–0.8 of the baseline's RMSE.
+    assert!(a4t_c <= 0.5 * cg_c, "contain: a4t {a4t_c} vs {cg_c}");
+    assert!(a4t_w <= cg_w, "wrap-grasp: a4t {a4t_w} vs {cg_w}");
+    assert!(a4t_s <= cg_s, "support: a4t {a4t_s} vs {cg_s}");
+}

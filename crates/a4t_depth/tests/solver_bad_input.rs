@@ -1,0 +1,487 @@
+//! The solver on small synthetic scenes with a known answer, and on bad input (issue #3,
+//! section 7): each gets a clear error or the documented fallback; outputs are never NaN.
+
+use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
+use a4t_depth::DepthError;
+use a4t_depth::solver::dropin::Depth2DepthArgs;
+use a4t_depth::solver::{
+    CompletionInput, CompletionParams, PoorlyAnchoredPolicy, SolveStrategy, complete_depth,
+};
+
+const W: usize = 40;
+const H: usize = 30;
+
+fn size() -> ImageSize {
+    ImageSize::new(W, H)
+}
+
+fn camera() -> Intrinsics {
+    Intrinsics::try_new(size(), 50.0, 50.0, 19.5, 14.5).unwrap()
+}
+
+/// A tilted plane through (0, 0, 1) with unit normal `n` (OpenCV frame, facing the
+/// camera): the analytic depth of every pixel, D = (n·P0) / (n·r).
+fn plane() -> ([f32; 3], DepthMap) {
+    let n = {
+        let v = [0.2f64, -0.3, -1.0];
+        let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let k = camera();
+    let depth = DepthMap::from_fn(size(), |y, x| {
+        let r = k.ray(x as f64, y as f64);
+        [(n[2] / (n[0] * r[0] + n[1] * r[1] + n[2] * r[2])) as f32]
+    });
+    ([n[0] as f32, n[1] as f32, n[2] as f32], depth)
+}
+
+fn hole(y0: usize, y1: usize, x0: usize, x1: usize) -> LabelMap {
+    LabelMap::from_fn(size(), |y, x| {
+        [((y0..y1).contains(&y) && (x0..x1).contains(&x)) as u8]
+    })
+}
+
+fn with_hole(depth: &DepthMap, mask: &LabelMap) -> DepthMap {
+    DepthMap::from_fn(size(), |y, x| {
+        [if mask.get(y, x) != 0 {
+            0.0
+        } else {
+            depth.get(y, x)
+        }]
+    })
+}
+
+fn input<'a>(
+    k: &'a Intrinsics,
+    d: &'a DepthMap,
+    n: &'a NormalMap,
+    mask: Option<&'a LabelMap>,
+) -> CompletionInput<'a> {
+    CompletionInput {
+        intrinsics: k,
+        observed_depth: d,
+        normals: n,
+        boundary_weight: None,
+        solve_mask: mask,
+    }
+}
+
+fn max_err(a: &DepthMap, b: &DepthMap, mask: &LabelMap) -> f64 {
+    let mut e = 0.0f64;
+    for y in 0..H {
+        for x in 0..W {
+            if mask.get(y, x) != 0 {
+                e = e.max((a.get(y, x) as f64 - b.get(y, x) as f64).abs());
+            }
+        }
+    }
+    e
+}
+
+#[test]
+fn test_plane_hole_is_recovered_by_every_mode() {
+    let (n, truth) = plane();
+    let normals = NormalMap::filled(size(), 0.0).map(|_| n);
+    let mask = hole(8, 22, 10, 30);
+    let obs = with_hole(&truth, &mask);
+    let k = camera();
+    for (what, params, m) in [
+        ("full image", CompletionParams::CLEARGRASP_FULL_IMAGE, None),
+        ("decomposed", CompletionParams::CLEARGRASP, None),
+        ("masked", CompletionParams::CLEARGRASP, Some(&mask)),
+    ] {
+        let (out, info) = complete_depth(&input(&k, &obs, &normals, m), &params).unwrap();
+        let e = max_err(&out, &truth, &mask);
+        assert!(e < 2e-4, "{what}: max error {e} m in the hole");
+        assert!(out.as_slice().iter().all(|v| v.is_finite()));
+        assert_eq!(info.anchoring.poorly_anchored_pixels, 0, "{what}");
+    }
+    // Without normals the hole is a smoothness membrane: finite but not the plane.
+    let zero = NormalMap::filled(size(), 0.0);
+    let (out, info) =
+        complete_depth(&input(&k, &obs, &zero, None), &CompletionParams::default()).unwrap();
+    assert!(out.as_slice().iter().all(|v| v.is_finite() && *v > 0.0));
+    assert_eq!(info.tangent_pixels, 0);
+}
+
+#[test]
+fn test_masked_mode_keeps_outside_pixels() {
+    let (n, truth) = plane();
+    let normals = NormalMap::filled(size(), 0.0).map(|_| n);
+    let mask = hole(5, 10, 5, 10);
+    // Noise outside: pinned there exactly; inside solved.
+    let noisy = DepthMap::from_fn(size(), |y, x| {
+        [truth.get(y, x) + if (x + y) % 2 == 0 { 1e-3 } else { -1e-3 }]
+    });
+    let obs = with_hole(&noisy, &mask);
+    let k = camera();
+    let (out, info) = complete_depth(
+        &input(&k, &obs, &normals, Some(&mask)),
+        &CompletionParams::default(),
+    )
+    .unwrap();
+    assert_eq!(info.unknowns, 25);
+    for y in 0..H {
+        for x in 0..W {
+            if mask.get(y, x) == 0 {
+                assert_eq!(out.get(y, x), obs.get(y, x));
+            }
+        }
+    }
+    assert!(max_err(&out, &truth, &mask) < 3e-3);
+}
+
+#[test]
+fn test_mismatched_sizes_are_named() {
+    let (_, truth) = plane();
+    let k = camera();
+    let small = NormalMap::filled(ImageSize::new(W - 1, H), 0.0);
+    let e = complete_depth(
+        &input(&k, &truth, &small, None),
+        &CompletionParams::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, DepthError::SizeMismatch { what: "normals", actual_width, .. } if actual_width == W - 1),
+        "{e}"
+    );
+    let normals = NormalMap::filled(size(), 0.0);
+    let bad_mask = LabelMap::filled(ImageSize::new(W, H + 1), 1);
+    let e = complete_depth(
+        &input(&k, &truth, &normals, Some(&bad_mask)),
+        &CompletionParams::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DepthError::SizeMismatch {
+                what: "solve_mask",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let bw = Image::<f32, 1>::filled(ImageSize::new(1, 1), 1.0);
+    let mut inp = input(&k, &truth, &normals, None);
+    inp.boundary_weight = Some(&bw);
+    let e = complete_depth(&inp, &CompletionParams::default()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DepthError::SizeMismatch {
+                what: "boundary_weight",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let k2 = Intrinsics::try_new(ImageSize::new(64, 48), 50.0, 50.0, 32.0, 24.0).unwrap();
+    let e = complete_depth(
+        &input(&k2, &truth, &normals, None),
+        &CompletionParams::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DepthError::SizeMismatch {
+                what: "intrinsics",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    assert!(e.to_string().contains("64x48"), "{e}");
+}
+
+#[test]
+fn test_all_missing_depth_is_an_error() {
+    let k = camera();
+    let d = DepthMap::filled(size(), 0.0);
+    let n = NormalMap::filled(size(), 0.0).map(|_| [0.0, 0.0, -1.0]);
+    let e = complete_depth(&input(&k, &d, &n, None), &CompletionParams::default()).unwrap_err();
+    assert!(
+        matches!(e, DepthError::NoObservations { unknowns, .. } if unknowns == W * H),
+        "{e}"
+    );
+    // Masked: nothing observed inside nor outside.
+    let m = hole(0, 5, 0, 5);
+    let e = complete_depth(&input(&k, &d, &n, Some(&m)), &CompletionParams::default()).unwrap_err();
+    assert!(matches!(e, DepthError::NoObservations { .. }), "{e}");
+}
+
+#[test]
+fn test_nan_and_inf_inputs_fall_back_and_output_is_finite() {
+    let (n, truth) = plane();
+    let mut d = truth.clone();
+    d.set(3, 3, f32::NAN);
+    d.set(4, 4, f32::INFINITY);
+    d.set(5, 5, -1.0);
+    let mut normals = NormalMap::filled(size(), 0.0).map(|_| n);
+    normals.put(10, 10, [f32::NAN, 0.0, -1.0]);
+    normals.put(11, 11, [0.0, f32::INFINITY, -1.0]);
+    let k = camera();
+    for params in [
+        CompletionParams::CLEARGRASP,
+        CompletionParams::CLEARGRASP_FULL_IMAGE,
+    ] {
+        let (out, info) = complete_depth(&input(&k, &d, &normals, None), &params).unwrap();
+        assert_eq!(info.ignored_depth_pixels, 3);
+        assert_eq!(info.non_finite_normals, 2);
+        assert!(out.as_slice().iter().all(|v| v.is_finite() && *v >= 0.0));
+        // The three ignored pixels are filled from their neighbours (the plane).
+        for p in [3, 4, 5] {
+            assert!((out.get(p, p) - truth.get(p, p)).abs() < 1e-3);
+        }
+    }
+    // A NaN boundary weight has no fallback: it is an error naming the pixel.
+    let mut bw = Image::<f32, 1>::filled(size(), 1.0);
+    bw.set(7, 9, f32::NAN);
+    let mut inp = input(&k, &d, &normals, None);
+    inp.boundary_weight = Some(&bw);
+    let e = complete_depth(&inp, &CompletionParams::default()).unwrap_err();
+    assert!(
+        matches!(e, DepthError::InvalidPixel { y: 7, x: 9, .. }),
+        "{e}"
+    );
+    bw.set(7, 9, -0.5);
+    let mut inp = input(&k, &d, &normals, None);
+    inp.boundary_weight = Some(&bw);
+    assert!(matches!(
+        complete_depth(&inp, &CompletionParams::default()),
+        Err(DepthError::InvalidPixel { .. })
+    ));
+}
+
+#[test]
+fn test_zero_intrinsics_and_bad_params_are_errors() {
+    let (_, truth) = plane();
+    let n = NormalMap::filled(size(), 0.0);
+    let k = Intrinsics {
+        fx: 0.0,
+        ..camera()
+    };
+    let e = complete_depth(&input(&k, &truth, &n, None), &CompletionParams::default()).unwrap_err();
+    assert!(matches!(e, DepthError::InvalidIntrinsics { .. }), "{e}");
+    assert!(e.to_string().contains("fx"), "{e}");
+    let k = camera();
+    for (params, name) in [
+        (
+            CompletionParams {
+                data_weight: 0.0,
+                ..Default::default()
+            },
+            "data_weight",
+        ),
+        (
+            CompletionParams {
+                smoothness_weight: f64::NAN,
+                ..Default::default()
+            },
+            "smoothness_weight",
+        ),
+        (
+            CompletionParams {
+                tangent_weight: -1.0,
+                ..Default::default()
+            },
+            "tangent_weight",
+        ),
+    ] {
+        let e = complete_depth(&input(&k, &truth, &n, None), &params).unwrap_err();
+        assert!(
+            matches!(e, DepthError::InvalidParams { name: got, .. } if got == name),
+            "{e}"
+        );
+    }
+}
+
+#[test]
+fn test_empty_mask_returns_the_observation() {
+    let (n, truth) = plane();
+    let normals = NormalMap::filled(size(), 0.0).map(|_| n);
+    let mut d = truth.clone();
+    d.set(0, 0, 0.0);
+    d.set(1, 1, f32::NAN);
+    let k = camera();
+    let empty = LabelMap::filled(size(), 0);
+    let (out, info) = complete_depth(
+        &input(&k, &d, &normals, Some(&empty)),
+        &CompletionParams::default(),
+    )
+    .unwrap();
+    assert_eq!(info.unknowns, 0);
+    assert_eq!(out.get(0, 0), 0.0);
+    assert_eq!(
+        out.get(1, 1),
+        0.0,
+        "NaN input comes back as 0 (no depth), never NaN"
+    );
+    assert_eq!(out.get(5, 5), truth.get(5, 5));
+}
+
+#[test]
+fn test_undetermined_pixel_is_a_singular_error() {
+    // No smoothness, no normals: a masked pixel without observation has no term at all.
+    let (_, truth) = plane();
+    let n = NormalMap::filled(size(), 0.0);
+    let mask = hole(12, 13, 17, 18);
+    let obs = with_hole(&truth, &mask);
+    let k = camera();
+    let params = CompletionParams {
+        smoothness_weight: 0.0,
+        ..Default::default()
+    };
+    let e = complete_depth(&input(&k, &obs, &n, Some(&mask)), &params).unwrap_err();
+    // With nothing anchoring it, this is reported before any factorisation.
+    assert!(
+        matches!(
+            e,
+            DepthError::NoObservations { .. } | DepthError::Singular { y: 12, x: 17, .. }
+        ),
+        "{e}"
+    );
+    // Two unknown pixels side by side, one observed neighbour ring: the pair itself has no
+    // term, so the factorisation reports it by pixel.
+    let mask = hole(12, 13, 17, 19);
+    let mut obs2 = with_hole(&truth, &mask);
+    obs2.set(12, 17, truth.get(12, 17));
+    let e = complete_depth(&input(&k, &obs2, &n, Some(&mask)), &params).unwrap_err();
+    assert!(
+        matches!(e, DepthError::Singular { y: 12, x: 18, .. }),
+        "{e}"
+    );
+}
+
+/// An island of valid normals inside a 2 px rim of invalid normals, no observation in
+/// either: only the smoothness term reaches the island, whose scale then drifts
+/// (DESIGN.md). It must be reported, and handled by the policy.
+#[test]
+fn test_poorly_anchored_island_is_reported() {
+    let (n, truth) = plane();
+    let island = hole(12, 18, 16, 24);
+    let rim = hole(10, 20, 14, 26);
+    let normals = NormalMap::from_fn(size(), |y, x| {
+        if island.get(y, x) != 0 || rim.get(y, x) == 0 {
+            n
+        } else {
+            [0.0; 3]
+        }
+    });
+    let obs = with_hole(&truth, &rim);
+    let k = camera();
+    let (out, info) = complete_depth(
+        &input(&k, &obs, &normals, None),
+        &CompletionParams::default(),
+    )
+    .unwrap();
+    let a = &info.anchoring;
+    assert_eq!(a.regions.len(), 1, "{a:?}");
+    // The 6x8 island plus the 28 rim pixels its own tangent rows hold.
+    assert_eq!(a.regions[0].pixels, 48 + 28);
+    assert_eq!(a.regions[0].bbox_yx, [11, 15, 18, 24]);
+    assert!(out.as_slice().iter().all(|v| v.is_finite()));
+    // The rim (no strong links) is a smoothness membrane, not reported.
+    let fail = CompletionParams {
+        poorly_anchored: PoorlyAnchoredPolicy::Fail,
+        ..Default::default()
+    };
+    let e = complete_depth(&input(&k, &obs, &normals, None), &fail).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            DepthError::PoorlyAnchored {
+                regions: 1,
+                pixels: 76,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let zero = CompletionParams {
+        poorly_anchored: PoorlyAnchoredPolicy::SetZero,
+        strategy: SolveStrategy::FullImage,
+        ..Default::default()
+    };
+    let (out, _) = complete_depth(&input(&k, &obs, &normals, None), &zero).unwrap();
+    assert_eq!(out.get(14, 20), 0.0);
+    assert!(out.get(11, 15) > 0.0);
+}
+
+#[test]
+fn test_depth2depth_argv_parses_cleargrasp_call_and_rejects_others() {
+    let argv = [
+        "in.png",
+        "out.png",
+        "-xres",
+        "256",
+        "-yres",
+        "144",
+        "-fx",
+        "185",
+        "-fy",
+        "185",
+        "-cx",
+        "128",
+        "-cy",
+        "72",
+        "-inertia_weight",
+        "1000",
+        "-smoothness_weight",
+        "0.001",
+        "-tangent_weight",
+        "1",
+        "-input_normals",
+        "n.npy",
+        "-input_tangent_weight",
+        "w.png",
+    ];
+    let a = Depth2DepthArgs::parse(&argv).unwrap();
+    assert_eq!((a.xres, a.yres, a.fx, a.cy), (256, 144, 185.0, 72.0));
+    assert_eq!(a.inertia_weight, 1000.0);
+    assert_eq!(
+        a.input_normals.as_deref(),
+        Some(std::path::Path::new("n.npy"))
+    );
+    assert_eq!(a.output_depth, std::path::PathBuf::from("out.png"));
+    for bad in [
+        &["in.png"][..],
+        &["in.png", "out.png", "-fx"][..],
+        &["in.png", "out.png", "-fx", "abc"][..],
+        &["in.png", "out.png", "-input_duv", "d.h5"][..],
+        &["in.png", "out.png", "-normal_weight", "1"][..],
+    ] {
+        let e = Depth2DepthArgs::parse(bad).unwrap_err();
+        assert!(matches!(e, DepthError::Arguments { .. }), "{bad:?}: {e}");
+    }
+    let e = a4t_depth::solver::dropin::read_cleargrasp_normals(std::path::Path::new("n.h5"))
+        .unwrap_err();
+    assert!(e.to_string().contains("HDF5"), "{e}");
+}
+
+/// ClearGrasp writes its normals as (3, H, W) (its h5 layout); .npy of either layout reads
+/// to the same map.
+#[test]
+fn test_normals_npy_layouts_agree() {
+    let (w, h) = (5usize, 3usize);
+    let hwc: Vec<f32> = (0..w * h * 3).map(|i| i as f32 * 0.25 - 3.0).collect();
+    let chw: Vec<f32> = (0..3)
+        .flat_map(|c| (0..w * h).map(move |p| (c, p)))
+        .map(|(c, p)| hwc[3 * p + c])
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("hwc.npy"), dir.path().join("chw.npy"));
+    let write = |p: &std::path::Path, shape: Vec<usize>, data: Vec<f32>| {
+        a4t_io::npy::write_f32(p, &a4t_io::npy::NpyArray { shape, data }).unwrap()
+    };
+    write(&a, vec![h, w, 3], hwc.clone());
+    write(&b, vec![3, h, w], chw);
+    let na = a4t_depth::solver::dropin::read_cleargrasp_normals(&a).unwrap();
+    let nb = a4t_depth::solver::dropin::read_cleargrasp_normals(&b).unwrap();
+    assert_eq!(na.as_slice(), hwc.as_slice());
+    assert_eq!(na, nb);
+    write(&a, vec![h + 1, w, 2], vec![0.0; (h + 1) * w * 2]);
+    let e = a4t_depth::solver::dropin::read_cleargrasp_normals(&a).unwrap_err();
+    assert!(e.to_string().contains("shape"), "{e}");
+}
