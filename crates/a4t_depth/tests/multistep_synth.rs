@@ -22,15 +22,7 @@ fn test_a4t_beats_cleargrasp_style_on_generated_scenes() {
         let s = generate_scene(&cfg, 11, index).sample;
         assert_eq!(s.raw_depth.size(), ImageSize::new(320, 180));
         let w = boundary_weight_from_labels(&s.boundary);
-        let ev = SceneEvidence {
-            intrinsics: &s.intrinsics,
-            raw_depth: &s.raw_depth,
-            instances: &s.instances,
-            affordance: &s.affordance,
-            boundary: &s.boundary,
-            normals: &s.normals,
-            boundary_weight: Some(&w),
-        };
+        let ev = SceneEvidence::oracle(&s, Some(&w));
         let cg = Method::ClearGrasp.run(&ev, &params).unwrap();
         let a4t = Method::A4t.run(&ev, &params).unwrap();
         assert!(a4t.as_slice().iter().all(|d| d.is_finite()));

@@ -134,15 +134,7 @@ fn eval_synthetic(dir: &Path, args: &Args) -> anyhow::Result<()> {
             let r = (|| {
                 let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
                 let weight = boundary_weight_from_labels(&s.boundary);
-                let ev = SceneEvidence {
-                    intrinsics: &s.intrinsics,
-                    raw_depth: &s.raw_depth,
-                    instances: &s.instances,
-                    affordance: &s.affordance,
-                    boundary: &s.boundary,
-                    normals: &s.normals,
-                    boundary_weight: Some(&weight),
-                };
+                let ev = SceneEvidence::oracle(&s, Some(&weight));
                 let mut preds = Vec::new();
                 let mut seconds = Vec::new();
                 let mut fallbacks = 0;

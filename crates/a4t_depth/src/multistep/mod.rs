@@ -69,6 +69,7 @@ use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, com
 use a4t_core::labels::{Affordance, Boundary};
 use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
+use a4t_io::dataset::SceneSample;
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
 /// A rectangle of the full frame (the object's crop).
@@ -152,7 +153,21 @@ pub struct SceneEvidence<'a> {
     pub boundary_weight: Option<&'a Image<f32, 1>>,
 }
 
-impl SceneEvidence<'_> {
+impl<'a> SceneEvidence<'a> {
+    /// Oracle evidence: the ground-truth labels and normals of an `a4t synth` scene, with its
+    /// simulated raw depth.
+    pub fn oracle(sample: &'a SceneSample, boundary_weight: Option<&'a Image<f32, 1>>) -> Self {
+        Self {
+            intrinsics: &sample.intrinsics,
+            raw_depth: &sample.raw_depth,
+            instances: &sample.instances,
+            affordance: &sample.affordance,
+            boundary: &sample.boundary,
+            normals: &sample.normals,
+            boundary_weight,
+        }
+    }
+
     /// Checks intrinsics and sizes.
     pub fn validate(&self) -> Result<(), DepthError> {
         self.intrinsics
