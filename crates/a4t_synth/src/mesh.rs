@@ -204,12 +204,19 @@ impl Mesh {
 
 #[inline]
 fn slab(n: &Node, ray: &Ray, inv: V3, tmin: f64, tmax: f64) -> bool {
+    ray_hits_box(n.lo, n.hi, ray, inv, tmin, tmax)
+}
+
+/// Slab test (Kay & Kajiya 1986): does `ray` meet the box `lo..hi` within `[tmin, tmax]`?
+/// `inv` is the componentwise inverse of the ray direction.
+#[inline]
+pub(crate) fn ray_hits_box(lo: V3, hi: V3, ray: &Ray, inv: V3, tmin: f64, tmax: f64) -> bool {
     let mut t0 = tmin;
     let mut t1 = tmax;
     for a in 0..3 {
         let (o, i) = (ray.o.get(a), inv.get(a));
-        let mut ta = (n.lo.get(a) - o) * i;
-        let mut tb = (n.hi.get(a) - o) * i;
+        let mut ta = (lo.get(a) - o) * i;
+        let mut tb = (hi.get(a) - o) * i;
         if ta > tb {
             std::mem::swap(&mut ta, &mut tb);
         }

@@ -7,7 +7,7 @@
 
 use crate::config::SynthConfig;
 use crate::math::{Ray, Rigid, SceneRng, V3, fbm, hash01, value_noise};
-use crate::mesh::{Mesh, container_mesh};
+use crate::mesh::{Mesh, container_mesh, ray_hits_box};
 use crate::shape::{ContainerSpec, Part};
 use a4t_core::{ImageSize, Intrinsics};
 
@@ -581,24 +581,6 @@ impl Scene {
 }
 
 fn aabb_hit(lo: V3, hi: V3, r: &Ray, tmax: f64) -> bool {
-    let mut t0 = 0.0f64;
-    let mut t1 = tmax;
-    for a in 0..3 {
-        let inv = 1.0 / r.d.get(a);
-        let mut ta = (lo.get(a) - r.o.get(a)) * inv;
-        let mut tb = (hi.get(a) - r.o.get(a)) * inv;
-        if ta > tb {
-            std::mem::swap(&mut ta, &mut tb);
-        }
-        if ta > t0 {
-            t0 = ta;
-        }
-        if tb < t1 {
-            t1 = tb;
-        }
-        if t0 > t1 {
-            return false;
-        }
-    }
-    true
+    let inv = V3::new(1.0 / r.d.get(0), 1.0 / r.d.get(1), 1.0 / r.d.get(2));
+    ray_hits_box(lo, hi, r, inv, 0.0, tmax)
 }
