@@ -124,6 +124,12 @@ pub struct SensorConfig {
     /// Per-scene probability that a transparent pixel reads the container's far wall
     /// (where the refracted path leaves the object), else the background behind it.
     pub back_wall_return: [f64; 2],
+    /// Per-scene layer mixing m of readings behind the front surface: the matcher's window
+    /// holds the dots the front surface reflects together with the pattern seen through it,
+    /// so its disparity lies between the two layers, depth = z_front + m·(z_behind − z_front)
+    /// (mixed-pixel effect of window-based stereo; calibrated so the median too-deep error
+    /// falls in the D435 range of DESIGN.md, 2.3–5.6 cm).
+    pub layer_mix: [f64; 2],
     /// Extra depth noise of such surface returns, metres (RMS).
     pub surface_noise_m: f64,
     /// Width of the band inside object edges, pixels.
@@ -242,6 +248,7 @@ impl Default for SensorConfig {
             distortion_gain: 0.5,
             surface_return: [0.02, 0.15],
             back_wall_return: [0.6, 0.95],
+            layer_mix: [0.45, 1.0],
             surface_noise_m: 0.002,
             edge_band_px: 4,
             edge_missing_factor: 0.5,
@@ -416,6 +423,7 @@ impl SynthConfig {
         scalar("sensor.distortion_gain", s.distortion_gain, 0.0, 100.0)?;
         range("sensor.surface_return", s.surface_return, 0.0, 1.0)?;
         range("sensor.back_wall_return", s.back_wall_return, 0.0, 1.0)?;
+        range("sensor.layer_mix", s.layer_mix, 0.0, 1.0)?;
         scalar("sensor.surface_noise_m", s.surface_noise_m, 0.0, 0.1)?;
         if s.edge_band_px > 64 {
             return bad("sensor.edge_band_px", "must be ≤ 64".into());

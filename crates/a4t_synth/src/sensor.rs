@@ -39,6 +39,8 @@ pub struct SensorDraw {
     pub surface_return: Vec<f64>,
     /// Probability that a transparent pixel reads the container's back wall.
     pub back_wall_return: f64,
+    /// Layer mixing of readings behind the front surface (0 = front, 1 = behind).
+    pub layer_mix: f64,
     /// Dropout rate of opaque surfaces.
     pub opaque_missing: f64,
     /// Blob correlation length actually used, pixels.
@@ -118,6 +120,7 @@ pub fn simulate(
                 .collect()
         },
         back_wall_return: rng.in_range(cfg.back_wall_return),
+        layer_mix: rng.in_range(cfg.layer_mix),
         opaque_missing: rng.in_range(cfg.opaque_missing),
         blob_px: cfg.blob_px * w as f64 / 640.0,
     };
@@ -127,6 +130,8 @@ pub fn simulate(
     let ids: Vec<u8> = recs.iter().map(|r| r.instance).collect();
     let band = edge_band(&ids, k.size(), cfg.edge_band_px);
     let sigma = |z: f64| depth_rms(z, cfg.subpixel_rms, f, cfg.baseline_m);
+    // A reading of depth `behind` through a front surface at `front` (see SensorConfig::layer_mix).
+    let mixed = |front: f64, behind: f64| front + draw.layer_mix * (behind - front);
 
     let mut out = vec![0f32; w * h];
     // What the matcher effectively sees (for the occlusion band): the object's surface
@@ -171,15 +176,17 @@ pub fn simulate(
                 } else {
                     z
                 };
+                let b = mixed(z, b);
                 Some(b + sigma(b) * rng.normal())
             } else if rng.f64() < q {
                 let s = (sigma(z).powi(2) + cfg.surface_noise_m.powi(2)).sqrt();
                 Some(z + s * rng.normal())
             } else if r.back_depth as f64 >= z && rng.f64() < draw.back_wall_return {
-                let b = r.back_depth as f64;
+                let b = mixed(z, r.back_depth as f64);
                 Some(b + sigma(b) * rng.normal())
             } else if through > 0.0 {
-                Some(through + sigma(through) * rng.normal())
+                let b = mixed(z, through);
+                Some(b + sigma(b) * rng.normal())
             } else {
                 None
             }
