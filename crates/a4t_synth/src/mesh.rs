@@ -137,40 +137,39 @@ impl Mesh {
     }
 
     /// Nearest hit in `(tmin, tmax)`.
-    pub fn intersect(&self, ray: &Ray, tmin: f64, mut tmax: f64) -> Option<MeshHit> {
-        if self.nodes.is_empty() {
-            return None;
-        }
-        let inv = V3::new(1.0 / ray.d.x, 1.0 / ray.d.y, 1.0 / ray.d.z);
+    pub fn intersect(&self, ray: &Ray, tmin: f64, tmax: f64) -> Option<MeshHit> {
         let mut best = None;
-        let mut stack = [0u32; 64];
-        let mut sp = 1;
-        while sp > 0 {
-            sp -= 1;
-            let idx = stack[sp];
-            let node = &self.nodes[idx as usize];
-            if !slab(node, ray, inv, tmin, tmax) {
-                continue;
-            }
-            if node.count > 0 {
-                let first = node.index as usize;
-                for i in first..first + node.count as usize {
-                    if let Some((t, u, v)) = self.tris[i].intersect(ray, tmin, tmax) {
-                        tmax = t;
-                        best = Some(MeshHit { t, tri: i, u, v });
-                    }
+        self.traverse(ray, tmin, tmax, |tris, tmax| {
+            for i in tris {
+                if let Some((t, u, v)) = self.tris[i].intersect(ray, tmin, *tmax) {
+                    *tmax = t;
+                    best = Some(MeshHit { t, tri: i, u, v });
                 }
-            } else if sp + 2 <= stack.len() {
-                stack[sp] = node.index;
-                stack[sp + 1] = idx + 1;
-                sp += 2;
             }
-        }
+            false
+        });
         best
     }
 
     /// Whether anything is hit in `(tmin, tmax)` (shadow rays).
     pub fn occluded(&self, ray: &Ray, tmin: f64, tmax: f64) -> bool {
+        self.traverse(ray, tmin, tmax, |tris, tmax| {
+            self.tris[tris]
+                .iter()
+                .any(|t| t.intersect(ray, tmin, *tmax).is_some())
+        })
+    }
+
+    /// Depth-first BVH walk: calls `leaf` with the triangle range of every leaf whose box
+    /// the ray meets within `[tmin, tmax]`; `leaf` may shrink `tmax` (nearest-hit search) and
+    /// returns `true` to stop the walk (any-hit search). Returns whether it was stopped.
+    fn traverse(
+        &self,
+        ray: &Ray,
+        tmin: f64,
+        mut tmax: f64,
+        mut leaf: impl FnMut(std::ops::Range<usize>, &mut f64) -> bool,
+    ) -> bool {
         if self.nodes.is_empty() {
             return false;
         }
@@ -186,10 +185,7 @@ impl Mesh {
             }
             if node.count > 0 {
                 let first = node.index as usize;
-                if self.tris[first..first + node.count as usize]
-                    .iter()
-                    .any(|t| t.intersect(ray, tmin, tmax).is_some())
-                {
+                if leaf(first..first + node.count as usize, &mut tmax) {
                     return true;
                 }
             } else if sp + 2 <= stack.len() {
