@@ -216,10 +216,12 @@ fn det3(m: &[[f64; 3]; 3]) -> f64 {
 }
 
 /// Small 3-vector helpers used across crates.
+#[inline]
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 /// Cross product `a × b`.
+#[inline]
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [
         a[1] * b[2] - a[2] * b[1],
@@ -228,22 +230,27 @@ pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     ]
 }
 /// `a − b`.
+#[inline]
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 /// `a + b`.
+#[inline]
 pub fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
 }
 /// `s · a`.
+#[inline]
 pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
     [a[0] * s, a[1] * s, a[2] * s]
 }
 /// Euclidean length.
+#[inline]
 pub fn norm(a: [f64; 3]) -> f64 {
     dot(a, a).sqrt()
 }
 /// `a / |a|`, or `None` for a (near-)zero vector.
+#[inline]
 pub fn normalize(a: [f64; 3]) -> Option<[f64; 3]> {
     let n = norm(a);
     (n > 1e-12 && n.is_finite()).then(|| scale(a, 1.0 / n))

@@ -67,6 +67,7 @@ pub mod regions;
 use crate::DepthError;
 use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
 use a4t_core::labels::{Affordance, Boundary};
+use a4t_core::pose::dot;
 use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
 use a4t_io::dataset::SceneSample;
@@ -1115,10 +1116,6 @@ fn depth_on_tangent(
     min_cos: f64,
 ) -> Option<f64> {
     tangent_point(k, x, y, x0, n, min_cos).map(|p| p[2])
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// A reconstructed frame.

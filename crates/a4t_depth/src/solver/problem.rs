@@ -8,6 +8,7 @@
 use super::{CompletionInput, CompletionParams};
 use crate::DepthError;
 use a4t_core::ImageSize;
+use a4t_core::pose::dot;
 
 /// Per-pixel inputs in the form the assembly needs, all f64.
 pub(crate) struct Problem {
@@ -189,9 +190,4 @@ impl Problem {
         let (a, b) = (self.tangent[p], self.tangent[q]);
         (a != 0.0 && a * a >= min_w2) || (b != 0.0 && b * b >= min_w2)
     }
-}
-
-#[inline]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
