@@ -66,7 +66,8 @@ impl AffordanceHeadsConfig {
         }
     }
 
-    fn validate(&self) -> Result<()> {
+    /// Checks the values that cannot build the heads.
+    pub fn validate(&self) -> Result<()> {
         for (field, v) in [
             ("in_channels", self.in_channels),
             ("box_pool", self.box_pool),
@@ -218,17 +219,8 @@ impl AffordanceHeads {
         box_features: &Tensor,
         mask_features: &Tensor,
     ) -> Result<AffordanceHeadsOutput> {
-        let c = self.config.in_channels;
-        let check = |name: &str, t: &Tensor, pool: i64| match nchw(t) {
-            Some([_, ch, h, w]) if ch == c && h == pool && w == pool => Ok(()),
-            _ => Err(NetsError::InputShape {
-                name: name.into(),
-                expected: format!("[K, {c}, {pool}, {pool}]"),
-                actual: t.size(),
-            }),
-        };
-        check("box_features", box_features, self.config.box_pool)?;
-        check("mask_features", mask_features, self.config.mask_pool)?;
+        self.check_features("box_features", box_features, self.config.box_pool)?;
+        self.check_features("mask_features", mask_features, self.config.mask_pool)?;
         if box_features.size()[0] != mask_features.size()[0] {
             return Err(NetsError::InputShape {
                 name: "mask_features".into(),
@@ -239,21 +231,13 @@ impl AffordanceHeads {
                 actual: mask_features.size(),
             });
         }
-        let h = self.box_head.forward(box_features); // [K, fc]
-        let class_logits = self.cls_score.forward(&h); // [K, classes]
-        let box_deltas = self.bbox_pred.forward(&h); // [K, 4·classes]
-        let affordance_logits = self
-            .affordance
-            .as_ref()
-            .map(|(mlp, out)| out.forward(&mlp.forward(box_features)));
-        let mut xs = mask_features.shallow_clone();
-        for (conv, deconv) in &self.mask_stages {
-            xs = deconv.forward(&conv.forward(&xs).relu()).relu(); // [K, mc, 2s, 2s]
-        }
-        let mut mask_logits = self.mask_logits.forward(&xs); // [K, N+1, 8·pool, 8·pool]
-        if let (AffordanceMode::AffCFusion, Some(logits)) = (self.config.mode, &affordance_logits) {
-            mask_logits = fuse_affordances(&logits.sigmoid(), &mask_logits)?;
-        }
+        let boxes = self.forward_boxes(box_features)?;
+        let mask_logits = self.forward_masks(mask_features, boxes.affordance_logits.as_ref())?;
+        let BoxHeadOutput {
+            class_logits,
+            box_deltas,
+            affordance_logits,
+        } = boxes;
         Ok(AffordanceHeadsOutput {
             class_logits,
             box_deltas,
@@ -261,6 +245,72 @@ impl AffordanceHeads {
             mask_logits,
         })
     }
+
+    /// The box head and the affordance classifier alone, on `box_features`
+    /// `[K, C, box_pool, box_pool]`. Training runs them on every sampled RoI but the mask
+    /// head only on the positives (torchvision's `RoIHeads.forward`), hence the split.
+    pub fn forward_boxes(&self, box_features: &Tensor) -> Result<BoxHeadOutput> {
+        self.check_features("box_features", box_features, self.config.box_pool)?;
+        let h = self.box_head.forward(box_features); // [K, fc]
+        Ok(BoxHeadOutput {
+            class_logits: self.cls_score.forward(&h), // [K, classes]
+            box_deltas: self.bbox_pred.forward(&h),   // [K, 4·classes]
+            affordance_logits: self
+                .affordance
+                .as_ref()
+                .map(|(mlp, out)| out.forward(&mlp.forward(box_features))), // [K, N]
+        })
+    }
+
+    /// The mask head alone on `mask_features` `[K, C, mask_pool, mask_pool]`, fused with
+    /// `sigmoid(affordance_logits)` `[K, N]` of the same RoIs in
+    /// [`AffordanceMode::AffCFusion`] (required there, ignored otherwise).
+    pub fn forward_masks(
+        &self,
+        mask_features: &Tensor,
+        affordance_logits: Option<&Tensor>,
+    ) -> Result<Tensor> {
+        self.check_features("mask_features", mask_features, self.config.mask_pool)?;
+        let mut xs = mask_features.shallow_clone();
+        for (conv, deconv) in &self.mask_stages {
+            xs = deconv.forward(&conv.forward(&xs).relu()).relu(); // [K, mc, 2s, 2s]
+        }
+        let mask_logits = self.mask_logits.forward(&xs); // [K, N+1, 8·pool, 8·pool]
+        match (self.config.mode, affordance_logits) {
+            (AffordanceMode::AffCFusion, Some(logits)) => {
+                fuse_affordances(&logits.sigmoid(), &mask_logits)
+            }
+            (AffordanceMode::AffCFusion, None) => Err(NetsError::InvalidInput {
+                name: "affordance_logits".into(),
+                reason: "required by the fusion mode (aff_c_fusion)".into(),
+            }),
+            _ => Ok(mask_logits),
+        }
+    }
+
+    fn check_features(&self, name: &str, t: &Tensor, pool: i64) -> Result<()> {
+        let c = self.config.in_channels;
+        match nchw(t) {
+            Some([_, ch, h, w]) if ch == c && h == pool && w == pool => Ok(()),
+            _ => Err(NetsError::InputShape {
+                name: name.into(),
+                expected: format!("[K, {c}, {pool}, {pool}]"),
+                actual: t.size(),
+            }),
+        }
+    }
+}
+
+/// Outputs of the box head and affordance classifier for K RoIs
+/// ([`AffordanceHeads::forward_boxes`]).
+#[derive(Debug)]
+pub struct BoxHeadOutput {
+    /// Object class logits `[K, classes]`.
+    pub class_logits: Tensor,
+    /// Per-class box deltas `[K, classes·4]` (RoI-head coder, weights 10, 10, 5, 5).
+    pub box_deltas: Tensor,
+    /// Affordance logits `[K, N]`, absent in [`AffordanceMode::NoAffC`].
+    pub affordance_logits: Option<Tensor>,
 }
 
 /// `A_m^F = [1, A_c] ⊙ A_m`: channel 0 (background) kept, channel i+1 scaled by `A_c[i]`.

@@ -1,0 +1,913 @@
+//! The hierarchical AffordanceNet of A4T (Jiang, Cao, Do, Luo, RA-L 2022, Section III-A):
+//! AffordanceNet (Do, Nguyen, Reid, ICRA 2018, arXiv:1709.07326) — a Mask R-CNN (He et al.,
+//! ICCV 2017, arXiv:1703.06870) whose mask head predicts N+1 affordance classes — with
+//! A4T's affordance classification branch `A_c` and its fusion into the masks.
+//!
+//! One feature map feeds both the RPN and RoIAlign, as Faster R-CNN's C4 detector (Ren et
+//! al. 2015): C4 (stride 16) in the paper's configuration, C3 (stride 8) for the small
+//! CPU models, whose images are small. The training pass follows torchvision 0.26
+//! (`models/detection/{generalized_rcnn,rpn,roi_heads}.py`):
+//!
+//! - RPN: anchors matched at IoU 0.7 / 0.3 (plus each ground truth's best anchors), 256
+//!   sampled per image at most half positive; binary cross-entropy on the sampled
+//!   objectness logits (mean), smooth L1 (β = 1/9) on the positives' deltas, summed and
+//!   divided by the number of sampled anchors.
+//! - Proposals: top-k by objectness, decoded, clipped, NMS 0.7, top-k (detached).
+//! - RoI heads: ground-truth boxes appended to the proposals, matched at IoU 0.5, 512 sampled
+//!   per image (a quarter positive at most); class cross-entropy on all sampled RoIs;
+//!   smooth L1 (β = 1/9) of the true class's deltas on the positives, summed and divided by
+//!   the number of sampled RoIs; AFF-C: mean binary cross-entropy of `A_c` on the positives
+//!   against their instance's affordance presence; masks on the positives only (at most
+//!   [`AffordanceNetConfig::mask_rois_per_image`] of them per image): softmax cross-entropy at 112x112 against the matched instance's affordance ids cut to
+//!   the RoI, pixels outside the ground-truth box ignored (DESIGN.md), after the fusion
+//!   `[1, A_c] ⊙ A_m` in the fusion mode.
+//! - Inference (`postprocess_detections`): softmax scores, per-class decoded boxes, score
+//!   threshold, per-class NMS 0.5, top-k; then the affordance classifier and mask head on the
+//!   final boxes and the masks pasted into the image ([`crate::det::postprocess`]).
+//!
+//! All losses have weight 1, as torchvision and the paper. Images enter as RGB in [0, 1];
+//! the model subtracts ImageNet's mean and divides by its standard deviation (torchvision's
+//! `GeneralizedRCNNTransform`), so that converted torchvision backbones see what they were
+//! trained on. Variables: `backbone.*` (torchvision ResNet names), `rpn.*`, `roi_heads.*`.
+
+use a4t_core::ImageSize;
+use serde::{Deserialize, Serialize};
+use tch::nn;
+use tch::{Device, Kind, Reduction, Tensor};
+
+use crate::backbone::{FeatureSpec, ResNet, ResNetConfig};
+use crate::det::affordance::{
+    AffordanceHeads, AffordanceHeadsConfig, AffordanceMode, affordance_class_loss, mask_loss,
+    mask_target,
+};
+use crate::det::anchors::AnchorGenerator;
+use crate::det::box_coder::BoxCoder;
+use crate::det::nms::boxes_from_tensor;
+use crate::det::postprocess::{DetectionParams, paste_mask, select_detections};
+use crate::det::rpn::{Match, Matcher, ProposalParams, RpnHead, select_proposals};
+use crate::det::targets::{match_boxes, random_subset, sample_balanced};
+use crate::error::{NetsError, Result};
+use crate::roi_align::{RoiAlignParams, roi_align};
+
+pub use crate::det::postprocess::{Detection, affordance_map};
+pub use crate::det::targets::DetTarget;
+
+/// ImageNet mean of RGB in [0, 1] (torchvision's `image_mean`).
+pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
+/// ImageNet standard deviation of RGB in [0, 1] (torchvision's `image_std`).
+pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
+
+/// Smooth-L1 β of both box losses (torchvision's `rpn.py` and `roi_heads.py`: 1/9).
+const SMOOTH_L1_BETA: f64 = 1.0 / 9.0;
+
+/// The backbone stage whose output feeds the RPN and RoIAlign.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FeatureLevel {
+    /// layer2 output, stride 8 (small images).
+    C3,
+    /// layer3 output, stride 16 (Faster R-CNN's C4 detector).
+    C4,
+}
+
+/// The architecture and the training and inference knobs of [`AffordanceNet`]
+/// (torchvision's `FasterRCNN`/`MaskRCNN` arguments in brackets where they exist).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AffordanceNetConfig {
+    /// The backbone (no classifier).
+    pub backbone: ResNetConfig,
+    /// Which stage feeds the RPN and the RoI heads.
+    pub feature_level: FeatureLevel,
+    /// Use the batch-norm running statistics in training too (torchvision's
+    /// `FrozenBatchNorm2d`, for converted pretrained backbones); `false` trains them.
+    pub frozen_batch_norm: bool,
+    /// Anchors on the feature map; `stride` must be the feature level's.
+    pub anchors: AnchorGenerator,
+    /// Anchor labelling (`rpn_fg_iou_thresh` 0.7, `rpn_bg_iou_thresh` 0.3).
+    pub rpn_matcher: Matcher,
+    /// Anchors sampled per image for the RPN losses (`rpn_batch_size_per_image` 256).
+    pub rpn_batch_size_per_image: usize,
+    /// Largest positive share of them (`rpn_positive_fraction` 0.5).
+    pub rpn_positive_fraction: f64,
+    /// Proposal selection in training (`rpn_{pre,post}_nms_top_n_train` 2000, 2000).
+    pub proposals_train: ProposalParams,
+    /// Proposal selection at inference (`rpn_{pre,post}_nms_top_n_test` 1000, 1000).
+    pub proposals_test: ProposalParams,
+    /// Proposal labelling (`box_fg_iou_thresh` = `box_bg_iou_thresh` 0.5).
+    pub roi_matcher: Matcher,
+    /// RoIs sampled per image for the head losses (`box_batch_size_per_image` 512).
+    pub roi_batch_size_per_image: usize,
+    /// Largest positive share of them (`box_positive_fraction` 0.25).
+    pub roi_positive_fraction: f64,
+    /// Positive RoIs per image the mask head trains on, drawn at random among the sampled
+    /// positives. torchvision uses all of them (up to 128 of 512); fewer keep the 112x112
+    /// mask head affordable on a CPU, where it dominates the step time, and lose little,
+    /// since the positives of one instance share nearly the same target.
+    pub mask_rois_per_image: usize,
+    /// The RoI heads: box, affordance classification, masks and the ablation mode.
+    pub heads: AffordanceHeadsConfig,
+    /// Detections need a class probability above this (`box_score_thresh` 0.05).
+    pub score_threshold: f32,
+    /// Per-class NMS of the detections (`box_nms_thresh` 0.5).
+    pub detection_nms_threshold: f32,
+    /// Detections kept per image (`box_detections_per_img` 100).
+    pub max_detections: usize,
+    /// Detections narrower or lower than this many pixels are dropped (1e-2).
+    pub min_detection_size: f32,
+}
+
+impl AffordanceNetConfig {
+    /// The paper's network: ResNet-50, C4, Faster R-CNN's anchors, FC-1024 heads, 256-channel
+    /// mask head, 9 object classes (background + 8 kinds), fusion on.
+    pub fn paper() -> Self {
+        let backbone = ResNetConfig::resnet50();
+        let level = FeatureLevel::C4;
+        let c = level_spec(&backbone, level).channels;
+        Self {
+            backbone,
+            feature_level: level,
+            frozen_batch_norm: false,
+            anchors: AnchorGenerator::faster_rcnn_c4(),
+            rpn_matcher: Matcher::rpn(),
+            rpn_batch_size_per_image: 256,
+            rpn_positive_fraction: 0.5,
+            proposals_train: ProposalParams::default(),
+            proposals_test: ProposalParams {
+                pre_nms_top_n: 1000,
+                post_nms_top_n: 1000,
+                ..ProposalParams::default()
+            },
+            roi_matcher: Matcher {
+                high: 0.5,
+                low: 0.5,
+                allow_low_quality_matches: false,
+            },
+            roi_batch_size_per_image: 512,
+            roi_positive_fraction: 0.25,
+            mask_rois_per_image: 128,
+            heads: AffordanceHeadsConfig::paper(c, 9),
+            score_threshold: 0.05,
+            detection_nms_threshold: 0.5,
+            max_detections: 100,
+            min_detection_size: 1e-2,
+        }
+    }
+
+    /// A CPU-trainable network of a few MB: ResNet-18 at width 16 on C3 (stride 8, 32
+    /// channels), anchors 16–128 px, FC-256 heads, 32-channel mask head, fewer proposals
+    /// and 128 sampled RoIs per image.
+    pub fn small() -> Self {
+        let backbone = ResNetConfig::resnet18_w16();
+        let level = FeatureLevel::C3;
+        let c = level_spec(&backbone, level).channels;
+        let paper = Self::paper();
+        Self {
+            backbone,
+            feature_level: level,
+            anchors: AnchorGenerator {
+                sizes: vec![16.0, 32.0, 64.0, 128.0],
+                aspect_ratios: vec![0.5, 1.0, 2.0],
+                stride: 8.0,
+            },
+            proposals_train: ProposalParams {
+                pre_nms_top_n: 1000,
+                post_nms_top_n: 500,
+                ..ProposalParams::default()
+            },
+            proposals_test: ProposalParams {
+                pre_nms_top_n: 500,
+                post_nms_top_n: 200,
+                ..ProposalParams::default()
+            },
+            roi_batch_size_per_image: 128,
+            mask_rois_per_image: 8,
+            heads: AffordanceHeadsConfig {
+                fc_dim: 256,
+                mask_channels: 32,
+                ..AffordanceHeadsConfig::paper(c, 9)
+            },
+            max_detections: 30,
+            ..paper
+        }
+    }
+
+    /// The smallest network (tests and CI): the tiny ResNet on C3 (16 channels), anchors
+    /// 16–64 px, FC-64 heads, 8-channel mask head, 64 sampled RoIs per image.
+    pub fn tiny() -> Self {
+        let backbone = ResNetConfig::tiny();
+        let level = FeatureLevel::C3;
+        let c = level_spec(&backbone, level).channels;
+        Self {
+            backbone,
+            feature_level: level,
+            anchors: AnchorGenerator {
+                sizes: vec![16.0, 32.0, 64.0],
+                aspect_ratios: vec![0.5, 1.0, 2.0],
+                stride: 8.0,
+            },
+            rpn_batch_size_per_image: 128,
+            proposals_train: ProposalParams {
+                pre_nms_top_n: 300,
+                post_nms_top_n: 100,
+                ..ProposalParams::default()
+            },
+            proposals_test: ProposalParams {
+                pre_nms_top_n: 200,
+                post_nms_top_n: 50,
+                ..ProposalParams::default()
+            },
+            roi_batch_size_per_image: 64,
+            mask_rois_per_image: 4,
+            heads: AffordanceHeadsConfig {
+                fc_dim: 64,
+                mask_channels: 8,
+                ..AffordanceHeadsConfig::paper(c, 9)
+            },
+            max_detections: 20,
+            ..Self::small()
+        }
+    }
+
+    /// The same network in another ablation mode (paper Table I).
+    pub fn with_mode(mut self, mode: AffordanceMode) -> Self {
+        self.heads.mode = mode;
+        self
+    }
+
+    /// Channels and stride of the feature map the heads see.
+    pub fn feature_spec(&self) -> FeatureSpec {
+        level_spec(&self.backbone, self.feature_level)
+    }
+
+    /// Checks the values and combinations that cannot build or train the network.
+    pub fn validate(&self) -> Result<()> {
+        let invalid = |field: &str, reason: String| {
+            Err(NetsError::InvalidConfig {
+                field: format!("affordance_net.{field}"),
+                reason,
+            })
+        };
+        self.backbone.validate()?;
+        if self.backbone.num_classes.is_some() {
+            return invalid(
+                "backbone.num_classes",
+                "must be null: the detector uses the backbone without classifier".into(),
+            );
+        }
+        if self.backbone.in_channels != 3 {
+            return invalid(
+                "backbone.in_channels",
+                format!(
+                    "{} (the detector takes RGB images)",
+                    self.backbone.in_channels
+                ),
+            );
+        }
+        let spec = self.feature_spec();
+        self.anchors.cell_anchors()?;
+        if self.anchors.stride != spec.stride as f64 {
+            return invalid(
+                "anchors.stride",
+                format!(
+                    "{} differs from the {:?} feature stride {}",
+                    self.anchors.stride, self.feature_level, spec.stride
+                ),
+            );
+        }
+        self.heads.validate()?;
+        if self.heads.in_channels != spec.channels {
+            return invalid(
+                "heads.in_channels",
+                format!(
+                    "{} differs from the {:?} feature channels {}",
+                    self.heads.in_channels, self.feature_level, spec.channels
+                ),
+            );
+        }
+        if self.heads.num_object_classes < 2 {
+            return invalid(
+                "heads.num_object_classes",
+                format!(
+                    "{} must count the background and at least one class",
+                    self.heads.num_object_classes
+                ),
+            );
+        }
+        for (field, v) in [
+            ("rpn_batch_size_per_image", self.rpn_batch_size_per_image),
+            ("roi_batch_size_per_image", self.roi_batch_size_per_image),
+            (
+                "proposals_train.post_nms_top_n",
+                self.proposals_train.post_nms_top_n,
+            ),
+            (
+                "proposals_test.post_nms_top_n",
+                self.proposals_test.post_nms_top_n,
+            ),
+            ("max_detections", self.max_detections),
+            ("mask_rois_per_image", self.mask_rois_per_image),
+        ] {
+            if v == 0 {
+                return invalid(field, "must be at least 1".into());
+            }
+        }
+        for (field, v) in [
+            ("rpn_positive_fraction", self.rpn_positive_fraction),
+            ("roi_positive_fraction", self.roi_positive_fraction),
+        ] {
+            if !(v > 0.0 && v <= 1.0) {
+                return invalid(field, format!("{v} is not in (0, 1]"));
+            }
+        }
+        for (field, v) in [
+            ("score_threshold", self.score_threshold),
+            ("detection_nms_threshold", self.detection_nms_threshold),
+            (
+                "proposals_train.nms_threshold",
+                self.proposals_train.nms_threshold,
+            ),
+            (
+                "proposals_test.nms_threshold",
+                self.proposals_test.nms_threshold,
+            ),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return invalid(field, format!("{v} is not in [0, 1]"));
+            }
+        }
+        for (field, m) in [
+            ("rpn_matcher", self.rpn_matcher),
+            ("roi_matcher", self.roi_matcher),
+        ] {
+            if !(0.0 <= m.low && m.low <= m.high && m.high <= 1.0) {
+                return invalid(
+                    field,
+                    format!(
+                        "thresholds low {} / high {} need 0 ≤ low ≤ high ≤ 1",
+                        m.low, m.high
+                    ),
+                );
+            }
+        }
+        Ok(())
+    }
+
+    fn detection_params(&self) -> DetectionParams {
+        DetectionParams {
+            score_threshold: self.score_threshold,
+            nms_threshold: self.detection_nms_threshold,
+            max_detections: self.max_detections,
+            min_size: self.min_detection_size,
+        }
+    }
+}
+
+fn level_spec(backbone: &ResNetConfig, level: FeatureLevel) -> FeatureSpec {
+    let specs = backbone.feature_specs();
+    match level {
+        FeatureLevel::C3 => specs[1],
+        FeatureLevel::C4 => specs[2],
+    }
+}
+
+/// The training losses of one batch, each a scalar tensor in the autograd graph.
+#[derive(Debug)]
+pub struct DetLosses {
+    /// RPN objectness binary cross-entropy.
+    pub rpn_objectness: Tensor,
+    /// RPN box smooth L1.
+    pub rpn_box: Tensor,
+    /// Object class cross-entropy of the sampled RoIs.
+    pub classifier: Tensor,
+    /// Class-specific box smooth L1 of the positive RoIs.
+    pub box_reg: Tensor,
+    /// AFF-C binary cross-entropy; `None` in [`AffordanceMode::NoAffC`].
+    pub affordance_class: Option<Tensor>,
+    /// Affordance mask softmax cross-entropy of the positive RoIs (0 without positives).
+    pub mask: Tensor,
+}
+
+impl DetLosses {
+    /// The sum of all losses (weights 1, as torchvision and the paper).
+    pub fn total(&self) -> Tensor {
+        let mut total = &self.rpn_objectness + &self.rpn_box + &self.classifier + &self.box_reg;
+        if let Some(a) = &self.affordance_class {
+            total += a;
+        }
+        total + &self.mask
+    }
+
+    /// Each loss by name, for logs (`rpn_objectness`, `rpn_box`, `classifier`, `box_reg`,
+    /// `affordance_class` when present, `mask`); the total is not included.
+    pub fn scalars(&self) -> Vec<(&'static str, f64)> {
+        let mut out = vec![
+            ("rpn_objectness", self.rpn_objectness.double_value(&[])),
+            ("rpn_box", self.rpn_box.double_value(&[])),
+            ("classifier", self.classifier.double_value(&[])),
+            ("box_reg", self.box_reg.double_value(&[])),
+        ];
+        if let Some(a) = &self.affordance_class {
+            out.push(("affordance_class", a.double_value(&[])));
+        }
+        out.push(("mask", self.mask.double_value(&[])));
+        out
+    }
+}
+
+/// The RoIs sampled for the head losses of a batch.
+#[derive(Debug, Default)]
+struct RoiSamples {
+    /// `(batch index, x1, y1, x2, y2)` of every sampled RoI, positives of each image first.
+    rois: Vec<f32>,
+    /// Object class of every sampled RoI (0 = background).
+    labels: Vec<i64>,
+    /// Positives: (row in the sampled RoIs, image, ground-truth index, proposal box).
+    positives: Vec<(usize, usize, usize, [f32; 4])>,
+}
+
+/// The hierarchical AffordanceNet. See the module docs.
+#[derive(Debug)]
+pub struct AffordanceNet {
+    config: AffordanceNetConfig,
+    device: Device,
+    backbone: ResNet,
+    rpn: RpnHead,
+    heads: AffordanceHeads,
+}
+
+impl AffordanceNet {
+    /// Builds the network with its variables under `path` (on `path`'s device).
+    pub fn new(path: nn::Path, config: &AffordanceNetConfig) -> Result<Self> {
+        config.validate()?;
+        let spec = config.feature_spec();
+        Ok(Self {
+            config: config.clone(),
+            device: path.device(),
+            backbone: ResNet::new(&path / "backbone", &config.backbone)?,
+            rpn: RpnHead::new(
+                &path / "rpn",
+                spec.channels,
+                config.anchors.anchors_per_cell() as i64,
+            ),
+            heads: AffordanceHeads::new(&path / "roi_heads", &config.heads)?,
+        })
+    }
+
+    /// The configuration the network was built from.
+    pub fn config(&self) -> &AffordanceNetConfig {
+        &self.config
+    }
+
+    /// The normalised images on the model's device and the features of the chosen level.
+    ///
+    /// # Shapes
+    /// `images` `[N, 3, H, W]` → `[N, C, ⌈H/s⌉, ⌈W/s⌉]` (s = the level's stride).
+    fn features(&self, images: &Tensor, train: bool) -> Result<Tensor> {
+        let options = (Kind::Float, self.device);
+        let mean = Tensor::from_slice(&IMAGENET_MEAN)
+            .view([1, 3, 1, 1])
+            .to_device(self.device);
+        let std = Tensor::from_slice(&IMAGENET_STD)
+            .view([1, 3, 1, 1])
+            .to_device(self.device);
+        let xs = (images.to_kind(options.0).to_device(options.1) - mean) / std;
+        let f = self
+            .backbone
+            .forward_features(&xs, train && !self.config.frozen_batch_norm)?;
+        Ok(match self.config.feature_level {
+            FeatureLevel::C3 => f.c3,
+            FeatureLevel::C4 => f.c4,
+        })
+    }
+
+    fn roi_params(&self, pool: i64) -> RoiAlignParams {
+        RoiAlignParams::new([pool, pool], 1.0 / self.config.feature_spec().stride as f64)
+    }
+
+    /// The training losses of a batch (BN statistics updated unless frozen).
+    ///
+    /// # Shapes
+    /// `images` `[N, 3, H, W]`, float RGB in [0, 1]; `targets` one per image, label maps of
+    /// `W`x`H`. An image without objects trains the RPN and the classifier on negatives.
+    pub fn forward_train(&self, images: &Tensor, targets: &[DetTarget]) -> Result<DetLosses> {
+        let [n, _, h, w] = self.backbone.check_input(images)?;
+        if targets.len() != n as usize {
+            return Err(NetsError::InputShape {
+                name: "targets".into(),
+                expected: format!("[{n}] (one per image of `images`)"),
+                actual: vec![targets.len() as i64],
+            });
+        }
+        let size = ImageSize::new(w as usize, h as usize);
+        let heads = &self.config.heads;
+        for (i, t) in targets.iter().enumerate() {
+            t.check(
+                &format!("targets[{i}]"),
+                size,
+                heads.num_object_classes,
+                heads.num_affordances as usize,
+            )?;
+        }
+        let features = self.features(images, true)?; // [N, C, Hf, Wf]
+        // A zero that keeps the graph, for losses without any sample.
+        let zero = || features.sum(Kind::Float) * 0.0;
+        let fsize = features.size();
+        let rpn = self.rpn.forward(&features)?; // [N, A], [N, A, 4]
+        let anchors = self
+            .config
+            .anchors
+            .grid_anchors(fsize[2], fsize[3], self.device)?; // [A, 4]
+        let anchor_boxes = boxes_from_tensor(&anchors)?;
+        let (rpn_objectness, rpn_box) = self.rpn_losses(
+            &rpn.objectness,
+            &rpn.deltas,
+            &anchors,
+            &anchor_boxes,
+            targets,
+        )?;
+
+        let mut samples = RoiSamples::default();
+        for (i, t) in targets.iter().enumerate() {
+            let i64_i = i as i64;
+            let proposals = select_proposals(
+                &rpn.objectness.get(i64_i),
+                &rpn.deltas.get(i64_i),
+                &anchors,
+                [h, w],
+                &self.config.proposals_train,
+            )?;
+            let mut boxes = boxes_from_tensor(&proposals.boxes)?;
+            boxes.extend_from_slice(&t.boxes);
+            let matches = match_boxes(&t.boxes, &boxes, &self.config.roi_matcher)?;
+            let (pos, neg) = sample_balanced(
+                &matches,
+                self.config.roi_batch_size_per_image,
+                self.config.roi_positive_fraction,
+            )?;
+            for (j, is_pos) in pos
+                .iter()
+                .map(|&j| (j, true))
+                .chain(neg.iter().map(|&j| (j, false)))
+            {
+                let row = samples.labels.len();
+                let b = boxes[j];
+                samples.rois.extend([i as f32, b[0], b[1], b[2], b[3]]);
+                match (is_pos, matches[j]) {
+                    (true, Match::Gt(g)) => {
+                        samples.labels.push(t.classes[g]);
+                        samples.positives.push((row, i, g, b));
+                    }
+                    _ => samples.labels.push(0),
+                }
+            }
+        }
+        let k = samples.labels.len() as i64;
+        if k == 0 {
+            let affordance_class = (heads.mode != AffordanceMode::NoAffC).then(zero);
+            return Ok(DetLosses {
+                rpn_objectness,
+                rpn_box,
+                classifier: zero(),
+                box_reg: zero(),
+                affordance_class,
+                mask: zero(),
+            });
+        }
+        let rois = Tensor::from_slice(&samples.rois)
+            .view([k, 5])
+            .to_device(self.device);
+        let box_features = roi_align(&features, &rois, &self.roi_params(heads.box_pool))?;
+        let out = self.heads.forward_boxes(&box_features)?;
+        let labels = Tensor::from_slice(&samples.labels).to_device(self.device);
+        let classifier = out.class_logits.cross_entropy_for_logits(&labels);
+
+        let p = samples.positives.len() as i64;
+        let c = heads.num_object_classes;
+        let pos_rows: Vec<i64> = samples.positives.iter().map(|s| s.0 as i64).collect();
+        let pos_rows = Tensor::from_slice(&pos_rows).to_device(self.device);
+        // Class-specific deltas of the positives: row r, class l is r·C + l of [K·C, 4].
+        let delta_rows: Vec<i64> = samples
+            .positives
+            .iter()
+            .map(|s| s.0 as i64 * c + samples.labels[s.0])
+            .collect();
+        let flat = |v: Vec<[f32; 4]>| {
+            Tensor::from_slice(&v.concat())
+                .view([-1, 4])
+                .to_device(self.device)
+        };
+        let gt_boxes = flat(
+            samples
+                .positives
+                .iter()
+                .map(|&(_, i, g, _)| targets[i].boxes[g])
+                .collect(),
+        );
+        let pos_boxes = flat(samples.positives.iter().map(|s| s.3).collect());
+        let box_targets = BoxCoder::roi_heads().encode(&gt_boxes, &pos_boxes)?;
+        let box_reg = out
+            .box_deltas
+            .reshape([k * c, 4])
+            .index_select(0, &Tensor::from_slice(&delta_rows).to_device(self.device))
+            .smooth_l1_loss(&box_targets, Reduction::Sum, SMOOTH_L1_BETA)
+            / k as f64;
+
+        let pos_affordance = out
+            .affordance_logits
+            .as_ref()
+            .map(|l| l.index_select(0, &pos_rows)); // [P, N]
+        let affordance_class = match &pos_affordance {
+            None => None,
+            Some(_) if p == 0 => Some(zero()),
+            Some(logits) => {
+                let presence: Vec<f32> = samples
+                    .positives
+                    .iter()
+                    .flat_map(|&(_, i, g, _)| targets[i].affordance_presence[g].iter().copied())
+                    .collect();
+                let presence = Tensor::from_slice(&presence)
+                    .view([p, heads.num_affordances])
+                    .to_device(self.device);
+                Some(affordance_class_loss(logits, &presence)?)
+            }
+        };
+
+        let mask = if p == 0 {
+            zero()
+        } else {
+            let s = 8 * heads.mask_pool;
+            // At most `mask_rois_per_image` positives of each image (indices into positives).
+            let mut chosen = Vec::new();
+            for i in 0..targets.len() {
+                let of_image: Vec<usize> = (0..samples.positives.len())
+                    .filter(|&q| samples.positives[q].1 == i)
+                    .collect();
+                chosen.extend(random_subset(&of_image, self.config.mask_rois_per_image)?);
+            }
+            let m = chosen.len() as i64;
+            let chosen_t =
+                Tensor::from_slice(&chosen.iter().map(|&q| q as i64).collect::<Vec<_>>())
+                    .to_device(self.device);
+            let mask_rois = rois.index_select(0, &pos_rows.index_select(0, &chosen_t));
+            let mask_features =
+                roi_align(&features, &mask_rois, &self.roi_params(heads.mask_pool))?;
+            let mask_affordance = pos_affordance
+                .as_ref()
+                .map(|l| l.index_select(0, &chosen_t));
+            let logits = self
+                .heads
+                .forward_masks(&mask_features, mask_affordance.as_ref())?; // [M, N+1, S, S]
+            // Each instance's own affordance ids, built once per instance that has positives.
+            let mut instance_maps = std::collections::HashMap::new();
+            let mut ids = Vec::with_capacity((m * s * s) as usize);
+            for &(_, i, g, b) in chosen.iter().map(|&q| &samples.positives[q]) {
+                let labels = instance_maps
+                    .entry((i, g))
+                    .or_insert_with(|| targets[i].instance_affordance(g));
+                ids.extend(mask_target(labels, b, targets[i].boxes[g], s as usize));
+            }
+            let ids = Tensor::from_slice(&ids)
+                .view([m, s, s])
+                .to_device(self.device);
+            mask_loss(&logits, &ids)?
+        };
+        Ok(DetLosses {
+            rpn_objectness,
+            rpn_box,
+            classifier,
+            box_reg,
+            affordance_class,
+            mask,
+        })
+    }
+
+    /// RPN objectness and box losses over the sampled anchors of all images.
+    fn rpn_losses(
+        &self,
+        objectness: &Tensor,
+        deltas: &Tensor,
+        anchors: &Tensor,
+        anchor_boxes: &[[f32; 4]],
+        targets: &[DetTarget],
+    ) -> Result<(Tensor, Tensor)> {
+        let a = anchor_boxes.len();
+        let mut sampled: Vec<i64> = Vec::new();
+        let mut labels: Vec<f32> = Vec::new();
+        let mut positives: Vec<i64> = Vec::new();
+        let mut pos_anchor: Vec<i64> = Vec::new();
+        let mut pos_gt: Vec<[f32; 4]> = Vec::new();
+        for (i, t) in targets.iter().enumerate() {
+            let matches = match_boxes(&t.boxes, anchor_boxes, &self.config.rpn_matcher)?;
+            let (pos, neg) = sample_balanced(
+                &matches,
+                self.config.rpn_batch_size_per_image,
+                self.config.rpn_positive_fraction,
+            )?;
+            for &j in &pos {
+                let Match::Gt(g) = matches[j] else {
+                    continue;
+                };
+                sampled.push((i * a + j) as i64);
+                labels.push(1.0);
+                positives.push((i * a + j) as i64);
+                pos_anchor.push(j as i64);
+                pos_gt.push(t.boxes[g]);
+            }
+            for &j in &neg {
+                sampled.push((i * a + j) as i64);
+                labels.push(0.0);
+            }
+        }
+        let device = self.device;
+        let index = |v: &[i64]| Tensor::from_slice(v).to_device(device);
+        let logits = objectness.reshape([-1]).index_select(0, &index(&sampled));
+        let labels = Tensor::from_slice(&labels).to_device(device);
+        let objectness_loss = if sampled.is_empty() {
+            objectness.sum(Kind::Float) * 0.0
+        } else {
+            logits.binary_cross_entropy_with_logits::<Tensor>(&labels, None, None, Reduction::Mean)
+        };
+        let pred = deltas.reshape([-1, 4]).index_select(0, &index(&positives));
+        let gt = Tensor::from_slice(&pos_gt.concat())
+            .view([-1, 4])
+            .to_device(device);
+        let reference = anchors.index_select(0, &index(&pos_anchor));
+        let box_targets = BoxCoder::rpn().encode(&gt, &reference)?;
+        let box_loss = pred.smooth_l1_loss(&box_targets, Reduction::Sum, SMOOTH_L1_BETA)
+            / sampled.len().max(1) as f64;
+        Ok((objectness_loss, box_loss))
+    }
+
+    /// Detections of one image, best first (inference: batch norm in eval mode, no grad).
+    ///
+    /// # Shapes
+    /// `image` `[1, 3, H, W]` or `[3, H, W]`, float RGB in [0, 1]; masks are `W`x`H`.
+    pub fn detect(&self, image: &Tensor) -> Result<Vec<Detection>> {
+        let image = if image.dim() == 3 {
+            image.unsqueeze(0)
+        } else {
+            image.shallow_clone()
+        };
+        let shape = self.backbone.check_input(&image);
+        let [_, _, h, w] = match shape {
+            Ok(s @ [1, _, _, _]) => s,
+            _ => {
+                return Err(NetsError::InputShape {
+                    name: "image".into(),
+                    expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
+                    actual: image.size(),
+                });
+            }
+        };
+        tch::no_grad(|| self.detect_one(&image, h, w))
+    }
+
+    fn detect_one(&self, image: &Tensor, h: i64, w: i64) -> Result<Vec<Detection>> {
+        let size = ImageSize::new(w as usize, h as usize);
+        let heads = &self.config.heads;
+        let features = self.features(image, false)?;
+        let fsize = features.size();
+        let rpn = self.rpn.forward(&features)?;
+        let anchors = self
+            .config
+            .anchors
+            .grid_anchors(fsize[2], fsize[3], self.device)?;
+        let proposals = select_proposals(
+            &rpn.objectness.get(0),
+            &rpn.deltas.get(0),
+            &anchors,
+            [h, w],
+            &self.config.proposals_test,
+        )?;
+        let k = proposals.boxes.size()[0];
+        if k == 0 {
+            return Ok(Vec::new());
+        }
+        let batch0 = |boxes: &Tensor| {
+            let m = boxes.size()[0];
+            Tensor::cat(
+                &[
+                    Tensor::zeros([m, 1], (Kind::Float, self.device)),
+                    boxes.shallow_clone(),
+                ],
+                1,
+            )
+        };
+        let box_features = roi_align(
+            &features,
+            &batch0(&proposals.boxes),
+            &self.roi_params(heads.box_pool),
+        )?;
+        let out = self.heads.forward_boxes(&box_features)?;
+        let c = heads.num_object_classes;
+        let scores = out.class_logits.softmax(-1, Kind::Float); // [K, C]
+        let reference = proposals
+            .boxes
+            .unsqueeze(1)
+            .expand([k, c, 4], false)
+            .reshape([k * c, 4]);
+        let decoded =
+            BoxCoder::roi_heads().decode(&out.box_deltas.reshape([k * c, 4]), &reference)?;
+        let boxes = boxes_from_tensor(&decoded)?;
+        let scores = Vec::<f32>::try_from(scores.to_device(Device::Cpu).reshape([-1]))?;
+        let kept = select_detections(
+            &boxes,
+            &scores,
+            c as usize,
+            size,
+            &self.config.detection_params(),
+        )?;
+        if kept.is_empty() {
+            return Ok(Vec::new());
+        }
+        // The affordance classifier and the mask head on the final boxes.
+        let d = kept.len() as i64;
+        let final_boxes =
+            Tensor::from_slice(&kept.iter().map(|s| s.box_xyxy).collect::<Vec<_>>().concat())
+                .view([d, 4])
+                .to_device(self.device);
+        let rois = batch0(&final_boxes);
+        let box_features = roi_align(&features, &rois, &self.roi_params(heads.box_pool))?;
+        let mask_features = roi_align(&features, &rois, &self.roi_params(heads.mask_pool))?;
+        let out = self.heads.forward(&box_features, &mask_features)?;
+        let n = heads.num_affordances;
+        let affordance = match &out.affordance_logits {
+            Some(l) => Some(Vec::<f32>::try_from(
+                l.sigmoid().to_device(Device::Cpu).reshape([-1]),
+            )?),
+            None => None,
+        };
+        let s = out.mask_logits.size()[2] as usize;
+        let channels = (n + 1) as usize;
+        let probs = Vec::<f32>::try_from(
+            out.mask_logits
+                .softmax(1, Kind::Float)
+                .to_device(Device::Cpu)
+                .contiguous()
+                .reshape([-1]),
+        )?;
+        let per = channels * s * s;
+        kept.iter()
+            .enumerate()
+            .map(|(i, sb)| {
+                Ok(Detection {
+                    box_xyxy: sb.box_xyxy,
+                    score: sb.score,
+                    class_id: sb.class_id,
+                    affordance_scores: affordance
+                        .as_ref()
+                        .map(|a| a[i * n as usize..(i + 1) * n as usize].to_vec()),
+                    mask: paste_mask(
+                        &probs[i * per..(i + 1) * per],
+                        channels,
+                        s,
+                        sb.box_xyxy,
+                        size,
+                    )?,
+                })
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_presets_validate_and_round_trip() {
+        for config in [
+            AffordanceNetConfig::paper(),
+            AffordanceNetConfig::small(),
+            AffordanceNetConfig::tiny(),
+        ] {
+            config.validate().unwrap();
+            let json = serde_json::to_string(&config).unwrap();
+            let back: AffordanceNetConfig = serde_json::from_str(&json).unwrap();
+            assert_eq!(back, config);
+        }
+        assert_eq!(AffordanceNetConfig::paper().heads.in_channels, 1024);
+        assert_eq!(AffordanceNetConfig::small().feature_spec().stride, 8);
+        let noaffc = AffordanceNetConfig::tiny().with_mode(AffordanceMode::NoAffC);
+        assert_eq!(noaffc.heads.mode, AffordanceMode::NoAffC);
+    }
+
+    #[test]
+    fn test_bad_configs_name_the_field() {
+        let mut c = AffordanceNetConfig::tiny();
+        c.anchors.stride = 16.0;
+        assert!(format!("{}", c.validate().unwrap_err()).contains("anchors.stride"));
+        let mut c = AffordanceNetConfig::tiny();
+        c.heads.in_channels = 7;
+        assert!(format!("{}", c.validate().unwrap_err()).contains("heads.in_channels"));
+        let mut c = AffordanceNetConfig::tiny();
+        c.roi_positive_fraction = 0.0;
+        assert!(c.validate().is_err());
+        let mut c = AffordanceNetConfig::tiny();
+        c.feature_level = FeatureLevel::C4;
+        assert!(c.validate().is_err()); // stride and channels of C3
+        let json = r#"{"unknown": 1}"#;
+        assert!(serde_json::from_str::<AffordanceNetConfig>(json).is_err());
+    }
+}

@@ -1,0 +1,175 @@
+//! The training pass of the hierarchical AffordanceNet in each ablation mode (paper Table I):
+//! the expected set of losses, gradients reaching the backbone and each head, images without
+//! objects, and bad inputs rejected with errors that name the tensor.
+
+mod det_common;
+
+use a4t_core::ImageSize;
+use a4t_nets::default_device;
+use a4t_nets::det::{AffordanceMode, AffordanceNet, AffordanceNetConfig, DetTarget};
+use tch::{Device, Tensor, nn};
+
+/// Whether some variable under `prefix` received a non-zero gradient.
+fn has_grad(vs: &nn::VarStore, prefix: &str) -> bool {
+    vs.variables().iter().any(|(name, t)| {
+        let g = t.grad();
+        name.starts_with(prefix)
+            && g.defined()
+            && g.abs().sum(tch::Kind::Float).double_value(&[]) > 0.0
+    })
+}
+
+#[test]
+fn test_no_affc_losses_and_gradients() {
+    check_mode(AffordanceMode::NoAffC);
+}
+
+#[test]
+fn test_affc_loss_losses_and_gradients() {
+    check_mode(AffordanceMode::AffCLoss);
+}
+
+#[test]
+fn test_affc_fusion_losses_and_gradients() {
+    check_mode(AffordanceMode::AffCFusion);
+}
+
+/// One training pass in `mode` on an image with objects and one without: the expected
+/// losses, all finite, `total` their sum, and gradients in the backbone and every head.
+fn check_mode(mode: AffordanceMode) {
+    // One intra-op thread: much steadier on a shared 2-core machine (see det_overfit.rs).
+    tch::set_num_threads(1);
+    let device = default_device();
+    let scenes = det_common::two_scenes();
+    // One image with objects and one without: the empty one must train too.
+    let images = Tensor::stack(
+        &[
+            scenes[0].0.shallow_clone(),
+            Tensor::full([3, 96, 128], 0.4, (tch::Kind::Float, Device::Cpu)),
+        ],
+        0,
+    );
+    let targets = [scenes[0].1.clone(), DetTarget::empty(det_common::SIZE)];
+    tch::manual_seed(1);
+    let vs = nn::VarStore::new(device);
+    let config = AffordanceNetConfig::tiny().with_mode(mode);
+    let net = AffordanceNet::new(vs.root(), &config).unwrap();
+    let losses = net.forward_train(&images, &targets).unwrap();
+    let names: Vec<&str> = losses.scalars().iter().map(|s| s.0).collect();
+    let mut want = vec!["rpn_objectness", "rpn_box", "classifier", "box_reg"];
+    if mode != AffordanceMode::NoAffC {
+        want.push("affordance_class");
+    }
+    want.push("mask");
+    assert_eq!(names, want, "{mode:?}");
+    assert_eq!(
+        losses.affordance_class.is_some(),
+        mode != AffordanceMode::NoAffC
+    );
+    for (name, v) in losses.scalars() {
+        assert!(v.is_finite() && v >= 0.0, "{mode:?} {name} = {v}");
+    }
+    // Ground-truth boxes are appended to the proposals, so there are positives and
+    // the mask loss starts near ln 4 (4 channels, uniform logits).
+    let mask = losses.mask.double_value(&[]);
+    assert!(mask > 0.5, "{mode:?} mask loss {mask}");
+    let total = losses.total();
+    let sum: f64 = losses.scalars().iter().map(|s| s.1).sum();
+    assert!((total.double_value(&[]) - sum).abs() < 1e-4 * sum.max(1.0));
+    total.backward();
+    for prefix in [
+        "backbone.",
+        "rpn.",
+        "roi_heads.box_head.",
+        "roi_heads.mask.",
+    ] {
+        assert!(
+            has_grad(&vs, prefix),
+            "{mode:?}: no gradient under {prefix}"
+        );
+    }
+    let has_branch = vs
+        .variables()
+        .keys()
+        .any(|k| k.starts_with("roi_heads.affordance."));
+    assert_eq!(has_branch, mode != AffordanceMode::NoAffC);
+    if has_branch {
+        assert!(
+            has_grad(&vs, "roi_heads.affordance."),
+            "{mode:?}: AFF-C gets no gradient"
+        );
+    }
+}
+
+#[test]
+fn test_batch_without_objects_trains() {
+    tch::manual_seed(2);
+    let vs = nn::VarStore::new(default_device());
+    let net = AffordanceNet::new(vs.root(), &AffordanceNetConfig::tiny()).unwrap();
+    let images = Tensor::rand([2, 3, 64, 80], (tch::Kind::Float, Device::Cpu));
+    let size = ImageSize::new(80, 64);
+    let losses = net
+        .forward_train(&images, &[DetTarget::empty(size), DetTarget::empty(size)])
+        .unwrap();
+    assert_eq!(losses.mask.double_value(&[]), 0.0);
+    assert_eq!(losses.box_reg.double_value(&[]), 0.0);
+    assert_eq!(losses.rpn_box.double_value(&[]), 0.0);
+    assert!(losses.rpn_objectness.double_value(&[]) > 0.0);
+    assert!(losses.classifier.double_value(&[]) > 0.0);
+    let total = losses.total();
+    assert!(total.requires_grad());
+    total.backward();
+    assert!(has_grad(&vs, "rpn.cls_logits"));
+}
+
+#[test]
+fn test_bad_inputs_name_the_tensor() {
+    let vs = nn::VarStore::new(default_device());
+    let net = AffordanceNet::new(vs.root(), &AffordanceNetConfig::tiny()).unwrap();
+    let size = ImageSize::new(48, 32);
+    let empty = DetTarget::empty(size);
+    let opts = (tch::Kind::Float, Device::Cpu);
+    let err = |r: a4t_nets::Result<()>| format!("{}", r.expect_err("an error"));
+    // Four channels, rank 3, two images with one target, a target of another size.
+    let e = err(net
+        .forward_train(
+            &Tensor::rand([1, 4, 32, 48], opts),
+            std::slice::from_ref(&empty),
+        )
+        .map(|_| ()));
+    assert!(e.contains("image") && e.contains("[N, 3, H, W]"), "{e}");
+    let e = err(net
+        .forward_train(
+            &Tensor::rand([3, 32, 48], opts),
+            std::slice::from_ref(&empty),
+        )
+        .map(|_| ()));
+    assert!(e.contains("image"), "{e}");
+    let e = err(net
+        .forward_train(
+            &Tensor::rand([2, 3, 32, 48], opts),
+            std::slice::from_ref(&empty),
+        )
+        .map(|_| ()));
+    assert!(e.contains("targets") && e.contains("[2]"), "{e}");
+    let e = err(net
+        .forward_train(
+            &Tensor::rand([1, 3, 32, 40], opts),
+            std::slice::from_ref(&empty),
+        )
+        .map(|_| ()));
+    assert!(
+        e.contains("targets[0]") && e.contains("instance_map"),
+        "{e}"
+    );
+    let e = err(net.detect(&Tensor::rand([2, 3, 32, 48], opts)).map(|_| ()));
+    assert!(e.contains("image") && e.contains("[1, 3, H, W]"), "{e}");
+    let e = err(net.detect(&Tensor::rand([1, 32, 48], opts)).map(|_| ()));
+    assert!(e.contains("image"), "{e}");
+    // An untrained network still detects without error, at most max_detections.
+    let dets = net.detect(&Tensor::rand([3, 32, 48], opts)).unwrap();
+    assert!(dets.len() <= net.config().max_detections);
+    for d in &dets {
+        assert_eq!(d.mask.size(), size);
+    }
+}

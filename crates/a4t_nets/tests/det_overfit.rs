@@ -1,0 +1,112 @@
+//! The tiny hierarchical AffordanceNet overfits two fixed hand-drawn scenes (issue #4, §5:
+//! "the loss falling well below its starting value on a fixed small synthetic set"): AdamW
+//! on both images for a few hundred steps, then every ground-truth object is detected with
+//! IoU > 0.5, the right class, and the right affordance on the majority of each of its
+//! affordance regions.
+
+mod det_common;
+
+use a4t_nets::default_device;
+use a4t_nets::det::nms::iou;
+use a4t_nets::det::{AffordanceNet, AffordanceNetConfig, affordance_map};
+use tch::Tensor;
+use tch::nn::{self, OptimizerConfig};
+
+const STEPS: usize = 200;
+
+#[test]
+fn test_overfits_two_scenes() {
+    tch::manual_seed(0);
+    // One intra-op thread: on a shared 2-core machine, libtorch's spinning worker threads
+    // are descheduled by other processes and make the step time erratic (2–8x).
+    tch::set_num_threads(1);
+    let device = default_device();
+    let vs = nn::VarStore::new(device);
+    let net = AffordanceNet::new(vs.root(), &AffordanceNetConfig::tiny()).unwrap();
+    let scenes = det_common::two_scenes();
+    let images = Tensor::stack(
+        &scenes
+            .iter()
+            .map(|s| s.0.shallow_clone())
+            .collect::<Vec<_>>(),
+        0,
+    )
+    .to_device(device);
+    let targets: Vec<_> = scenes.iter().map(|s| s.1.clone()).collect();
+    let mut opt = nn::AdamW::default().build(&vs, 3e-3).unwrap();
+    let mut losses = Vec::with_capacity(STEPS);
+    let start = std::time::Instant::now();
+    for _ in 0..STEPS {
+        let total = net.forward_train(&images, &targets).unwrap().total();
+        opt.backward_step(&total);
+        losses.push(total.double_value(&[]));
+    }
+    let per_step_ms = start.elapsed().as_secs_f64() * 1e3 / STEPS as f64;
+    let last: f64 = losses[STEPS - 10..].iter().sum::<f64>() / 10.0;
+    eprintln!(
+        "losses every 25 steps {:?}, mean of last 10 {:.3} ({per_step_ms:.0} ms/step); final parts {:?}",
+        losses
+            .iter()
+            .step_by(25)
+            .map(|l| (l * 1e3).round() / 1e3)
+            .collect::<Vec<_>>(),
+        last,
+        net.forward_train(&images, &targets).unwrap().scalars()
+    );
+    assert!(losses.iter().all(|l| l.is_finite()), "{losses:?}");
+    assert!(last < 0.3 * losses[0], "loss {} → {last}", losses[0]);
+
+    for (k, (image, target)) in scenes.iter().enumerate() {
+        let dets = net.detect(&image.to_device(device)).unwrap();
+        let map = affordance_map(&dets, det_common::SIZE);
+        for (g, gt) in target.boxes.iter().enumerate() {
+            let best = dets
+                .iter()
+                .max_by(|a, b| iou(&a.box_xyxy, gt).total_cmp(&iou(&b.box_xyxy, gt)))
+                .unwrap_or_else(|| panic!("scene {k}: no detection at all"));
+            let overlap = iou(&best.box_xyxy, gt);
+            eprintln!(
+                "scene {k} object {g}: IoU {overlap:.3}, score {:.3}, A_c {:?}",
+                best.score, best.affordance_scores
+            );
+            assert!(
+                overlap > 0.5,
+                "scene {k} object {g}: best IoU {overlap} ({dets:?})"
+            );
+            assert_eq!(best.class_id, target.classes[g], "scene {k} object {g}");
+            // Majority vote of the painted map over each affordance region of the object.
+            let id = target.instance_ids[g];
+            for a in 1..=3u8 {
+                let mut votes = [0usize; 4];
+                for y in 0..det_common::SIZE.height {
+                    for x in 0..det_common::SIZE.width {
+                        if target.instance_map.get(y, x) == id
+                            && target.affordance_map.get(y, x) == a
+                        {
+                            votes[map.get(y, x) as usize] += 1;
+                        }
+                    }
+                }
+                let total: usize = votes.iter().sum();
+                if total == 0 {
+                    continue;
+                }
+                let winner = (0..4).max_by_key(|&v| votes[v]).unwrap();
+                eprintln!("  affordance {a}: votes {votes:?}");
+                assert_eq!(
+                    winner, a as usize,
+                    "scene {k} object {g} affordance {a}: votes {votes:?}"
+                );
+            }
+            if let Some(scores) = &best.affordance_scores {
+                for (a, &s) in scores.iter().enumerate() {
+                    let want = target.affordance_presence[g][a];
+                    assert!(
+                        (s - want).abs() < 0.5,
+                        "scene {k} object {g}: A_c {scores:?}"
+                    );
+                }
+            }
+        }
+    }
+}
