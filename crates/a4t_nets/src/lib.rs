@@ -8,6 +8,9 @@
 //! - [`det`]: anchors, box coding, NMS, RPN head, matcher and proposals, and the RoI heads of
 //!   the hierarchical AffordanceNet (box, affordance classification, masks, fusion).
 //! - [`checkpoint`]: safetensors checkpoints with the configuration embedded.
+//! - [`train`]: training of the normals and boundary networks (TOML configuration, seeded
+//!   data pipeline and augmentation, SGD/AdamW, validation, checkpoints, resume, logs).
+//! - [`infer`]: trained normals and boundary networks at any frame size.
 //! - [`device::default_device`]: CUDA when libtorch sees a GPU, else the CPU.
 //!
 //! Where to start reading: [`backbone::ResNetConfig`], then [`backbone::ResNet`].
@@ -20,9 +23,11 @@ pub mod checkpoint;
 pub mod det;
 pub mod device;
 pub mod error;
+pub mod infer;
 pub mod layers;
 pub mod roi_align;
 pub mod seg;
+pub mod train;
 
 pub use device::default_device;
 pub use error::{NetsError, Result};

@@ -90,8 +90,14 @@ fn shape_error(name: &str, expected: String, actual: &Tensor) -> NetsError {
 /// vector; ClearGrasp stores missing normals as zeros) and `valid` (if given), as ClearGrasp's
 /// `loss_fn_cosine`. Zero (with a graph) when no pixel counts.
 ///
+/// `valid` may also be a float map of per-pixel weights `v ≥ 0`: the loss is then the
+/// weighted mean `Σ m·v·(1 − cos) / max(1, Σ m·v)` with `m` the has-a-target mask (a 0/1 map
+/// is the plain mean over its pixels). The normals task uses this to up-weight the
+/// transparent objects (`[normals] object_weight`). With weights below 1 the
+/// denominator's clamp at 1 can bite, so keep every weight ≥ 1 or the sum large.
+///
 /// # Shapes
-/// `pred`, `target` `[N, 3, H, W]`; `valid` `[N, H, W]` (bool or 0/1).
+/// `pred`, `target` `[N, 3, H, W]`; `valid` `[N, H, W]` (bool, 0/1 or float weights).
 pub fn cosine_loss(pred: &Tensor, target: &Tensor, valid: Option<&Tensor>) -> Result<Tensor> {
     let Some([n, 3, h, w]) = nchw(pred) else {
         return Err(shape_error("pred", "[N, 3, H, W]".into(), pred));
@@ -238,6 +244,35 @@ mod tests {
             cosine_loss(&pred, &bad, None),
             Err(NetsError::InputShape { .. })
         ));
+    }
+
+    /// A 2x2 image, per-pixel weights 1 + (w − 1)·[instance > 0] with w = 10 on the
+    /// bottom-right pixel (an object) and no target on the top-right one: checked against
+    /// the weighted mean of 1 − cos computed here by hand.
+    #[test]
+    fn test_cosine_loss_weighted_by_hand() {
+        // Pixels (row-major): pred (1,0,0), (0,1,0), (0,0,1), (1,1,0);
+        // target (1,0,0), (0,0,0), (0,1,0), (1,0,1).
+        let pred = t(
+            &[1., 0., 0., 1., 0., 1., 0., 1., 0., 0., 1., 0.],
+            &[1, 3, 2, 2],
+        );
+        let target = t(
+            &[1., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0., 1.],
+            &[1, 3, 2, 2],
+        );
+        let instances = Tensor::from_slice(&[0u8, 0, 0, 3]).view([1, 2, 2]);
+        let w = 10.0;
+        let weight = instances.gt(0).to_kind(Kind::Float) * (w - 1.0) + 1.0;
+        // 1 − cos: 0, (no target), 1, 1 − 1/2; weights 1, 1, 1, 10 (pixel 2 not counted).
+        let want = (1.0 * 0.0 + 1.0 * 1.0 + w * 0.5) / (1.0 + 1.0 + w);
+        let got = scalar(&cosine_loss(&pred, &target, Some(&weight)).unwrap());
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+        // Weight 1 everywhere is the unweighted loss.
+        let ones = Tensor::ones([1, 2, 2], (Kind::Float, Device::Cpu));
+        let plain = scalar(&cosine_loss(&pred, &target, None).unwrap());
+        let got1 = scalar(&cosine_loss(&pred, &target, Some(&ones)).unwrap());
+        assert!((plain - 1.5 / 3.0).abs() < 1e-6 && (got1 - plain).abs() < 1e-7);
     }
 
     #[test]

@@ -1,0 +1,411 @@
+//! Inference with trained normals, boundary and affordance networks at any frame size.
+//!
+//! A checkpoint written by [`crate::train`] embeds its [`TrainConfig`]; loading checks that
+//! it is a checkpoint of the expected task and that every tensor fits the network it
+//! describes ([`crate::checkpoint`] names the tensor and the shape it expected). A frame
+//! of any size is resized to the model's `input_size` (antialiased bilinear when shrinking,
+//! as torchvision's `antialias=True`; bilinear when enlarging; `align_corners=False`), run,
+//! and the output resized back bilinearly: normals are then renormalised to unit length,
+//! boundary logits go through a softmax (probabilities) and an argmax (labels). Bilinear
+//! resizing of logits is what DeepLabv3+ itself does to reach its input resolution.
+//!
+//! The preprocessing helpers ([`rgb_to_tensor`], [`resize_bilinear`], …) are also what
+//! training uses, so the network sees the same pixels in both.
+
+use std::path::Path;
+
+use a4t_core::{Image, ImageSize, LabelMap, NormalMap, RgbImage};
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use crate::checkpoint::{Checkpoint, LoadMode};
+use crate::det::{AffordanceNet, Detection, affordance_map};
+use crate::error::{NetsError, Result};
+use crate::layers::nchw;
+use crate::seg::heads::l2_normalize;
+use crate::seg::{BoundaryNet, DeepLabConfig, NormalsNet};
+use crate::train::config::{TaskKind, TrainConfig};
+
+/// An 8-bit RGB image as a float tensor `[1, 3, H, W]` in [0, 1].
+pub fn rgb_to_tensor(rgb: &RgbImage) -> Tensor {
+    let (w, h) = (rgb.width() as i64, rgb.height() as i64);
+    Tensor::from_slice(rgb.as_slice())
+        .view([h, w, 3])
+        .permute([2, 0, 1])
+        .to_kind(Kind::Float)
+        .unsqueeze(0)
+        / 255.0
+}
+
+/// A normal map (HWC) as a tensor `[3, H, W]`.
+pub fn normals_to_tensor(normals: &NormalMap) -> Tensor {
+    let (w, h) = (normals.width() as i64, normals.height() as i64);
+    Tensor::from_slice(normals.as_slice())
+        .view([h, w, 3])
+        .permute([2, 0, 1])
+        .contiguous()
+}
+
+/// A label map as a tensor `[H, W]` of uint8.
+pub fn labels_to_tensor(labels: &LabelMap) -> Tensor {
+    let (w, h) = (labels.width() as i64, labels.height() as i64);
+    Tensor::from_slice(labels.as_slice()).view([h, w])
+}
+
+/// A tensor `[3, H, W]` (any float kind, any device) as a normal map.
+pub fn tensor_to_normals(t: &Tensor) -> Result<NormalMap> {
+    let [c, h, w] = t.size()[..] else {
+        return Err(shape_error("normals", "[3, H, W]", t));
+    };
+    if c != 3 {
+        return Err(shape_error("normals", "[3, H, W]", t));
+    }
+    let data: Vec<f32> = t
+        .to_device(Device::Cpu)
+        .to_kind(Kind::Float)
+        .permute([1, 2, 0])
+        .contiguous()
+        .view([-1])
+        .try_into()?;
+    Ok(
+        NormalMap::try_new(ImageSize::new(w as usize, h as usize), data)
+            .expect("an [H, W, 3] buffer has H·W·3 values"),
+    )
+}
+
+/// A tensor `[H, W]` of label ids (0..=255) as a label map.
+pub fn tensor_to_labels(t: &Tensor) -> Result<LabelMap> {
+    let [h, w] = t.size()[..] else {
+        return Err(shape_error("labels", "[H, W]", t));
+    };
+    let data: Vec<u8> = t
+        .to_device(Device::Cpu)
+        .to_kind(Kind::Uint8)
+        .contiguous()
+        .view([-1])
+        .try_into()?;
+    Ok(
+        LabelMap::try_new(ImageSize::new(w as usize, h as usize), data)
+            .expect("an [H, W] buffer has H·W values"),
+    )
+}
+
+/// Resizes `[N, C, H, W]` to `size` (see the module docs); the same tensor when the size
+/// already matches.
+pub fn resize_bilinear(t: &Tensor, size: ImageSize) -> Tensor {
+    let s = t.size();
+    let (h, w) = (size.height as i64, size.width as i64);
+    if s[2] == h && s[3] == w {
+        return t.shallow_clone();
+    }
+    if h < s[2] || w < s[3] {
+        t.internal_upsample_bilinear2d_aa([h, w], false, None, None)
+    } else {
+        t.upsample_bilinear2d([h, w], false, None, None)
+    }
+}
+
+fn shape_error(name: &str, expected: &str, t: &Tensor) -> NetsError {
+    NetsError::InputShape {
+        name: name.into(),
+        expected: expected.into(),
+        actual: t.size(),
+    }
+}
+
+/// Checks an image batch `[N, 3, H, W]` of floats.
+fn check_images(images: &Tensor) -> Result<[i64; 4]> {
+    match nchw(images) {
+        Some(s @ [n, 3, h, w]) if n >= 1 && h >= 1 && w >= 1 && images.is_floating_point() => Ok(s),
+        _ => Err(shape_error(
+            "image",
+            "[N, 3, H, W] (float RGB in [0, 1])",
+            images,
+        )),
+    }
+}
+
+/// A checkpoint of a training run of task `expected`: the file and its embedded
+/// configuration, validated.
+fn load_task_checkpoint(path: &Path, expected: TaskKind) -> Result<(Checkpoint, TrainConfig)> {
+    let ckpt = Checkpoint::read(path)?;
+    let shown = path.display().to_string();
+    let config: TrainConfig = ckpt.config().map_err(|e| match e {
+        NetsError::CheckpointConfig { reason, .. } => NetsError::CheckpointConfig {
+            path: shown.clone(),
+            reason: format!("not an a4t training checkpoint ({reason})"),
+        },
+        other => other,
+    })?;
+    if config.task != expected {
+        return Err(NetsError::CheckpointConfig {
+            path: shown,
+            reason: format!(
+                "is a checkpoint of task `{}`, expected `{expected}`",
+                config.task
+            ),
+        });
+    }
+    config
+        .validate(&shown)
+        .map_err(|e| NetsError::CheckpointConfig {
+            path: shown.clone(),
+            reason: format!("embedded configuration: {e}"),
+        })?;
+    Ok((ckpt, config))
+}
+
+/// A checkpoint of a normals or boundaries run: its configuration and the network's
+/// variables, checked against `expected`.
+fn load_seg_checkpoint(
+    path: &Path,
+    expected: TaskKind,
+) -> Result<(Checkpoint, TrainConfig, DeepLabConfig)> {
+    let (ckpt, config) = load_task_checkpoint(path, expected)?;
+    let deeplab = config.deeplab().map_err(|e| NetsError::CheckpointConfig {
+        path: path.display().to_string(),
+        reason: e.to_string(),
+    })?;
+    Ok((ckpt, config, deeplab))
+}
+
+/// Runs `forward` on `images` resized to `input_size` and resizes its output back.
+fn run_resized(
+    images: &Tensor,
+    input_size: ImageSize,
+    device: Device,
+    forward: impl Fn(&Tensor) -> Result<Tensor>,
+) -> Result<Tensor> {
+    let [_, _, h, w] = check_images(images)?;
+    let out = tch::no_grad(|| -> Result<Tensor> {
+        let x = resize_bilinear(&images.to_device(device).to_kind(Kind::Float), input_size);
+        let y = forward(&x)?;
+        Ok(resize_bilinear(&y, ImageSize::new(w as usize, h as usize)))
+    })?;
+    Ok(out)
+}
+
+/// A trained surface-normals network.
+#[derive(Debug)]
+pub struct NormalsPredictor {
+    vs: VarStore,
+    net: NormalsNet,
+    config: TrainConfig,
+}
+
+impl NormalsPredictor {
+    /// Loads a `normals` checkpoint onto `device`.
+    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
+        let (ckpt, config, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Normals)?;
+        let vs = VarStore::new(device);
+        let net = NormalsNet::new(vs.root(), &deeplab)?;
+        ckpt.load_into(&vs, LoadMode::Strict)?;
+        Ok(Self { vs, net, config })
+    }
+
+    /// The training configuration embedded in the checkpoint.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The network's variables.
+    pub fn var_store(&self) -> &VarStore {
+        &self.vs
+    }
+
+    /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
+    /// `[N, 3, H, W]` in [0, 1], at the images' own size.
+    pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
+        let size = self.config.model.input_image_size();
+        let out = run_resized(images, size, self.vs.device(), |x| {
+            self.net.forward_t(x, false)
+        })?;
+        Ok(l2_normalize(&out))
+    }
+
+    /// Unit normals of one RGB frame, at its size.
+    pub fn predict(&self, rgb: &RgbImage) -> Result<NormalMap> {
+        tensor_to_normals(&self.predict_batch(&rgb_to_tensor(rgb))?.squeeze_dim(0))
+    }
+}
+
+/// What the boundary network says about one frame.
+#[derive(Debug, Clone)]
+pub struct BoundaryPrediction {
+    /// Argmax class per pixel: 0 background, 1 occlusion boundary, 2 contact edge.
+    pub labels: LabelMap,
+    /// P(background, occlusion, contact) per pixel.
+    pub probabilities: Image<f32, 3>,
+}
+
+/// A trained boundary network.
+#[derive(Debug)]
+pub struct BoundaryPredictor {
+    vs: VarStore,
+    net: BoundaryNet,
+    config: TrainConfig,
+}
+
+impl BoundaryPredictor {
+    /// Loads a `boundaries` checkpoint onto `device`.
+    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
+        let (ckpt, config, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Boundaries)?;
+        let vs = VarStore::new(device);
+        let net = BoundaryNet::new(vs.root(), &deeplab)?;
+        ckpt.load_into(&vs, LoadMode::Strict)?;
+        Ok(Self { vs, net, config })
+    }
+
+    /// The training configuration embedded in the checkpoint.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The network's variables.
+    pub fn var_store(&self) -> &VarStore {
+        &self.vs
+    }
+
+    /// Class logits `[N, 3, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
+    pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
+        let size = self.config.model.input_image_size();
+        run_resized(images, size, self.vs.device(), |x| {
+            self.net.forward_t(x, false)
+        })
+    }
+
+    /// Labels and probabilities of one RGB frame, at its size.
+    pub fn predict(&self, rgb: &RgbImage) -> Result<BoundaryPrediction> {
+        let logits = self.predict_logits(&rgb_to_tensor(rgb))?.squeeze_dim(0); // [3, H, W]
+        let labels = tensor_to_labels(&logits.argmax(0, false))?;
+        let probs = tensor_to_normals(&logits.softmax(0, Kind::Float))?; // any 3-channel f32 map
+        Ok(BoundaryPrediction {
+            labels,
+            probabilities: probs,
+        })
+    }
+}
+
+/// A trained hierarchical AffordanceNet ([`crate::det::AffordanceNet`]).
+#[derive(Debug)]
+pub struct AffordancePredictor {
+    vs: VarStore,
+    net: AffordanceNet,
+    config: TrainConfig,
+}
+
+impl AffordancePredictor {
+    /// Loads an `affordance` checkpoint onto `device`, keeping the detections scoring at
+    /// least `score_threshold` (`None`: the checkpoint's own, 0.05 as torchvision's, which
+    /// suits box mAP; a full-image affordance map wants confident instances only, since a
+    /// low-score false positive paints affordances onto the background).
+    pub fn load(
+        path: impl AsRef<Path>,
+        device: Device,
+        score_threshold: Option<f32>,
+    ) -> Result<Self> {
+        let path = path.as_ref();
+        let (ckpt, config) = load_task_checkpoint(path, TaskKind::Affordance)?;
+        let mut det = config
+            .affordance_net()
+            .map_err(|e| NetsError::CheckpointConfig {
+                path: path.display().to_string(),
+                reason: e.to_string(),
+            })?;
+        if let Some(t) = score_threshold {
+            det.score_threshold = t;
+        }
+        let vs = VarStore::new(device);
+        let net = AffordanceNet::new(vs.root(), &det)?;
+        ckpt.load_into(&vs, LoadMode::Strict)?;
+        Ok(Self { vs, net, config })
+    }
+
+    /// The training configuration embedded in the checkpoint.
+    pub fn config(&self) -> &TrainConfig {
+        &self.config
+    }
+
+    /// The network.
+    pub fn net(&self) -> &AffordanceNet {
+        &self.net
+    }
+
+    /// The instances of one RGB frame, in its own pixels: the frame is resized to the
+    /// model's input size (as in training), and boxes and masks are mapped back (boxes
+    /// scaled per axis, mask labels resized nearest).
+    pub fn detect(&self, rgb: &RgbImage) -> Result<Vec<Detection>> {
+        let frame = rgb.size();
+        let input = self.config.model.input_image_size();
+        let image = rgb_to_tensor(rgb).to_device(self.vs.device());
+        let image = if frame == input {
+            image
+        } else {
+            resize_bilinear(&image, input)
+        };
+        let mut detections = self.net.detect(&image)?;
+        if frame != input {
+            let sx = frame.width as f32 / input.width as f32;
+            let sy = frame.height as f32 / input.height as f32;
+            for d in &mut detections {
+                let [x1, y1, x2, y2] = d.box_xyxy;
+                d.box_xyxy = [x1 * sx, y1 * sy, x2 * sx, y2 * sy];
+                d.mask = d.mask.resize_nearest(frame);
+            }
+        }
+        Ok(detections)
+    }
+
+    /// The full-image affordance map of one frame ([`affordance_map`] of [`Self::detect`]).
+    pub fn predict(&self, rgb: &RgbImage) -> Result<LabelMap> {
+        Ok(affordance_map(&self.detect(rgb)?, rgb.size()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_tensor_conversions_round_trip() {
+        let size = ImageSize::new(3, 2);
+        let rgb = RgbImage::from_fn(size, |y, x| [(10 * x) as u8, (100 * y) as u8, 255]);
+        let t = rgb_to_tensor(&rgb);
+        assert_eq!(t.size(), [1, 3, 2, 3]);
+        // Pixel (y=1, x=2): (20, 100, 255) / 255.
+        let px: Vec<f32> = t.select(0, 0).select(1, 1).select(1, 2).try_into().unwrap();
+        assert_eq!(px, [20.0 / 255.0, 100.0 / 255.0, 1.0]);
+        let n = NormalMap::from_fn(size, |y, x| [x as f32, y as f32, -1.0]);
+        assert_eq!(tensor_to_normals(&normals_to_tensor(&n)).unwrap(), n);
+        let l = LabelMap::from_fn(size, |y, x| [(y * 3 + x) as u8]);
+        assert_eq!(tensor_to_labels(&labels_to_tensor(&l)).unwrap(), l);
+        assert!(tensor_to_normals(&Tensor::zeros([2, 2, 2], (Kind::Float, Device::Cpu))).is_err());
+    }
+
+    #[test]
+    fn test_resize_keeps_constant_images() {
+        let x = Tensor::full([1, 3, 36, 64], 0.25, (Kind::Float, Device::Cpu));
+        for size in [
+            ImageSize::new(32, 18),
+            ImageSize::new(100, 50),
+            ImageSize::new(64, 36),
+        ] {
+            let y = resize_bilinear(&x, size);
+            assert_eq!(y.size(), [1, 3, size.height as i64, size.width as i64]);
+            assert!((y - 0.25).abs().max().double_value(&[]) < 1e-6);
+        }
+    }
+
+    #[test]
+    fn test_bad_image_shapes_are_named() {
+        let err = check_images(&Tensor::zeros([1, 4, 8, 8], (Kind::Float, Device::Cpu)))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("`image`") && err.contains("[1, 4, 8, 8]"),
+            "{err}"
+        );
+        assert!(check_images(&Tensor::zeros([3, 8, 8], (Kind::Float, Device::Cpu))).is_err());
+        assert!(check_images(&Tensor::zeros([1, 3, 8, 8], (Kind::Uint8, Device::Cpu))).is_err());
+    }
+}

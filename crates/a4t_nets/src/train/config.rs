@@ -1,0 +1,648 @@
+//! The training configuration (`configs/train/*.toml`), read with `deny_unknown_fields` so a
+//! misspelt key is an error that names it, validated once, then embedded whole in every
+//! checkpoint (the model part resolved, so a checkpoint alone rebuilds its network).
+//!
+//! ```toml
+//! version = 1
+//! task = "normals"            # normals | boundaries | affordance
+//! seed = 7
+//!
+//! [model]
+//! input_size = [256, 144]     # (width, height) the network sees; frames are resized to it
+//! deeplab = "small"           # preset (tiny | small | paper) or a full DeepLabConfig table
+//! # affordance = { preset = "small", mode = "aff_c_fusion" }   # instead, for task affordance
+//!
+//! [train]
+//! epochs = 20
+//! batch_size = 8
+//!
+//! [optim]
+//! kind = "sgd"                # sgd | adamw
+//! lr = 0.001
+//! ```
+//!
+//! Every other section has defaults (see each type's `Default`).
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::det::{AffordanceMode, AffordanceNetConfig};
+use crate::seg::{BoundaryLoss, DeepLabConfig};
+use crate::train::error::{TrainError, TrainResult};
+use crate::train::optim::{LrSchedule, OptimConfig};
+
+/// Value of [`TrainConfig::version`] this build reads.
+pub const TRAIN_CONFIG_VERSION: u32 = 1;
+
+/// What a run trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskKind {
+    /// Camera-frame surface normals (DeepLabv3+, cosine loss).
+    Normals,
+    /// Background / occlusion boundary / contact edge (DeepLabv3+, weighted cross-entropy).
+    Boundaries,
+    /// The hierarchical AffordanceNet (detection, affordance classes and masks).
+    Affordance,
+}
+
+impl TaskKind {
+    /// The snake_case name used in configs, file names and the CLI.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::Normals => "normals",
+            TaskKind::Boundaries => "boundaries",
+            TaskKind::Affordance => "affordance",
+        }
+    }
+}
+
+impl std::fmt::Display for TaskKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Named DeepLabv3+ sizes ([`DeepLabConfig::tiny`], [`DeepLabConfig::small`],
+/// [`DeepLabConfig::paper`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DeepLabPreset {
+    /// Tests and CI.
+    Tiny,
+    /// ResNet-18 at width 16: the shipped CPU models.
+    Small,
+    /// ResNet-50, as the paper and ClearGrasp.
+    Paper,
+}
+
+impl DeepLabPreset {
+    /// The configuration of the preset.
+    pub fn config(self) -> DeepLabConfig {
+        match self {
+            DeepLabPreset::Tiny => DeepLabConfig::tiny(),
+            DeepLabPreset::Small => DeepLabConfig::small(),
+            DeepLabPreset::Paper => DeepLabConfig::paper(),
+        }
+    }
+}
+
+/// A DeepLabv3+ given by preset name or spelt out in full.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DeepLabSpec {
+    /// `deeplab = "small"`.
+    Preset(DeepLabPreset),
+    /// `[model.deeplab]` with every field of [`DeepLabConfig`].
+    Custom(DeepLabConfig),
+}
+
+impl DeepLabSpec {
+    /// The configuration described.
+    pub fn resolve(&self) -> DeepLabConfig {
+        match self {
+            DeepLabSpec::Preset(p) => p.config(),
+            DeepLabSpec::Custom(c) => c.clone(),
+        }
+    }
+}
+
+/// Named AffordanceNet sizes ([`AffordanceNetConfig::tiny`], [`AffordanceNetConfig::small`],
+/// [`AffordanceNetConfig::paper`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AffordancePreset {
+    /// Tests and CI.
+    Tiny,
+    /// ResNet-18 at width 16 on C3: CPU-trainable.
+    Small,
+    /// ResNet-50 on C4, as the paper.
+    Paper,
+}
+
+/// A preset AffordanceNet in one ablation mode (`affordance = { preset = "small", mode =
+/// "aff_c_fusion" }`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AffordancePresetSpec {
+    /// The size.
+    pub preset: AffordancePreset,
+    /// The ablation variant of the paper's Table I (AFF-C with fusion by default).
+    #[serde(default = "default_mode")]
+    pub mode: AffordanceMode,
+}
+
+fn default_mode() -> AffordanceMode {
+    AffordanceMode::AffCFusion
+}
+
+/// An AffordanceNet given by preset or spelt out in full.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AffordanceSpec {
+    /// A preset and a mode.
+    Preset(AffordancePresetSpec),
+    /// `[model.affordance]` with every field of [`AffordanceNetConfig`].
+    Custom(Box<AffordanceNetConfig>),
+}
+
+impl AffordanceSpec {
+    /// The configuration described.
+    pub fn resolve(&self) -> AffordanceNetConfig {
+        match self {
+            AffordanceSpec::Preset(p) => {
+                let base = match p.preset {
+                    AffordancePreset::Tiny => AffordanceNetConfig::tiny(),
+                    AffordancePreset::Small => AffordanceNetConfig::small(),
+                    AffordancePreset::Paper => AffordanceNetConfig::paper(),
+                };
+                base.with_mode(p.mode)
+            }
+            AffordanceSpec::Custom(c) => (**c).clone(),
+        }
+    }
+}
+
+/// `[model]`: the network and the image size it sees.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    /// `(width, height)` of the network input. Training samples are resized to it
+    /// (RGB with antialiased bilinear filtering, targets nearest-neighbour), and inference
+    /// resizes any frame to it and the outputs back.
+    pub input_size: [usize; 2],
+    /// The DeepLabv3+ of the normals and boundaries tasks.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deeplab: Option<DeepLabSpec>,
+    /// The hierarchical AffordanceNet of the affordance task.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub affordance: Option<AffordanceSpec>,
+}
+
+impl ModelConfig {
+    /// `input_size` as an [`a4t_core::ImageSize`].
+    pub fn input_image_size(&self) -> a4t_core::ImageSize {
+        a4t_core::ImageSize::new(self.input_size[0], self.input_size[1])
+    }
+}
+
+/// `[data]`: which scenes feed the run (every scene of both splits by default).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataConfig {
+    /// Use at most this many scenes of the training split (all by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_train_scenes: Option<usize>,
+    /// Validate on at most this many scenes of the validation split (all by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_val_scenes: Option<usize>,
+}
+
+/// `[train]`: the epoch loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoopConfig {
+    /// Epochs in total (a resumed run continues up to this count). The paper: 20.
+    pub epochs: usize,
+    /// Images per step; at least 2 (batch norm of ASPP's image pooling).
+    pub batch_size: usize,
+    /// Clip the global gradient norm to this value (none by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grad_clip_norm: Option<f64>,
+    /// libtorch intra-op threads (libtorch's default, one per core, when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub threads: Option<i32>,
+}
+
+/// `[augment]`: training-time augmentation (seeded; validation sees the plain images).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AugmentConfig {
+    /// Probability of a horizontal flip (normals' x component is negated with it).
+    pub hflip_prob: f64,
+    /// Brightness jitter b: factor uniform in [max(0, 1 − b), 1 + b] (torchvision ColorJitter).
+    pub brightness: f64,
+    /// Contrast jitter, same convention.
+    pub contrast: f64,
+    /// Saturation jitter, same convention.
+    pub saturation: f64,
+}
+
+impl Default for AugmentConfig {
+    /// Flip half the images; ±20 % brightness, contrast and saturation.
+    fn default() -> Self {
+        Self {
+            hflip_prob: 0.5,
+            brightness: 0.2,
+            contrast: 0.2,
+            saturation: 0.2,
+        }
+    }
+}
+
+impl AugmentConfig {
+    /// No augmentation at all.
+    pub fn none() -> Self {
+        Self {
+            hflip_prob: 0.0,
+            brightness: 0.0,
+            contrast: 0.0,
+            saturation: 0.0,
+        }
+    }
+}
+
+/// `[normals]`: options of the normals task (normals only; the defaults are the plain
+/// ClearGrasp cosine loss and selection by the mean angle over all valid pixels).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NormalsConfig {
+    /// Loss weight of the transparent-object pixels (instance id > 0); every other pixel
+    /// weighs 1, and the loss is the weighted mean. 1 (the default) is the unweighted loss.
+    #[serde(default = "NormalsConfig::default_object_weight")]
+    pub object_weight: f64,
+    /// Which validation mean angle picks `best.safetensors`.
+    #[serde(default)]
+    pub select_by: NormalsSelectBy,
+}
+
+impl NormalsConfig {
+    fn default_object_weight() -> f64 {
+        1.0
+    }
+}
+
+impl Default for NormalsConfig {
+    /// Object weight 1, selection over all valid pixels.
+    fn default() -> Self {
+        Self {
+            object_weight: Self::default_object_weight(),
+            select_by: NormalsSelectBy::default(),
+        }
+    }
+}
+
+/// The pixels whose validation mean angular error selects the best normals checkpoint.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormalsSelectBy {
+    /// Every pixel with a ground-truth normal (`val_mean_deg`).
+    #[default]
+    All,
+    /// The transparent objects only (`val_transparent_mean_deg`).
+    Transparent,
+}
+
+/// A whole training run (see the module docs for the file layout).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Format version, [`TRAIN_CONFIG_VERSION`].
+    pub version: u32,
+    /// What is trained.
+    pub task: TaskKind,
+    /// Seeds the initial weights, the shuffling and the augmentation.
+    pub seed: u64,
+    /// The network.
+    pub model: ModelConfig,
+    /// The boundary loss (boundaries only; ClearGrasp's weighted cross-entropy by default).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loss: Option<BoundaryLoss>,
+    /// Normals-task options (normals only; [`NormalsConfig::default`] when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub normals: Option<NormalsConfig>,
+    /// Which scenes.
+    #[serde(default)]
+    pub data: DataConfig,
+    /// The epoch loop.
+    pub train: LoopConfig,
+    /// The optimiser.
+    pub optim: OptimConfig,
+    /// The learning-rate schedule.
+    #[serde(default)]
+    pub schedule: LrSchedule,
+    /// Augmentation.
+    #[serde(default)]
+    pub augment: AugmentConfig,
+}
+
+impl TrainConfig {
+    /// Reads and validates a TOML file; errors name the file and the key.
+    pub fn load(path: &Path) -> TrainResult<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| TrainError::ConfigFile {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
+        })?;
+        Self::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Parses and validates TOML text; `source_name` names it in errors.
+    pub fn from_toml(text: &str, source_name: &str) -> TrainResult<Self> {
+        let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::ConfigFile {
+            path: source_name.into(),
+            reason: e.to_string().trim_end().to_string(),
+        })?;
+        config.validate(source_name)?;
+        Ok(config.resolved())
+    }
+
+    /// The same configuration with the model spelt out (presets replaced by their full
+    /// configuration) and the task's default loss filled in: what checkpoints embed.
+    pub fn resolved(mut self) -> Self {
+        if let Some(spec) = &self.model.deeplab {
+            self.model.deeplab = Some(DeepLabSpec::Custom(spec.resolve()));
+        }
+        if let Some(spec) = &self.model.affordance {
+            self.model.affordance = Some(AffordanceSpec::Custom(Box::new(spec.resolve())));
+        }
+        if self.task == TaskKind::Boundaries && self.loss.is_none() {
+            self.loss = Some(BoundaryLoss::default());
+        }
+        self
+    }
+
+    /// The DeepLabv3+ of a normals or boundaries run.
+    pub fn deeplab(&self) -> TrainResult<DeepLabConfig> {
+        self.model
+            .deeplab
+            .as_ref()
+            .map(DeepLabSpec::resolve)
+            .ok_or_else(|| TrainError::ConfigValue {
+                source_name: "configuration".into(),
+                key: "model.deeplab".into(),
+                reason: format!("is required for task {}", self.task),
+            })
+    }
+
+    /// The AffordanceNet of an affordance run.
+    pub fn affordance_net(&self) -> TrainResult<AffordanceNetConfig> {
+        self.model
+            .affordance
+            .as_ref()
+            .map(AffordanceSpec::resolve)
+            .ok_or_else(|| TrainError::ConfigValue {
+                source_name: "configuration".into(),
+                key: "model.affordance".into(),
+                reason: format!("is required for task {}", self.task),
+            })
+    }
+
+    /// Checks every value; the error names the key.
+    pub fn validate(&self, source_name: &str) -> TrainResult<()> {
+        let bad = |key: &str, reason: String| {
+            Err(TrainError::ConfigValue {
+                source_name: source_name.into(),
+                key: key.into(),
+                reason,
+            })
+        };
+        if self.version != TRAIN_CONFIG_VERSION {
+            return bad(
+                "version",
+                format!(
+                    "is {}, this build reads version {TRAIN_CONFIG_VERSION}",
+                    self.version
+                ),
+            );
+        }
+        let [w, h] = self.model.input_size;
+        if w < 16 || h < 16 {
+            return bad(
+                "model.input_size",
+                format!("is [{w}, {h}]; width and height must be at least 16"),
+            );
+        }
+        match self.task {
+            TaskKind::Normals | TaskKind::Boundaries => {
+                let Some(spec) = &self.model.deeplab else {
+                    return bad(
+                        "model.deeplab",
+                        format!("is required for task {}", self.task),
+                    );
+                };
+                let deeplab = spec.resolve();
+                if let Err(e) = deeplab.validate() {
+                    return bad("model.deeplab", e.to_string());
+                }
+                if deeplab.backbone.in_channels != 3 {
+                    return bad(
+                        "model.deeplab.backbone.in_channels",
+                        format!(
+                            "is {}; the networks read RGB images (3 channels)",
+                            deeplab.backbone.in_channels
+                        ),
+                    );
+                }
+            }
+            TaskKind::Affordance => {
+                let Some(spec) = &self.model.affordance else {
+                    return bad("model.affordance", "is required for task affordance".into());
+                };
+                if let Err(e) = spec.resolve().validate() {
+                    return bad("model.affordance", e.to_string());
+                }
+            }
+        }
+        let (key, present) = match self.task {
+            TaskKind::Normals | TaskKind::Boundaries => {
+                ("model.affordance", self.model.affordance.is_some())
+            }
+            TaskKind::Affordance => ("model.deeplab", self.model.deeplab.is_some()),
+        };
+        if present {
+            return bad(key, format!("does not apply to task {}", self.task));
+        }
+        if self.loss.is_some() && self.task != TaskKind::Boundaries {
+            return bad(
+                "loss",
+                format!("applies to task boundaries only, not {}", self.task),
+            );
+        }
+        if let Some(loss) = &self.loss {
+            let (weights, gamma) = match loss {
+                BoundaryLoss::WeightedCrossEntropy { class_weights } => (class_weights, 0.0),
+                BoundaryLoss::Focal {
+                    gamma,
+                    class_weights,
+                } => (class_weights, *gamma),
+            };
+            if weights.iter().any(|w| !w.is_finite() || *w < 0.0)
+                || weights.iter().sum::<f64>() <= 0.0
+            {
+                return bad(
+                    "loss.class_weights",
+                    format!("{weights:?} must be finite, non-negative and not all zero"),
+                );
+            }
+            if !(gamma.is_finite() && gamma >= 0.0) {
+                return bad("loss.gamma", format!("{gamma} must be finite and >= 0"));
+            }
+        }
+        if let Some(normals) = &self.normals {
+            if self.task != TaskKind::Normals {
+                return bad(
+                    "normals",
+                    format!("applies to task normals only, not {}", self.task),
+                );
+            }
+            let w = normals.object_weight;
+            if !(w.is_finite() && w > 0.0) {
+                return bad(
+                    "normals.object_weight",
+                    format!("{w} must be finite and > 0"),
+                );
+            }
+        }
+        if self.train.epochs == 0 {
+            return bad("train.epochs", "must be at least 1".into());
+        }
+        if self.train.batch_size < 2 {
+            return bad(
+                "train.batch_size",
+                format!(
+                    "is {}; it must be at least 2 (batch norm in training)",
+                    self.train.batch_size
+                ),
+            );
+        }
+        if let Some(c) = self.train.grad_clip_norm
+            && !(c.is_finite() && c > 0.0)
+        {
+            return bad(
+                "train.grad_clip_norm",
+                format!("{c} must be finite and > 0"),
+            );
+        }
+        if let Some(t) = self.train.threads
+            && t < 1
+        {
+            return bad("train.threads", format!("{t} must be at least 1"));
+        }
+        for (key, v) in [
+            ("data.max_train_scenes", self.data.max_train_scenes),
+            ("data.max_val_scenes", self.data.max_val_scenes),
+        ] {
+            if v == Some(0) {
+                return bad(key, "must be at least 1 when given".into());
+            }
+        }
+        let a = &self.augment;
+        if !(0.0..=1.0).contains(&a.hflip_prob) {
+            return bad(
+                "augment.hflip_prob",
+                format!("{} is not in [0, 1]", a.hflip_prob),
+            );
+        }
+        for (key, v) in [
+            ("augment.brightness", a.brightness),
+            ("augment.contrast", a.contrast),
+            ("augment.saturation", a.saturation),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(key, format!("{v} must be finite and >= 0"));
+            }
+        }
+        if let Err((key, reason)) = self.optim.validate() {
+            return bad(&format!("optim.{key}"), reason);
+        }
+        if let Err((key, reason)) = self.schedule.validate() {
+            return bad(&format!("schedule.{key}"), reason);
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MINIMAL: &str = r#"
+        version = 1
+        task = "normals"
+        seed = 3
+        [model]
+        input_size = [64, 48]
+        deeplab = "tiny"
+        [train]
+        epochs = 2
+        batch_size = 4
+        [optim]
+        kind = "sgd"
+        lr = 0.001
+    "#;
+
+    fn err(text: &str) -> String {
+        TrainConfig::from_toml(text, "test.toml")
+            .unwrap_err()
+            .to_string()
+    }
+
+    #[test]
+    fn test_minimal_config_resolves_preset_and_defaults() {
+        let c = TrainConfig::from_toml(MINIMAL, "test.toml").unwrap();
+        assert_eq!(c.task, TaskKind::Normals);
+        assert_eq!(
+            c.model.deeplab,
+            Some(DeepLabSpec::Custom(DeepLabConfig::tiny()))
+        );
+        assert_eq!(c.augment, AugmentConfig::default());
+        assert_eq!(c.schedule, LrSchedule::default());
+        // The resolved form round-trips through JSON (what checkpoints embed).
+        let json = serde_json::to_string(&c).unwrap();
+        assert_eq!(serde_json::from_str::<TrainConfig>(&json).unwrap(), c);
+        // Boundaries get ClearGrasp's loss by default.
+        let b =
+            TrainConfig::from_toml(&MINIMAL.replace("\"normals\"", "\"boundaries\""), "t").unwrap();
+        assert_eq!(b.loss, Some(BoundaryLoss::default()));
+    }
+
+    #[test]
+    fn test_config_errors_name_the_key() {
+        let unknown = err(&MINIMAL.replace("batch_size = 4", "batch_size = 4\nbatchsize = 4"));
+        assert!(
+            unknown.contains("batchsize") && unknown.contains("test.toml"),
+            "{unknown}"
+        );
+        let bs = err(&MINIMAL.replace("batch_size = 4", "batch_size = 1"));
+        assert!(
+            bs.contains("`train.batch_size`") && bs.contains("at least 2"),
+            "{bs}"
+        );
+        let lr = err(&MINIMAL.replace("lr = 0.001", "lr = -1.0"));
+        assert!(lr.contains("`optim.lr`"), "{lr}");
+        let size = err(&MINIMAL.replace("[64, 48]", "[8, 48]"));
+        assert!(size.contains("`model.input_size`"), "{size}");
+        let version = err(&MINIMAL.replace("version = 1", "version = 2"));
+        assert!(version.contains("`version`"), "{version}");
+        let loss = err(&format!(
+            "{MINIMAL}\n[loss]\nkind = \"weighted_cross_entropy\"\nclass_weights = [1.0, 5.0, 3.0]\n"
+        ));
+        assert!(
+            loss.contains("`loss`") && loss.contains("boundaries only"),
+            "{loss}"
+        );
+        let preset = err(&MINIMAL.replace("\"tiny\"", "\"huge\""));
+        assert!(preset.contains("deeplab"), "{preset}");
+        let no_model = err(&MINIMAL.replace("deeplab = \"tiny\"", ""));
+        assert!(no_model.contains("`model.deeplab`"), "{no_model}");
+        let flip = err(&format!(
+            "{MINIMAL}\n[augment]\nhflip_prob = 2.0\nbrightness = 0.0\ncontrast = 0.0\nsaturation = 0.0\n"
+        ));
+        assert!(flip.contains("`augment.hflip_prob`"), "{flip}");
+    }
+
+    #[test]
+    fn test_shipped_configs_parse() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
+        let mut seen = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                TrainConfig::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                seen += 1;
+            }
+        }
+        assert!(seen >= 2, "no configs in {}", dir.display());
+    }
+}

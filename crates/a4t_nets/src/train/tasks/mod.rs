@@ -1,0 +1,9 @@
+//! The trainable tasks: one [`crate::train::Task`] per network.
+
+pub mod affordance;
+pub mod boundaries;
+pub mod normals;
+
+pub use affordance::AffordanceTask;
+pub use boundaries::BoundariesTask;
+pub use normals::NormalsTask;

@@ -1,0 +1,205 @@
+//! The surface-normals task: DeepLabv3+ with unit outputs, ClearGrasp's cosine loss
+//! ([`cosine_loss`], over pixels with a ground-truth normal), validated with the angular
+//! metrics of DESIGN.md "Metrics" (`a4t_eval::normals`) over all pixels with a valid
+//! ground-truth normal and, separately, over the transparent objects (instance id > 0).
+//! The model-selection score is minus the mean angle over all valid pixels, or over the
+//! transparent objects with `[normals] select_by = "transparent"`.
+//!
+//! `[normals] object_weight = w` weighs the transparent-object pixels `w` times the rest in
+//! the loss (per-pixel weights `1 + (w − 1)·[instance > 0]`, a weighted mean; training and
+//! validation loss alike). Objects cover a few percent of a frame, so the plain mean is
+//! dominated by table and walls, and the network learns to paint their normals over the
+//! objects. Re-weighting classes or regions follows ClearGrasp's class-weighted boundary
+//! loss (Sajjan et al., "ClearGrasp: 3D Shape Estimation of Transparent Objects for
+//! Manipulation", ICRA 2020); ClearGrasp itself trains normals with the plain mean.
+
+use tch::nn::VarStore;
+use tch::{Device, Kind, Tensor};
+
+use a4t_eval::normals::{AngularAccumulator, AngularMetrics};
+
+use crate::infer::{tensor_to_labels, tensor_to_normals};
+use crate::seg::{NormalsNet, cosine_loss};
+use crate::train::config::{NormalsSelectBy, TaskKind, TrainConfig};
+use crate::train::data::{Batch, SampleCache};
+use crate::train::error::{TrainError, TrainResult};
+use crate::train::trainer::{Task, Validation};
+
+/// The normals network being trained.
+#[derive(Debug)]
+pub struct NormalsTask {
+    vs: VarStore,
+    net: NormalsNet,
+    object_weight: f64,
+    select_by: NormalsSelectBy,
+}
+
+impl NormalsTask {
+    /// A freshly initialised network (`tch::manual_seed(config.seed)`) on `device`.
+    pub fn new(config: &TrainConfig, device: Device) -> TrainResult<Self> {
+        tch::manual_seed(config.seed as i64);
+        let vs = VarStore::new(device);
+        let net = NormalsNet::new(vs.root(), &config.deeplab()?)?;
+        let options = config.normals.clone().unwrap_or_default();
+        Ok(Self {
+            vs,
+            net,
+            object_weight: options.object_weight,
+            select_by: options.select_by,
+        })
+    }
+
+    /// The network.
+    pub fn net(&self) -> &NormalsNet {
+        &self.net
+    }
+}
+
+/// The per-pixel loss weights `1 + (w − 1)·[instance > 0]` `[B, h, w]` float (`instances`
+/// are flipped with the image by [`SampleCache::batch`]); `None` when `w` is 1, the plain
+/// mean.
+pub fn object_weights(instances: &Tensor, object_weight: f64) -> Option<Tensor> {
+    (object_weight != 1.0)
+        .then(|| instances.gt(0).to_kind(Kind::Float) * (object_weight - 1.0) + 1.0)
+}
+
+fn target(batch: &Batch) -> TrainResult<&Tensor> {
+    batch
+        .normals
+        .as_ref()
+        .ok_or_else(|| TrainError::ConfigValue {
+            source_name: "normals task".into(),
+            key: "data".into(),
+            reason: "batches carry no normal maps (the cache was built without them)".into(),
+        })
+}
+
+/// The metric names of one [`AngularMetrics`] with a prefix, in table order.
+pub fn angular_metric_names(prefix: &str) -> [String; 5] {
+    [
+        "mean_deg",
+        "median_deg",
+        "within_11_25_pct",
+        "within_22_5_pct",
+        "within_30_pct",
+    ]
+    .map(|n| format!("{prefix}{n}"))
+}
+
+impl Task for NormalsTask {
+    fn kind(&self) -> TaskKind {
+        TaskKind::Normals
+    }
+
+    fn var_store(&self) -> &VarStore {
+        &self.vs
+    }
+
+    fn needs_normals(&self) -> bool {
+        true
+    }
+
+    fn train_loss(&self, batch: &Batch) -> TrainResult<Tensor> {
+        let pred = self.net.forward_t(&batch.images, true)?;
+        let weights = object_weights(&batch.instances, self.object_weight);
+        Ok(cosine_loss(&pred, target(batch)?, weights.as_ref())?)
+    }
+
+    fn validate(&self, data: &SampleCache, batch_size: usize) -> TrainResult<Validation> {
+        let device = self.vs.device();
+        let mut all = AngularAccumulator::new();
+        let mut transparent = AngularAccumulator::new();
+        let (mut loss_sum, mut count) = (0.0, 0usize);
+        for batch in data.plain_batches(batch_size, device) {
+            let gt = target(&batch)?;
+            let pred = tch::no_grad(|| self.net.forward_t(&batch.images, false))?;
+            let n = pred.size()[0] as usize;
+            let weights = object_weights(&batch.instances, self.object_weight);
+            loss_sum += cosine_loss(&pred, gt, weights.as_ref())?.double_value(&[]) * n as f64;
+            count += n;
+            for i in 0..n as i64 {
+                let p = tensor_to_normals(&pred.get(i))?;
+                let g = tensor_to_normals(&gt.get(i))?;
+                let inst = tensor_to_labels(&batch.instances.get(i))?;
+                all.add_image(&p, &g, None)?;
+                transparent.add_image(&p, &g, Some(&inst))?;
+            }
+        }
+        let mut metrics = Vec::new();
+        let mut push = |prefix: &str, m: Option<AngularMetrics>| {
+            let values = m.map(|m| m.values());
+            for (k, name) in angular_metric_names(prefix).into_iter().enumerate() {
+                metrics.push((name, values.map(|v| v[k])));
+            }
+        };
+        let (mean_all, mean_transparent) = (all.mean(), transparent.mean());
+        push("val_", mean_all);
+        push("val_transparent_", mean_transparent);
+        let (score_name, selected) = match self.select_by {
+            NormalsSelectBy::All => ("neg_val_mean_deg", mean_all),
+            NormalsSelectBy::Transparent => ("neg_val_transparent_mean_deg", mean_transparent),
+        };
+        Ok(Validation {
+            loss: Some(loss_sum / count.max(1) as f64),
+            score_name,
+            score: selected.map(|m| -m.mean_deg),
+            metrics,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CONFIG: &str = r#"
+        version = 1
+        task = "normals"
+        seed = 3
+        [model]
+        input_size = [64, 48]
+        deeplab = "tiny"
+        [train]
+        epochs = 2
+        batch_size = 4
+        [optim]
+        kind = "sgd"
+        lr = 0.001
+    "#;
+
+    #[test]
+    fn test_object_weights() {
+        let inst = Tensor::from_slice(&[0u8, 2, 0, 1]).view([1, 2, 2]);
+        assert!(object_weights(&inst, 1.0).is_none());
+        let w = Vec::<f32>::try_from(object_weights(&inst, 10.0).unwrap().view([-1])).unwrap();
+        assert_eq!(w, [1.0, 10.0, 1.0, 10.0]);
+    }
+
+    #[test]
+    fn test_normals_options_parse_and_default() {
+        let plain = TrainConfig::from_toml(CONFIG, "t").unwrap();
+        assert_eq!(plain.normals, None);
+        let task = NormalsTask::new(&plain, Device::Cpu).unwrap();
+        assert_eq!(task.object_weight, 1.0);
+        assert_eq!(task.select_by, NormalsSelectBy::All);
+        let text =
+            format!("{CONFIG}\n[normals]\nobject_weight = 10.0\nselect_by = \"transparent\"\n");
+        let c = TrainConfig::from_toml(&text, "t").unwrap();
+        let n = c.normals.clone().unwrap();
+        assert_eq!(
+            (n.object_weight, n.select_by),
+            (10.0, NormalsSelectBy::Transparent)
+        );
+        let json = serde_json::to_string(&c).unwrap();
+        assert_eq!(serde_json::from_str::<TrainConfig>(&json).unwrap(), c);
+        let err = |t: &str| TrainConfig::from_toml(t, "t").unwrap_err().to_string();
+        let neg = err(&format!("{CONFIG}\n[normals]\nobject_weight = -1.0\n"));
+        assert!(neg.contains("normals.object_weight"), "{neg}");
+        let other = err(&format!("{CONFIG}\n[normals]\nobject_weight = 2.0\n")
+            .replace("\"normals\"", "\"boundaries\""));
+        assert!(
+            other.contains("`normals`") && other.contains("normals only"),
+            "{other}"
+        );
+    }
+}

@@ -1,0 +1,284 @@
+//! Training end to end on a fixed small synthetic set (issue #4, §5): 20 generated scenes at
+//! 96x54, the tiny configurations of `configs/train/ci-*.toml` at 64x48. The normals loss
+//! must fall well below its start (final-epoch mean < 0.5 × first-epoch mean); checkpoints,
+//! the CSV log (one row per epoch) and the loss curve are written; a reloaded checkpoint
+//! holds exactly the trained weights; a resumed run continues the epoch counter and the
+//! history; the predictors run at another frame size; wrong and corrupt checkpoints give
+//! errors that name the file and what is wrong (§9).
+
+use std::path::{Path, PathBuf};
+
+use a4t_core::ImageSize;
+use a4t_io::dataset::Dataset;
+use a4t_nets::checkpoint::{Checkpoint, LoadMode};
+use a4t_nets::infer::{BoundaryPredictor, NormalsPredictor};
+use a4t_nets::train::log::files;
+use a4t_nets::train::tasks::{BoundariesTask, NormalsTask};
+use a4t_nets::train::{Task, TrainConfig, Trainer, load_caches};
+use a4t_synth::{SynthConfig, generate_dataset};
+use tch::Device;
+
+fn config(name: &str) -> TrainConfig {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs/train")
+        .join(name);
+    TrainConfig::load(&path).unwrap()
+}
+
+/// 20 scenes at 96x54 (14 train, 4 val, 2 test), generated once per test binary run.
+fn dataset(dir: &Path) -> PathBuf {
+    let mut cfg = SynthConfig::default();
+    cfg.image.width = 96;
+    cfg.image.height = 54;
+    cfg.output.write_preview = false;
+    let out = dir.join("data");
+    generate_dataset(&out, &cfg, 5, 20, &|| ()).unwrap();
+    out
+}
+
+/// libtorch's seed is global: the tests take turns so that each run is deterministic.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+fn serial() -> std::sync::MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+fn variables_equal(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> bool {
+    let (va, vb) = (a.variables(), b.variables());
+    va.len() == vb.len()
+        && va
+            .iter()
+            .all(|(k, t)| vb.get(k).is_some_and(|u| t.equal(u)))
+}
+
+#[test]
+fn test_normals_training_learns_checkpoints_and_resumes() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let mut cfg = config("ci-normals.toml");
+    cfg.train.epochs = 6;
+    let (train, val) = load_caches(&cfg, &data, true, false).unwrap();
+    assert_eq!(train.size(), ImageSize::new(64, 48));
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = NormalsTask::new(&cfg, Device::Cpu).unwrap();
+    let mut trainer = Trainer::new(task, cfg.clone(), train, val, &run).unwrap();
+    let summary = trainer.run().unwrap();
+
+    // The loss falls well below its start.
+    let h = &summary.history;
+    assert_eq!(h.len(), 6);
+    let (first, last) = (h[0].train_loss, h[5].train_loss);
+    eprintln!(
+        "normals train loss per epoch: {:?}",
+        h.iter().map(|r| r.train_loss).collect::<Vec<_>>()
+    );
+    assert!(last < 0.5 * first, "train loss {first} -> {last}: {h:#?}");
+    assert!(
+        h.iter()
+            .all(|r| r.val_loss.is_some_and(f64::is_finite) && r.steps == 4)
+    );
+    let mean_deg = |r: &a4t_nets::train::log::EpochRecord| {
+        r.metrics
+            .iter()
+            .find(|(k, _)| k == "val_mean_deg")
+            .unwrap()
+            .1
+            .unwrap()
+    };
+    assert!(
+        mean_deg(&h[5]) < mean_deg(&h[0]),
+        "{} -> {}",
+        mean_deg(&h[0]),
+        mean_deg(&h[5])
+    );
+
+    // Logs: one CSV row per epoch, a decodable loss curve, the resolved configuration.
+    let csv = std::fs::read_to_string(run.join(files::METRICS_CSV)).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 6);
+    let curve = a4t_io::png::read_rgb(&run.join(files::LOSS_CURVE)).unwrap();
+    assert_eq!(curve.size(), ImageSize::new(640, 360));
+    let saved: TrainConfig = a4t_io::atomic::read_json(&run.join(files::CONFIG)).unwrap();
+    assert_eq!(saved, cfg);
+
+    // A reloaded checkpoint holds exactly the trained weights and the configuration.
+    let ckpt = Checkpoint::read(&summary.last_checkpoint).unwrap();
+    assert_eq!(ckpt.config::<TrainConfig>().unwrap(), cfg);
+    assert_eq!(ckpt.metadata("a4t.train.epoch"), Some("6"));
+    let fresh = NormalsTask::new(
+        &TrainConfig {
+            seed: 99,
+            ..cfg.clone()
+        },
+        Device::Cpu,
+    )
+    .unwrap();
+    assert!(!variables_equal(
+        fresh.var_store(),
+        trainer.task().var_store()
+    ));
+    ckpt.load_into(fresh.var_store(), LoadMode::Strict).unwrap();
+    assert!(variables_equal(
+        fresh.var_store(),
+        trainer.task().var_store()
+    ));
+    assert!(summary.best_checkpoint.exists());
+
+    // Resume: epoch counter and history continue.
+    let mut more = cfg.clone();
+    more.train.epochs = 7;
+    let (train, val) = load_caches(&more, &data, true, false).unwrap();
+    let run2 = tmp.path().join("run2");
+    std::fs::create_dir_all(&run2).unwrap();
+    let task = NormalsTask::new(&more, Device::Cpu).unwrap();
+    let mut resumed = Trainer::new(task, more, train, val, &run2).unwrap();
+    resumed.resume(&summary.last_checkpoint).unwrap();
+    assert_eq!(resumed.history(), &h[..]);
+    assert!(variables_equal(
+        resumed.task().var_store(),
+        trainer.task().var_store()
+    ));
+    let s2 = resumed.run().unwrap();
+    assert_eq!(s2.history.len(), 7);
+    assert_eq!(s2.history[6].epoch, 7);
+    assert_eq!(&s2.history[..6], &h[..]);
+    let csv2 = std::fs::read_to_string(run2.join(files::METRICS_CSV)).unwrap();
+    assert_eq!(csv2.lines().count(), 1 + 7);
+
+    // Inference at the dataset's own frame size (96x54, not the 64x48 input size).
+    let ds = Dataset::open(&data).unwrap();
+    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let net = NormalsPredictor::load(&summary.best_checkpoint, Device::Cpu).unwrap();
+    let normals = net.predict(&scene.rgb).unwrap();
+    assert_eq!(normals.size(), ImageSize::new(96, 54));
+    for px in normals.as_slice().chunks(3) {
+        let norm = px.iter().map(|v| v * v).sum::<f32>().sqrt();
+        assert!((norm - 1.0).abs() < 1e-4, "{px:?}");
+    }
+
+    // Wrong task, corrupt file, missing file: errors name the file and the problem.
+    let err = BoundaryPredictor::load(&summary.best_checkpoint, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("best.safetensors") && err.contains("task `normals`, expected `boundaries`"),
+        "{err}"
+    );
+    let junk = tmp.path().join("junk.safetensors");
+    std::fs::write(&junk, b"not a checkpoint").unwrap();
+    let err = NormalsPredictor::load(&junk, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("junk.safetensors") && err.contains("not a safetensors file"),
+        "{err}"
+    );
+    let err = resumed.resume(&junk).unwrap_err().to_string();
+    assert!(err.contains("junk.safetensors"), "{err}");
+    // A checkpoint without a training configuration (e.g. converted torchvision weights).
+    let foreign = tmp.path().join("foreign.safetensors");
+    a4t_nets::checkpoint::save_checkpoint(trainer.task().var_store(), &"x", &[], &foreign).unwrap();
+    let err = NormalsPredictor::load(&foreign, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("not an a4t training checkpoint"), "{err}");
+}
+
+#[test]
+fn test_boundary_training_runs_and_predicts_labels() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let mut cfg = config("ci-boundaries.toml");
+    cfg.train.epochs = 4;
+    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = BoundariesTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = Trainer::new(task, cfg, train, val, &run)
+        .unwrap()
+        .run()
+        .unwrap();
+    let h = &summary.history;
+    assert_eq!(h.len(), 4);
+    eprintln!(
+        "boundary train loss per epoch: {:?}",
+        h.iter().map(|r| r.train_loss).collect::<Vec<_>>()
+    );
+    assert!(h[3].train_loss < 0.8 * h[0].train_loss, "{h:#?}");
+    let names: Vec<&str> = h[0].metrics.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "val_iou_background",
+            "val_iou_occlusion",
+            "val_iou_contact",
+            "val_mean_boundary_iou"
+        ]
+    );
+    let ds = Dataset::open(&data).unwrap();
+    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let net = BoundaryPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
+    let pred = net.predict(&scene.rgb).unwrap();
+    assert_eq!(pred.labels.size(), ImageSize::new(96, 54));
+    assert!(pred.labels.as_slice().iter().all(|&l| l < 3));
+    for px in pred.probabilities.as_slice().chunks(3) {
+        assert!((px.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+    }
+    let err = NormalsPredictor::load(&summary.last_checkpoint, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("task `boundaries`, expected `normals`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn test_affordance_training_runs_and_validates_with_fw() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let cfg = config("ci-affordance.toml");
+    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = a4t_nets::train::tasks::AffordanceTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = Trainer::new(task, cfg.clone(), train, val, &run)
+        .unwrap()
+        .run()
+        .unwrap();
+    let h = &summary.history;
+    eprintln!(
+        "affordance train loss per epoch: {:?}",
+        h.iter().map(|r| r.train_loss).collect::<Vec<_>>()
+    );
+    assert_eq!(h.len(), 3);
+    assert!(
+        h.iter()
+            .all(|r| r.train_loss.is_finite() && r.val_loss.is_none())
+    );
+    assert!(h[2].train_loss < h[0].train_loss, "{h:#?}");
+    let names: Vec<&str> = h[0].metrics.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "val_fw_contain",
+            "val_fw_support",
+            "val_fw_wrap_grasp",
+            "val_fw_average"
+        ]
+    );
+    // The checkpoint rebuilds the same network from its embedded, resolved configuration.
+    let ckpt = Checkpoint::read(&summary.last_checkpoint).unwrap();
+    let saved: TrainConfig = ckpt.config().unwrap();
+    assert_eq!(saved, cfg);
+    let again = a4t_nets::train::tasks::AffordanceTask::new(&saved, Device::Cpu).unwrap();
+    ckpt.load_into(again.var_store(), LoadMode::Strict).unwrap();
+    let csv = std::fs::read_to_string(run.join(files::METRICS_CSV)).unwrap();
+    assert_eq!(csv.lines().count(), 4);
+}
