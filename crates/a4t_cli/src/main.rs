@@ -1,5 +1,9 @@
 //! `a4t`: see transparent containers and handle them. The binary is thin: it parses the
 //! command line, sets up logging and calls into the library crates.
+//!
+//! Feature `nets` (default): the networks (`a4t train`, `a4t eval normals|boundaries`)
+//! through `a4t_nets`, which links libtorch. Without it every other command builds and runs
+//! with no PyTorch install, and those commands exit with a message saying so.
 
 mod commands;
 
@@ -22,6 +26,8 @@ enum Command {
     Synth(commands::synth::Args),
     /// Complete a depth map (global optimisation; also a drop-in for depth2depth).
     Complete(commands::complete::Args),
+    /// Train a network (normals, boundaries, affordance) on a synthetic dataset.
+    Train(commands::train::Args),
     /// Evaluate a method on a dataset and print the paper's tables.
     #[command(subcommand)]
     Eval(commands::eval::EvalCommand),
@@ -42,6 +48,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Synth(a) => commands::synth::run(a),
         Command::Complete(a) => commands::complete::run(a),
+        Command::Train(a) => commands::train::run(a),
         Command::Eval(c) => commands::eval::run(c),
         Command::Bench(c) => commands::bench::run(c),
     };

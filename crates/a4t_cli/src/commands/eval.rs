@@ -7,11 +7,20 @@ use clap::Subcommand;
 pub enum EvalCommand {
     /// Depth reconstruction: the layout of the paper's Table II.
     Depth(super::eval_depth::Args),
+    /// Trained AffordanceNets: the layout of the paper's Table I, one row per checkpoint.
+    Affordance(super::eval_affordance::Args),
+    /// A trained normals network: angular errors over all pixels and transparent objects.
+    Normals(super::eval_nets::Args),
+    /// A trained boundary network: per-class IoU.
+    Boundaries(super::eval_nets::Args),
 }
 
 /// Dispatches an eval subcommand.
 pub fn run(cmd: EvalCommand) -> anyhow::Result<()> {
     match cmd {
         EvalCommand::Depth(a) => super::eval_depth::run(a),
+        EvalCommand::Affordance(a) => super::eval_affordance::run(a),
+        EvalCommand::Normals(a) => super::eval_nets::run(super::eval_nets::Which::Normals, a),
+        EvalCommand::Boundaries(a) => super::eval_nets::run(super::eval_nets::Which::Boundaries, a),
     }
 }

@@ -5,5 +5,14 @@ pub mod bench_complete;
 pub mod bench_synth;
 pub mod complete;
 pub mod eval;
+pub mod eval_affordance;
 pub mod eval_depth;
+pub mod eval_nets;
 pub mod synth;
+pub mod train;
+
+/// What the commands that need the networks say in a build without them.
+#[cfg(not(feature = "nets"))]
+pub const NO_NETS: &str = "this build of a4t has no networks: it was built without the cargo \
+    feature `nets` (which links libtorch). Rebuild with default features: \
+    `cargo build --release -p a4t_cli` (see README, \"Networks\")";

@@ -1,0 +1,137 @@
+//! `a4t train` and `a4t eval normals|boundaries` through the binary. With the `nets`
+//! feature: a tiny dataset, two epochs of the CI normals configuration, evaluation of the
+//! checkpoint, and the errors for a mismatched task or checkpoint. Without it (`cargo test
+//! -p a4t_cli --no-default-features`, as `.ci/run` does): the commands exist and say that
+//! this build has no networks.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn a4t(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_a4t"))
+        .args(args)
+        .output()
+        .expect("the a4t binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn repo_file(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .join(rel)
+        .display()
+        .to_string()
+}
+
+#[cfg(not(feature = "nets"))]
+#[test]
+fn test_network_commands_explain_a_build_without_networks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().display().to_string();
+    let config = repo_file("configs/train/ci-normals.toml");
+    for args in [
+        vec![
+            "train", "normals", "--data", &out, "--config", &config, "--out", &out,
+        ],
+        vec!["eval", "normals", "--data", &out, "--weights", &config],
+        vec!["eval", "boundaries", "--data", &out, "--weights", &config],
+    ] {
+        let o = a4t(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        let err = stderr(&o);
+        assert!(err.contains("no networks") && err.contains("nets"), "{err}");
+    }
+}
+
+#[cfg(feature = "nets")]
+#[test]
+fn test_train_then_eval_through_the_cli() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data").display().to_string();
+    let run = tmp.path().join("run");
+    let run_s = run.display().to_string();
+    let o = a4t(&[
+        "synth", "--out", &data, "--scenes", "12", "--seed", "3", "--width", "96", "--height", "54",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let config = repo_file("configs/train/ci-normals.toml");
+    let o = a4t(&[
+        "train", "normals", "--data", &data, "--config", &config, "--out", &run_s, "--epochs", "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "last.safetensors",
+        "best.safetensors",
+        "metrics.csv",
+        "metrics.json",
+        "loss_curve.png",
+    ] {
+        assert!(run.join(f).is_file(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 3, "{csv}");
+
+    // Resume without --config: the checkpoint's configuration, one more epoch.
+    let last = run.join("last.safetensors").display().to_string();
+    let o = a4t(&[
+        "train", "normals", "--data", &data, "--resume", &last, "--out", &run_s, "--epochs", "3",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(run.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 4, "{csv}");
+
+    let eval_out = tmp.path().join("eval");
+    let best = run.join("best.safetensors").display().to_string();
+    let o = a4t(&[
+        "eval",
+        "normals",
+        "--data",
+        &data,
+        "--split",
+        "test",
+        "--weights",
+        &best,
+        "--out",
+        &eval_out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("all valid") && table.contains("transparent objects"),
+        "{table}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_out.join("normals.json")).unwrap())
+            .unwrap();
+    let mean = json["rows"][0]["values"][0].as_f64().unwrap();
+    assert!((0.0..=180.0).contains(&mean), "{json}");
+    assert!(eval_out.join("normals.md").is_file());
+
+    // Mismatches are errors that name the file and the two tasks.
+    let o = a4t(&[
+        "train",
+        "boundaries",
+        "--data",
+        &data,
+        "--config",
+        &config,
+        "--out",
+        &run_s,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("ci-normals.toml") && err.contains("`boundaries`"),
+        "{err}"
+    );
+    let o = a4t(&["eval", "boundaries", "--data", &data, "--weights", &best]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("best.safetensors") && err.contains("task `normals`"),
+        "{err}"
+    );
+}
