@@ -26,9 +26,11 @@ pub struct Args {
     /// shipped ablation variants weights/affordance-*.safetensors).
     #[arg(long, num_args = 1.., required = true)]
     pub weights: Vec<PathBuf>,
-    /// Keep detections scoring at least this (the checkpoint's own threshold, 0.05, suits
-    /// box mAP; a full-image map wants confident instances, as AffordanceNet's demo does).
-    #[arg(long, default_value_t = 0.5)]
+    /// Keep detections scoring at least this. The checkpoint's own threshold (0.05, as
+    /// torchvision's) suits box mAP; a full-image map is hurt by low-score false positives.
+    /// 0.15 gave the best average F^w on the val split of data/train320 among 0.05, 0.1,
+    /// 0.15, 0.2, 0.3 for all three shipped-recipe variants.
+    #[arg(long, default_value_t = 0.15)]
     pub score_threshold: f32,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
