@@ -45,27 +45,13 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     use a4t_eval::fmeasure::AffordanceFwAccumulator;
     use a4t_eval::table::Table;
-    use a4t_io::dataset::{Dataset, Split};
     use a4t_nets::det::AffordanceMode;
     use a4t_nets::infer::AffordancePredictor;
-    use anyhow::{Context, bail};
+    use anyhow::Context;
     use indicatif::ProgressBar;
     use std::time::Instant;
 
-    let ds = Dataset::open(&args.data)
-        .with_context(|| format!("opening dataset {}", args.data.display()))?;
-    let split = match args.split {
-        SplitArg::Train => Split::Train,
-        SplitArg::Val => Split::Val,
-        SplitArg::Test => Split::Test,
-    };
-    let mut ids = ds.ids(split);
-    if let Some(n) = args.limit {
-        ids.truncate(n);
-    }
-    if ids.is_empty() {
-        bail!("split {split:?} of {} has no scenes", args.data.display());
-    }
+    let (ds, split, ids) = super::eval_depth::open_split(&args.data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     // Load every network first, so that a bad checkpoint fails before any work.
     let nets = args

@@ -20,7 +20,7 @@ use a4t_depth::multistep::{MultistepParams, SceneEvidence, boundary_weight_from_
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
 use a4t_io::cleargrasp::ClearGraspDataset;
-use a4t_io::dataset::{Dataset, Split};
+use a4t_io::dataset::{Dataset, SceneId, Split};
 use anyhow::{Context, bail};
 use rayon::prelude::*;
 use std::path::{Path, PathBuf};
@@ -35,6 +35,36 @@ pub enum SplitArg {
     Val,
     /// Test scenes.
     Test,
+}
+
+impl From<SplitArg> for Split {
+    fn from(split: SplitArg) -> Self {
+        match split {
+            SplitArg::Train => Split::Train,
+            SplitArg::Val => Split::Val,
+            SplitArg::Test => Split::Test,
+        }
+    }
+}
+
+/// Opens the dataset at `dir` and lists the scenes of `split`, at most `limit` of them;
+/// an error names the folder, or the split when it has no scenes. Shared by every
+/// `a4t eval` subcommand.
+pub fn open_split(
+    dir: &Path,
+    split: SplitArg,
+    limit: Option<usize>,
+) -> anyhow::Result<(Dataset, Split, Vec<SceneId>)> {
+    let ds = Dataset::open(dir).with_context(|| format!("opening dataset {}", dir.display()))?;
+    let split = Split::from(split);
+    let mut ids = ds.ids(split);
+    if let Some(n) = limit {
+        ids.truncate(n);
+    }
+    if ids.is_empty() {
+        bail!("split {split:?} of {} has no scenes", dir.display());
+    }
+    Ok((ds, split, ids))
 }
 
 /// Where the affordances, normals and boundaries come from.
@@ -108,19 +138,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 fn eval_synthetic(dir: &Path, args: &Args) -> anyhow::Result<()> {
-    let ds = Dataset::open(dir).with_context(|| format!("opening dataset {}", dir.display()))?;
-    let split = match args.split {
-        SplitArg::Train => Split::Train,
-        SplitArg::Val => Split::Val,
-        SplitArg::Test => Split::Test,
-    };
-    let mut ids = ds.ids(split);
-    if let Some(n) = args.limit {
-        ids.truncate(n);
-    }
-    if ids.is_empty() {
-        bail!("split {split:?} of {} has no scenes", dir.display());
-    }
+    let (ds, split, ids) = open_split(dir, args.split, args.limit)?;
     let mut params = MultistepParams::default();
     params.regions.merge_continuous = !args.literal_order;
     params.cut_occlusion_links = !args.keep_occlusion_links;

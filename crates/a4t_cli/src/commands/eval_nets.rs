@@ -53,26 +53,12 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
     use a4t_eval::boundary::BoundaryIouAccumulator;
     use a4t_eval::normals::AngularAccumulator;
     use a4t_eval::table::{Column, Table};
-    use a4t_io::dataset::{Dataset, Split};
     use a4t_nets::infer::{BoundaryPredictor, NormalsPredictor};
-    use anyhow::{Context, bail};
+    use anyhow::Context;
     use indicatif::ProgressBar;
     use std::time::Instant;
 
-    let ds = Dataset::open(&args.data)
-        .with_context(|| format!("opening dataset {}", args.data.display()))?;
-    let split = match args.split {
-        SplitArg::Train => Split::Train,
-        SplitArg::Val => Split::Val,
-        SplitArg::Test => Split::Test,
-    };
-    let mut ids = ds.ids(split);
-    if let Some(n) = args.limit {
-        ids.truncate(n);
-    }
-    if ids.is_empty() {
-        bail!("split {split:?} of {} has no scenes", args.data.display());
-    }
+    let (ds, split, ids) = super::eval_depth::open_split(&args.data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     let size = ds.manifest().intrinsics.size();
     let name = match which {

@@ -554,10 +554,11 @@ impl TrainConfig {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
-    const MINIMAL: &str = r#"
+    /// The smallest valid config; other modules' tests build theirs on it.
+    pub(crate) const MINIMAL: &str = r#"
         version = 1
         task = "normals"
         seed = 3

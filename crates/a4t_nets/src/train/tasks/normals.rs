@@ -152,20 +152,7 @@ impl Task for NormalsTask {
 mod tests {
     use super::*;
 
-    const CONFIG: &str = r#"
-        version = 1
-        task = "normals"
-        seed = 3
-        [model]
-        input_size = [64, 48]
-        deeplab = "tiny"
-        [train]
-        epochs = 2
-        batch_size = 4
-        [optim]
-        kind = "sgd"
-        lr = 0.001
-    "#;
+    use crate::train::config::tests::MINIMAL as CONFIG;
 
     #[test]
     fn test_object_weights() {
