@@ -1,6 +1,7 @@
-//! `a4t train` and `a4t eval normals|boundaries` through the binary. With the `nets`
-//! feature: a tiny dataset, two epochs of the CI normals configuration, evaluation of the
-//! checkpoint, and the errors for a mismatched task or checkpoint. Without it (`cargo test
+//! `a4t train` and `a4t eval normals|boundaries|affordance` through the binary. With the
+//! `nets` feature: a tiny dataset, two epochs of the CI normals configuration and one of the
+//! CI AffordanceNet, evaluation of the checkpoints, and the errors for a mismatched task or
+//! checkpoint. Without it (`cargo test
 //! -p a4t_cli --no-default-features`, as `.ci/run` does): the commands exist and say that
 //! this build has no networks.
 
@@ -38,6 +39,7 @@ fn test_network_commands_explain_a_build_without_networks() {
         ],
         vec!["eval", "normals", "--data", &out, "--weights", &config],
         vec!["eval", "boundaries", "--data", &out, "--weights", &config],
+        vec!["eval", "affordance", "--data", &out, "--weights", &config],
     ] {
         let o = a4t(&args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
@@ -134,4 +136,58 @@ fn test_train_then_eval_through_the_cli() {
         err.contains("best.safetensors") && err.contains("task `normals`"),
         "{err}"
     );
+    let o = a4t(&["eval", "affordance", "--data", &data, "--weights", &best]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("task `normals`"), "{}", stderr(&o));
+
+    // One epoch of the tiny AffordanceNet, then Table I with the scoring overridden and the
+    // ground-truth-box row of the second stage.
+    let det_run = tmp.path().join("det");
+    let config = repo_file("configs/train/ci-affordance.toml");
+    let o = a4t(&[
+        "train",
+        "affordance",
+        "--data",
+        &data,
+        "--config",
+        &config,
+        "--out",
+        &det_run.display().to_string(),
+        "--epochs",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let det_best = det_run.join("best.safetensors").display().to_string();
+    let o = a4t(&[
+        "eval",
+        "affordance",
+        "--data",
+        &data,
+        "--weights",
+        &det_best,
+        "--score",
+        "objectness",
+        "--score-threshold",
+        "0.3",
+        "--gt-boxes",
+        "--out",
+        &eval_out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        table.contains("AFF-C + fusion (best; objectness > 0.3)")
+            && table.contains("AFF-C + fusion (best; ground-truth boxes)"),
+        "{table}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_out.join("affordance.json")).unwrap())
+            .unwrap();
+    let rows = json["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2, "{json}");
+    for row in rows {
+        for v in row["values"].as_array().unwrap() {
+            assert!((0.0..=1.0).contains(&v.as_f64().unwrap()), "{json}");
+        }
+    }
 }

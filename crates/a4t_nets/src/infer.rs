@@ -19,7 +19,7 @@ use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
 use crate::checkpoint::{Checkpoint, LoadMode};
-use crate::det::{AffordanceNet, Detection, affordance_map};
+use crate::det::{AffordanceNet, Detection, DetectionScore, ScoredBox, affordance_map};
 use crate::error::{NetsError, Result};
 use crate::layers::nchw;
 use crate::seg::heads::l2_normalize;
@@ -286,6 +286,15 @@ impl BoundaryPredictor {
     }
 }
 
+/// Inference settings that replace a checkpoint's own (`None`: keep the checkpoint's).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct DetectionOverrides {
+    /// Per-class or objectness scoring.
+    pub score: Option<DetectionScore>,
+    /// Keep detections scoring above this.
+    pub score_threshold: Option<f32>,
+}
+
 /// A trained hierarchical AffordanceNet ([`crate::det::AffordanceNet`]).
 #[derive(Debug)]
 pub struct AffordancePredictor {
@@ -295,14 +304,14 @@ pub struct AffordancePredictor {
 }
 
 impl AffordancePredictor {
-    /// Loads an `affordance` checkpoint onto `device`, keeping the detections scoring at
-    /// least `score_threshold` (`None`: the checkpoint's own, 0.05 as torchvision's, which
-    /// suits box mAP; a full-image affordance map wants confident instances only, since a
-    /// low-score false positive paints affordances onto the background).
+    /// Loads an `affordance` checkpoint onto `device`, with its scoring and score threshold
+    /// unless `overrides` replaces them. torchvision's per-class 0.05 suits box mAP; a
+    /// full-image affordance map wants confident instances only, since a low-score false
+    /// positive paints affordances onto the background.
     pub fn load(
         path: impl AsRef<Path>,
         device: Device,
-        score_threshold: Option<f32>,
+        overrides: DetectionOverrides,
     ) -> Result<Self> {
         let path = path.as_ref();
         let (ckpt, config) = load_task_checkpoint(path, TaskKind::Affordance)?;
@@ -312,7 +321,10 @@ impl AffordancePredictor {
                 path: path.display().to_string(),
                 reason: e.to_string(),
             })?;
-        if let Some(t) = score_threshold {
+        if let Some(score) = overrides.score {
+            det.detection_score = score;
+        }
+        if let Some(t) = overrides.score_threshold {
             det.score_threshold = t;
         }
         let vs = VarStore::new(device);
@@ -335,25 +347,59 @@ impl AffordancePredictor {
     /// model's input size (as in training), and boxes and masks are mapped back (boxes
     /// scaled per axis, mask labels resized nearest).
     pub fn detect(&self, rgb: &RgbImage) -> Result<Vec<Detection>> {
-        let frame = rgb.size();
+        let detections = self.net.detect(&self.input_image(rgb))?;
+        Ok(self.to_frame(detections, rgb.size()))
+    }
+
+    /// The affordance classes and masks of the objects in `boxes` (frame pixels, `(x1, y1,
+    /// x2, y2)`), skipping the detector: [`AffordanceNet::detect_in_boxes`], e.g. on
+    /// ground-truth boxes to see what the second stage alone achieves.
+    pub fn detect_in_boxes(&self, rgb: &RgbImage, boxes: &[[f32; 4]]) -> Result<Vec<Detection>> {
+        let (sx, sy) = self.frame_scale(rgb.size());
+        let boxes: Vec<ScoredBox> = boxes
+            .iter()
+            .map(|&[x1, y1, x2, y2]| ScoredBox {
+                box_xyxy: [x1 / sx, y1 / sy, x2 / sx, y2 / sy],
+                score: 1.0,
+                class_id: 1,
+            })
+            .collect();
+        let detections = self.net.detect_in_boxes(&self.input_image(rgb), &boxes)?;
+        Ok(self.to_frame(detections, rgb.size()))
+    }
+
+    /// Frame pixels per input pixel, per axis.
+    fn frame_scale(&self, frame: ImageSize) -> (f32, f32) {
+        let input = self.config.model.input_image_size();
+        (
+            frame.width as f32 / input.width as f32,
+            frame.height as f32 / input.height as f32,
+        )
+    }
+
+    /// The frame as the network's input tensor, resized to its input size.
+    fn input_image(&self, rgb: &RgbImage) -> Tensor {
         let input = self.config.model.input_image_size();
         let image = rgb_to_tensor(rgb).to_device(self.vs.device());
-        let image = if frame == input {
+        if rgb.size() == input {
             image
         } else {
             resize_bilinear(&image, input)
-        };
-        let mut detections = self.net.detect(&image)?;
-        if frame != input {
-            let sx = frame.width as f32 / input.width as f32;
-            let sy = frame.height as f32 / input.height as f32;
+        }
+    }
+
+    /// Maps detections at the input size back to `frame` (boxes scaled per axis, mask
+    /// labels resized nearest).
+    fn to_frame(&self, mut detections: Vec<Detection>, frame: ImageSize) -> Vec<Detection> {
+        if frame != self.config.model.input_image_size() {
+            let (sx, sy) = self.frame_scale(frame);
             for d in &mut detections {
                 let [x1, y1, x2, y2] = d.box_xyxy;
                 d.box_xyxy = [x1 * sx, y1 * sy, x2 * sx, y2 * sy];
                 d.mask = d.mask.resize_nearest(frame);
             }
         }
-        Ok(detections)
+        detections
     }
 
     /// The full-image affordance map of one frame ([`affordance_map`] of [`Self::detect`]).

@@ -2,13 +2,13 @@
 //! "the loss falling well below its starting value on a fixed small synthetic set"): AdamW
 //! on both images for a few hundred steps, then every ground-truth object is detected with
 //! IoU > 0.5, the right class, and the right affordance on the majority of each of its
-//! affordance regions.
+//! affordance regions, also when the second stage alone runs on the ground-truth boxes.
 
 mod det_common;
 
 use a4t_nets::default_device;
 use a4t_nets::det::nms::iou;
-use a4t_nets::det::{AffordanceNet, AffordanceNetConfig, affordance_map};
+use a4t_nets::det::{AffordanceNet, AffordanceNetConfig, ScoredBox, affordance_map};
 use tch::Tensor;
 use tch::nn::{self, OptimizerConfig};
 
@@ -108,5 +108,37 @@ fn test_overfits_two_scenes() {
                 }
             }
         }
+    }
+
+    // The second stage alone on the ground-truth boxes: one instance per box, in that box,
+    // with the object pixels' affordances mostly right.
+    for (k, (image, target)) in scenes.iter().enumerate() {
+        let boxes: Vec<ScoredBox> = target
+            .boxes
+            .iter()
+            .map(|&b| ScoredBox {
+                box_xyxy: b,
+                score: 1.0,
+                class_id: 1,
+            })
+            .collect();
+        let dets = net
+            .detect_in_boxes(&image.to_device(device), &boxes)
+            .unwrap();
+        assert_eq!(dets.len(), boxes.len(), "scene {k}");
+        for (d, b) in dets.iter().zip(&target.boxes) {
+            assert_eq!(d.box_xyxy, *b, "scene {k}");
+        }
+        let map = affordance_map(&dets, det_common::SIZE);
+        let (mut right, mut total) = (0usize, 0usize);
+        for (&gt, &pred) in target.affordance_map.as_slice().iter().zip(map.as_slice()) {
+            if gt != 0 {
+                total += 1;
+                right += usize::from(gt == pred);
+            }
+        }
+        let accuracy = right as f64 / total as f64;
+        eprintln!("scene {k}: ground-truth boxes, object pixel accuracy {accuracy:.3}");
+        assert!(accuracy > 0.9, "scene {k}: accuracy {accuracy}");
     }
 }

@@ -19,7 +19,9 @@ use a4t_eval::boundary::BoundaryIouAccumulator;
 use a4t_eval::fmeasure::AffordanceFwAccumulator;
 use a4t_eval::normals::AngularAccumulator;
 use a4t_io::dataset::{Dataset, SceneSample};
-use a4t_nets::infer::{AffordancePredictor, BoundaryPredictor, NormalsPredictor};
+use a4t_nets::infer::{
+    AffordancePredictor, BoundaryPredictor, DetectionOverrides, NormalsPredictor,
+};
 use a4t_synth::{SynthConfig, generate_dataset};
 use tch::Device;
 
@@ -63,7 +65,7 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     let affordance = AffordancePredictor::load(
         weights("affordance-small.safetensors"),
         Device::Cpu,
-        Some(0.15),
+        DetectionOverrides::default(),
     )
     .unwrap();
     let (mut all, mut objects, mut table_on_objects) = (

@@ -13,6 +13,25 @@ use std::path::PathBuf;
 
 use super::eval_depth::SplitArg;
 
+/// `--score`: how detections are scored.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+pub enum ScoreArg {
+    /// Each object class's softmax probability, per-class NMS.
+    Class,
+    /// 1 − P(background) for the most likely class, NMS across classes.
+    Objectness,
+}
+
+#[cfg(feature = "nets")]
+impl From<ScoreArg> for a4t_nets::det::DetectionScore {
+    fn from(s: ScoreArg) -> Self {
+        match s {
+            ScoreArg::Class => Self::Class,
+            ScoreArg::Objectness => Self::Objectness,
+        }
+    }
+}
+
 /// Arguments of `a4t eval affordance`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -26,12 +45,20 @@ pub struct Args {
     /// shipped ablation variants weights/affordance-*.safetensors).
     #[arg(long, num_args = 1.., required = true)]
     pub weights: Vec<PathBuf>,
-    /// Keep detections scoring at least this. The checkpoint's own threshold (0.05, as
-    /// torchvision's) suits box mAP; a full-image map is hurt by low-score false positives.
-    /// 0.15 gave the best average F^w on the val split of data/train320 among 0.05, 0.1,
-    /// 0.15, 0.2, 0.3 for all three shipped-recipe variants.
-    #[arg(long, default_value_t = 0.15)]
-    pub score_threshold: f32,
+    /// Keep detections scoring above this (default: each checkpoint's own, which its
+    /// training config sets). A full-image map is hurt by low-score false positives: for
+    /// per-class scoring, 0.15 gave the best average F^w on the val split of
+    /// data/train320 among 0.05, 0.1, 0.15, 0.2, 0.3 (torchvision's 0.05 suits box mAP).
+    #[arg(long)]
+    pub score_threshold: Option<f32>,
+    /// Score detections per class (torchvision) or by objectness, 1 − P(background)
+    /// (default: each checkpoint's own).
+    #[arg(long, value_enum)]
+    pub score: Option<ScoreArg>,
+    /// Also score each network's second stage alone on the ground-truth boxes (one more
+    /// row each): what a perfect detector would leave to the mask head.
+    #[arg(long)]
+    pub gt_boxes: bool,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -46,7 +73,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     use a4t_eval::fmeasure::AffordanceFwAccumulator;
     use a4t_eval::table::Table;
     use a4t_nets::det::AffordanceMode;
-    use a4t_nets::infer::AffordancePredictor;
+    use a4t_nets::det::DetectionScore;
+    use a4t_nets::infer::{AffordancePredictor, DetectionOverrides};
     use anyhow::Context;
     use indicatif::ProgressBar;
     use std::time::Instant;
@@ -58,32 +86,46 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .weights
         .iter()
         .map(|p| {
-            AffordancePredictor::load(p, device, Some(args.score_threshold))
+            let overrides = DetectionOverrides {
+                score: args.score.map(Into::into),
+                score_threshold: args.score_threshold,
+            };
+            AffordancePredictor::load(p, device, overrides)
                 .with_context(|| format!("loading AffordanceNet checkpoint {}", p.display()))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut table = Table::affordance_table_i(&format!(
-        "Affordance F^w_β ({split:?} split of {}, {} scenes at {}, detections scoring ≥ {})",
+        "Affordance F^w_β ({split:?} split of {}, {} scenes at {})",
         args.data.display(),
         ids.len(),
         ds.manifest().intrinsics.size(),
-        args.score_threshold
     ));
     let mut accs = vec![AffordanceFwAccumulator::new(); nets.len()];
+    let mut gt_accs = vec![AffordanceFwAccumulator::new(); nets.len()];
     let mut seconds = vec![0.0f64; nets.len()];
     let pb = ProgressBar::new(ids.len() as u64);
     for &id in &ids {
         let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
+        let boxes = if args.gt_boxes {
+            ground_truth_boxes(&s.instances, &s.affordance)?
+        } else {
+            Vec::new()
+        };
         for (k, net) in nets.iter().enumerate() {
             let t = Instant::now();
             let pred = net.predict(&s.rgb)?;
             seconds[k] += t.elapsed().as_secs_f64();
             accs[k].add_image(&pred, &s.affordance)?;
+            if args.gt_boxes {
+                let instances = net.detect_in_boxes(&s.rgb, &boxes)?;
+                let pred = a4t_nets::det::affordance_map(&instances, s.rgb.size());
+                gt_accs[k].add_image(&pred, &s.affordance)?;
+            }
         }
         pb.inc(1);
     }
     pb.finish_and_clear();
-    for ((net, acc), path) in nets.iter().zip(&accs).zip(&args.weights) {
+    for (((net, acc), gt_acc), path) in nets.iter().zip(&accs).zip(&gt_accs).zip(&args.weights) {
         let mode = match net.net().config().heads.mode {
             AffordanceMode::NoAffC => "no AFF-C",
             AffordanceMode::AffCLoss => "AFF-C loss only",
@@ -92,7 +134,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let name = path
             .file_stem()
             .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
-        table.push_affordance_row(&format!("{mode} ({name})"), acc)?;
+        let det = net.net().config();
+        let score = match det.detection_score {
+            DetectionScore::Class => "class",
+            DetectionScore::Objectness => "objectness",
+        };
+        table.push_affordance_row(
+            &format!("{mode} ({name}; {score} > {})", det.score_threshold),
+            acc,
+        )?;
+        if args.gt_boxes {
+            table.push_affordance_row(&format!("{mode} ({name}; ground-truth boxes)"), gt_acc)?;
+        }
     }
     print!("{table}");
     for (path, s) in args.weights.iter().zip(&seconds) {
@@ -114,6 +167,28 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The box of every instance in `instances` (`[x1, y1, x2 + 1, y2 + 1]` of its pixels, the
+/// detector's training targets, `a4t_nets::det::DetTarget::from_labels`).
+#[cfg(feature = "nets")]
+fn ground_truth_boxes(
+    instances: &a4t_core::LabelMap,
+    affordance: &a4t_core::LabelMap,
+) -> anyhow::Result<Vec<[f32; 4]>> {
+    let mut ids: Vec<u8> = instances
+        .as_slice()
+        .iter()
+        .copied()
+        .filter(|&i| i != 0)
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    // The class does not matter to the second stage; every instance gets class 1.
+    let classes: Vec<(u8, i64)> = ids.into_iter().map(|i| (i, 1)).collect();
+    let n = a4t_core::labels::Affordance::FOREGROUND.len();
+    let target = a4t_nets::det::DetTarget::from_labels(instances, affordance, &classes, n)?;
+    Ok(target.boxes)
+}
+
 /// Runs `a4t eval affordance` in a build without networks: explains why it cannot.
 #[cfg(not(feature = "nets"))]
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -122,6 +197,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.split,
         args.weights,
         args.score_threshold,
+        args.score,
+        args.gt_boxes,
         args.limit,
         args.out,
     );

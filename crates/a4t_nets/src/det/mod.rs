@@ -26,6 +26,9 @@ pub use model::{
     AffordanceNet, AffordanceNetConfig, DetLosses, FeatureLevel, IMAGENET_MEAN, IMAGENET_STD,
 };
 pub use nms::{batched_nms, box_iou, nms};
-pub use postprocess::{Detection, DetectionParams, ScoredBox, affordance_map, paste_mask};
+pub use postprocess::{
+    Detection, DetectionParams, DetectionScore, ScoredBox, affordance_map, detection_scores,
+    paste_mask,
+};
 pub use rpn::{Match, Matcher, ProposalParams, Proposals, RpnHead, RpnOutput, select_proposals};
 pub use targets::DetTarget;

@@ -43,7 +43,9 @@ use crate::det::affordance::{
 use crate::det::anchors::AnchorGenerator;
 use crate::det::box_coder::BoxCoder;
 use crate::det::nms::boxes_from_tensor;
-use crate::det::postprocess::{DetectionParams, paste_mask, select_detections};
+use crate::det::postprocess::{
+    DetectionParams, DetectionScore, ScoredBox, detection_scores, paste_mask, select_detections,
+};
 use crate::det::rpn::{Match, Matcher, ProposalParams, RpnHead, select_proposals};
 use crate::det::targets::{match_boxes, random_subset, sample_balanced};
 use crate::error::{NetsError, Result};
@@ -107,7 +109,11 @@ pub struct AffordanceNetConfig {
     pub mask_rois_per_image: usize,
     /// The RoI heads: box, affordance classification, masks and the ablation mode.
     pub heads: AffordanceHeadsConfig,
-    /// Detections need a class probability above this (`box_score_thresh` 0.05).
+    /// How detections are scored: torchvision's per-class probabilities, or objectness
+    /// (absent in checkpoints written before it existed: per class).
+    #[serde(default)]
+    pub detection_score: DetectionScore,
+    /// Detections need a score above this (`box_score_thresh` 0.05).
     pub score_threshold: f32,
     /// Per-class NMS of the detections (`box_nms_thresh` 0.5).
     pub detection_nms_threshold: f32,
@@ -147,6 +153,7 @@ impl AffordanceNetConfig {
             roi_positive_fraction: 0.25,
             mask_rois_per_image: 128,
             heads: AffordanceHeadsConfig::paper(c, 9),
+            detection_score: DetectionScore::Class,
             score_threshold: 0.05,
             detection_nms_threshold: 0.5,
             max_detections: 100,
@@ -359,6 +366,7 @@ impl AffordanceNetConfig {
             nms_threshold: self.detection_nms_threshold,
             max_detections: self.max_detections,
             min_size: self.min_detection_size,
+            class_agnostic_nms: self.detection_score == DetectionScore::Objectness,
         }
     }
 }
@@ -763,6 +771,37 @@ impl AffordanceNet {
         tch::no_grad(|| self.detect_one(&image, h, w))
     }
 
+    /// The affordance classifier and masks of given boxes instead of detected ones (the
+    /// second stage alone): scores an upper bound of the detector with ground-truth boxes,
+    /// and serves boxes from another detector.
+    ///
+    /// # Shapes
+    /// `image` as [`Self::detect`]; `boxes` in its pixels.
+    pub fn detect_in_boxes(&self, image: &Tensor, boxes: &[ScoredBox]) -> Result<Vec<Detection>> {
+        let image = if image.dim() == 3 {
+            image.unsqueeze(0)
+        } else {
+            image.shallow_clone()
+        };
+        let [_, _, h, w] = match self.backbone.check_input(&image) {
+            Ok(s @ [1, _, _, _]) => s,
+            _ => {
+                return Err(NetsError::InputShape {
+                    name: "image".into(),
+                    expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
+                    actual: image.size(),
+                });
+            }
+        };
+        if boxes.is_empty() {
+            return Ok(Vec::new());
+        }
+        tch::no_grad(|| {
+            let features = self.features(&image, false)?;
+            self.instances(&features, boxes, ImageSize::new(w as usize, h as usize))
+        })
+    }
+
     fn detect_one(&self, image: &Tensor, h: i64, w: i64) -> Result<Vec<Detection>> {
         let size = ImageSize::new(w as usize, h as usize);
         let heads = &self.config.heads;
@@ -810,7 +849,11 @@ impl AffordanceNet {
         let decoded =
             BoxCoder::roi_heads().decode(&out.box_deltas.reshape([k * c, 4]), &reference)?;
         let boxes = boxes_from_tensor(&decoded)?;
-        let scores = Vec::<f32>::try_from(scores.to_device(Device::Cpu).reshape([-1]))?;
+        let scores = detection_scores(
+            &Vec::<f32>::try_from(scores.to_device(Device::Cpu).reshape([-1]))?,
+            c as usize,
+            self.config.detection_score,
+        );
         let kept = select_detections(
             &boxes,
             &scores,
@@ -821,15 +864,35 @@ impl AffordanceNet {
         if kept.is_empty() {
             return Ok(Vec::new());
         }
-        // The affordance classifier and the mask head on the final boxes.
+        self.instances(&features, &kept, size)
+    }
+
+    /// The affordance classifier and the mask head on the final boxes `kept`.
+    fn instances(
+        &self,
+        features: &Tensor,
+        kept: &[ScoredBox],
+        size: ImageSize,
+    ) -> Result<Vec<Detection>> {
+        let heads = &self.config.heads;
+        let batch0 = |boxes: &Tensor| {
+            let m = boxes.size()[0];
+            Tensor::cat(
+                &[
+                    Tensor::zeros([m, 1], (Kind::Float, self.device)),
+                    boxes.shallow_clone(),
+                ],
+                1,
+            )
+        };
         let d = kept.len() as i64;
         let final_boxes =
             Tensor::from_slice(&kept.iter().map(|s| s.box_xyxy).collect::<Vec<_>>().concat())
                 .view([d, 4])
                 .to_device(self.device);
         let rois = batch0(&final_boxes);
-        let box_features = roi_align(&features, &rois, &self.roi_params(heads.box_pool))?;
-        let mask_features = roi_align(&features, &rois, &self.roi_params(heads.mask_pool))?;
+        let box_features = roi_align(features, &rois, &self.roi_params(heads.box_pool))?;
+        let mask_features = roi_align(features, &rois, &self.roi_params(heads.mask_pool))?;
         let out = self.heads.forward(&box_features, &mask_features)?;
         let n = heads.num_affordances;
         let affordance = match &out.affordance_logits {

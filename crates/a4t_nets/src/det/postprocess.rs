@@ -5,6 +5,7 @@
 //! into one affordance map.
 
 use a4t_core::{ImageSize, LabelMap};
+use serde::{Deserialize, Serialize};
 
 use crate::det::nms::batched_nms;
 use crate::error::{NetsError, Result};
@@ -14,7 +15,7 @@ use crate::error::{NetsError, Result};
 pub struct Detection {
     /// `(x1, y1, x2, y2)` in pixels, clipped to the image.
     pub box_xyxy: [f32; 4],
-    /// Softmax probability of `class_id`.
+    /// Softmax probability of `class_id`, or `1 − P(background)` (see [`DetectionScore`]).
     pub score: f32,
     /// Object class, `1..num_object_classes`.
     pub class_id: i64,
@@ -22,6 +23,47 @@ pub struct Detection {
     pub affordance_scores: Option<Vec<f32>>,
     /// Full-image affordance ids of this instance (0 = background, and outside the box).
     pub mask: LabelMap,
+}
+
+/// How a RoI's class probabilities become detection scores.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DetectionScore {
+    /// torchvision's: every object class with its own softmax probability, per-class NMS.
+    #[default]
+    Class,
+    /// One candidate per RoI, the most likely object class, scored by the probability of
+    /// being any object, `1 − P(background)`, with NMS across classes. The affordance map
+    /// does not care which kind of container it is, and a softmax spread over similar
+    /// kinds (disposable vs highball cup) keeps every class probability low although the
+    /// RoI is surely an object (the "objectness" of Faster R-CNN's class-agnostic variants;
+    /// Ren et al., NeurIPS 2015, Section 3.1, scores RPN boxes the same way).
+    Objectness,
+}
+
+/// Rewrites RoI-major softmax `probs` (`[K·C]`, column 0 the background) per `scoring`:
+/// for [`DetectionScore::Objectness`] each RoI keeps only its most likely object class,
+/// scored `1 − P(background)`, and every other entry becomes 0.
+pub fn detection_scores(probs: &[f32], num_classes: usize, scoring: DetectionScore) -> Vec<f32> {
+    match scoring {
+        DetectionScore::Class => probs.to_vec(),
+        DetectionScore::Objectness => {
+            let mut out = vec![0.0; probs.len()];
+            if num_classes < 2 {
+                return out;
+            }
+            for (row, dst) in probs
+                .chunks_exact(num_classes)
+                .zip(out.chunks_exact_mut(num_classes))
+            {
+                let best = (1..num_classes)
+                    .max_by(|&a, &b| row[a].total_cmp(&row[b]))
+                    .unwrap_or(1);
+                dst[best] = 1.0 - row[0];
+            }
+            out
+        }
+    }
 }
 
 /// Knobs of [`select_detections`] (torchvision's `box_score_thresh`, `box_nms_thresh`,
@@ -36,6 +78,8 @@ pub struct DetectionParams {
     pub max_detections: usize,
     /// Minimum width and height in pixels (1e-2).
     pub min_size: f32,
+    /// NMS across classes instead of per class (with [`DetectionScore::Objectness`]).
+    pub class_agnostic_nms: bool,
 }
 
 /// A candidate detection before masks: box, score, class.
@@ -52,7 +96,8 @@ pub struct ScoredBox {
 /// torchvision's `postprocess_detections` for one image: `boxes[k·C + c]` is RoI k decoded
 /// with class c's deltas and `scores[k·C + c]` its softmax probability; the background
 /// column c = 0 is dropped, boxes are clipped to `size`, and the survivors of the score
-/// threshold, the size filter and per-class NMS are returned by decreasing score.
+/// threshold, the size filter and per-class (or class-agnostic) NMS are returned by
+/// decreasing score.
 pub fn select_detections(
     boxes: &[[f32; 4]],
     scores: &[f32],
@@ -93,7 +138,16 @@ pub fn select_detections(
     }
     let kb: Vec<[f32; 4]> = candidates.iter().map(|c| c.box_xyxy).collect();
     let ks: Vec<f32> = candidates.iter().map(|c| c.score).collect();
-    let ids: Vec<i64> = candidates.iter().map(|c| c.class_id).collect();
+    let ids: Vec<i64> = candidates
+        .iter()
+        .map(|c| {
+            if params.class_agnostic_nms {
+                1
+            } else {
+                c.class_id
+            }
+        })
+        .collect();
     let mut keep = batched_nms(&kb, &ks, &ids, params.nms_threshold)?;
     keep.truncate(params.max_detections);
     Ok(keep.into_iter().map(|k| candidates[k]).collect())
@@ -256,6 +310,7 @@ mod tests {
             nms_threshold: 0.5,
             max_detections: 10,
             min_size: 1e-2,
+            class_agnostic_nms: false,
         };
         let got = select_detections(&boxes, &scores, 3, size, &params).unwrap();
         let summary: Vec<(i64, f32)> = got.iter().map(|d| (d.class_id, d.score)).collect();
@@ -283,5 +338,26 @@ mod tests {
             1
         );
         assert!(select_detections(&boxes, &scores[..5], 3, size, &params).is_err());
+        // Across classes, RoI 1's class-2 copy of box b falls to RoI 0's class-1 box too.
+        let agnostic = DetectionParams {
+            class_agnostic_nms: true,
+            ..params
+        };
+        let got = select_detections(&boxes, &scores, 3, size, &agnostic).unwrap();
+        let summary: Vec<(i64, f32)> = got.iter().map(|d| (d.class_id, d.score)).collect();
+        assert_eq!(summary, [(1, 0.6), (2, 0.3)]);
+    }
+
+    #[test]
+    fn test_objectness_scores_keep_the_best_class_at_one_minus_background() {
+        // RoI 0: background 0.2, classes 0.3 / 0.5 → class 2 at 0.8.
+        // RoI 1: background 0.7, classes 0.2 / 0.1 → class 1 at 0.3.
+        let probs = [0.2, 0.3, 0.5, 0.7, 0.2, 0.1];
+        let got = detection_scores(&probs, 3, DetectionScore::Objectness);
+        let want = [0.0, 0.0, 0.8, 0.0, 0.3, 0.0];
+        for (g, w) in got.iter().zip(want) {
+            assert!((g - w).abs() < 1e-6, "{got:?}");
+        }
+        assert_eq!(detection_scores(&probs, 3, DetectionScore::Class), probs);
     }
 }

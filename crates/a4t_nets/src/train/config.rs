@@ -27,7 +27,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::det::{AffordanceMode, AffordanceNetConfig};
+use crate::det::{AffordanceMode, AffordanceNetConfig, DetectionScore};
 use crate::seg::{BoundaryLoss, DeepLabConfig};
 use crate::train::error::{TrainError, TrainResult};
 use crate::train::optim::{LrSchedule, OptimConfig};
@@ -123,7 +123,7 @@ pub enum AffordancePreset {
 
 /// A preset AffordanceNet in one ablation mode (`affordance = { preset = "small", mode =
 /// "aff_c_fusion" }`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AffordancePresetSpec {
     /// The size.
@@ -131,6 +131,13 @@ pub struct AffordancePresetSpec {
     /// The ablation variant of the paper's Table I (AFF-C with fusion by default).
     #[serde(default = "default_mode")]
     pub mode: AffordanceMode,
+    /// Detection scoring, `"class"` (the preset's, torchvision's) or `"objectness"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score: Option<DetectionScore>,
+    /// Detections need a score above this (the preset's 0.05 when absent); it also
+    /// decides the validation score that picks `best.safetensors`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub score_threshold: Option<f32>,
 }
 
 fn default_mode() -> AffordanceMode {
@@ -157,7 +164,14 @@ impl AffordanceSpec {
                     AffordancePreset::Small => AffordanceNetConfig::small(),
                     AffordancePreset::Paper => AffordanceNetConfig::paper(),
                 };
-                base.with_mode(p.mode)
+                let mut config = base.with_mode(p.mode);
+                if let Some(score) = p.score {
+                    config.detection_score = score;
+                }
+                if let Some(t) = p.score_threshold {
+                    config.score_threshold = t;
+                }
+                config
             }
             AffordanceSpec::Custom(c) => (**c).clone(),
         }
@@ -631,6 +645,29 @@ pub(crate) mod tests {
             "{MINIMAL}\n[augment]\nhflip_prob = 2.0\nbrightness = 0.0\ncontrast = 0.0\nsaturation = 0.0\n"
         ));
         assert!(flip.contains("`augment.hflip_prob`"), "{flip}");
+    }
+
+    #[test]
+    fn test_affordance_preset_takes_scoring_and_threshold() {
+        let text = MINIMAL.replace("\"normals\"", "\"affordance\"").replace(
+            "deeplab = \"tiny\"",
+            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5 }",
+        );
+        let c = TrainConfig::from_toml(&text, "t").unwrap();
+        let net = c.affordance_net().unwrap();
+        assert_eq!(net.detection_score, DetectionScore::Objectness);
+        assert_eq!(net.score_threshold, 0.5);
+        assert_eq!(net.heads.mode, AffordanceMode::AffCFusion);
+        // Without the keys: the preset's per-class scoring at 0.05.
+        let plain = text.replace(", score = \"objectness\", score_threshold = 0.5", "");
+        let net = TrainConfig::from_toml(&plain, "t")
+            .unwrap()
+            .affordance_net()
+            .unwrap();
+        assert_eq!(net.detection_score, DetectionScore::Class);
+        assert_eq!(net.score_threshold, 0.05);
+        let bad = err(&text.replace("0.5 }", "1.5 }"));
+        assert!(bad.contains("score_threshold"), "{bad}");
     }
 
     #[test]
