@@ -752,23 +752,37 @@ impl AffordanceNet {
     /// # Shapes
     /// `image` `[1, 3, H, W]` or `[3, H, W]`, float RGB in [0, 1]; masks are `W`x`H`.
     pub fn detect(&self, image: &Tensor) -> Result<Vec<Detection>> {
+        let (image, h, w) = self.single_image(image)?;
+        tch::no_grad(|| self.detect_one(&image, h, w))
+    }
+
+    /// `image` as a batch of one (`[1, 3, H, W]`), with its height and width.
+    fn single_image(&self, image: &Tensor) -> Result<(Tensor, i64, i64)> {
         let image = if image.dim() == 3 {
             image.unsqueeze(0)
         } else {
             image.shallow_clone()
         };
-        let shape = self.backbone.check_input(&image);
-        let [_, _, h, w] = match shape {
-            Ok(s @ [1, _, _, _]) => s,
-            _ => {
-                return Err(NetsError::InputShape {
-                    name: "image".into(),
-                    expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
-                    actual: image.size(),
-                });
-            }
-        };
-        tch::no_grad(|| self.detect_one(&image, h, w))
+        match self.backbone.check_input(&image) {
+            Ok([1, _, h, w]) => Ok((image, h, w)),
+            _ => Err(NetsError::InputShape {
+                name: "image".into(),
+                expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
+                actual: image.size(),
+            }),
+        }
+    }
+
+    /// `[K, 4]` boxes as RoIs of batch image 0 (`[K, 5]`, RoIAlign's layout).
+    fn rois_of_image0(&self, boxes: &Tensor) -> Tensor {
+        let m = boxes.size()[0];
+        Tensor::cat(
+            &[
+                Tensor::zeros([m, 1], (Kind::Float, self.device)),
+                boxes.shallow_clone(),
+            ],
+            1,
+        )
     }
 
     /// The affordance classifier and masks of given boxes instead of detected ones (the
@@ -778,21 +792,7 @@ impl AffordanceNet {
     /// # Shapes
     /// `image` as [`Self::detect`]; `boxes` in its pixels.
     pub fn detect_in_boxes(&self, image: &Tensor, boxes: &[ScoredBox]) -> Result<Vec<Detection>> {
-        let image = if image.dim() == 3 {
-            image.unsqueeze(0)
-        } else {
-            image.shallow_clone()
-        };
-        let [_, _, h, w] = match self.backbone.check_input(&image) {
-            Ok(s @ [1, _, _, _]) => s,
-            _ => {
-                return Err(NetsError::InputShape {
-                    name: "image".into(),
-                    expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
-                    actual: image.size(),
-                });
-            }
-        };
+        let (image, h, w) = self.single_image(image)?;
         if boxes.is_empty() {
             return Ok(Vec::new());
         }
@@ -823,19 +823,9 @@ impl AffordanceNet {
         if k == 0 {
             return Ok(Vec::new());
         }
-        let batch0 = |boxes: &Tensor| {
-            let m = boxes.size()[0];
-            Tensor::cat(
-                &[
-                    Tensor::zeros([m, 1], (Kind::Float, self.device)),
-                    boxes.shallow_clone(),
-                ],
-                1,
-            )
-        };
         let box_features = roi_align(
             &features,
-            &batch0(&proposals.boxes),
+            &self.rois_of_image0(&proposals.boxes),
             &self.roi_params(heads.box_pool),
         )?;
         let out = self.heads.forward_boxes(&box_features)?;
@@ -875,22 +865,12 @@ impl AffordanceNet {
         size: ImageSize,
     ) -> Result<Vec<Detection>> {
         let heads = &self.config.heads;
-        let batch0 = |boxes: &Tensor| {
-            let m = boxes.size()[0];
-            Tensor::cat(
-                &[
-                    Tensor::zeros([m, 1], (Kind::Float, self.device)),
-                    boxes.shallow_clone(),
-                ],
-                1,
-            )
-        };
         let d = kept.len() as i64;
         let final_boxes =
             Tensor::from_slice(&kept.iter().map(|s| s.box_xyxy).collect::<Vec<_>>().concat())
                 .view([d, 4])
                 .to_device(self.device);
-        let rois = batch0(&final_boxes);
+        let rois = self.rois_of_image0(&final_boxes);
         let box_features = roi_align(features, &rois, &self.roi_params(heads.box_pool))?;
         let mask_features = roi_align(features, &rois, &self.roi_params(heads.mask_pool))?;
         let out = self.heads.forward(&box_features, &mask_features)?;
