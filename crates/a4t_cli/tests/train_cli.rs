@@ -1,7 +1,7 @@
 //! `a4t train` and `a4t eval normals|boundaries|affordance` through the binary. With the
 //! `nets` feature: a tiny dataset, two epochs of the CI normals configuration and one of the
-//! CI AffordanceNet, evaluation of the checkpoints, and the errors for a mismatched task or
-//! checkpoint. Without it (`cargo test
+//! CI AffordanceNet, a warm start of it grown by the mask head's C2 merge, evaluation of the
+//! checkpoints, and the errors for a mismatched task or checkpoint. Without it (`cargo test
 //! -p a4t_cli --no-default-features`, as `.ci/run` does): the commands exist and say that
 //! this build has no networks.
 
@@ -190,4 +190,56 @@ fn test_train_then_eval_through_the_cli() {
             assert!((0.0..=1.0).contains(&v.as_f64().unwrap()), "{json}");
         }
     }
+
+    // A warm start of the same network grown by the C2 merge of the mask head: every old
+    // tensor loads, the four of `mask_fpn` are new, and the epochs count from zero.
+    let fpn_config = tmp.path().join("ci-affordance-fpn.toml");
+    let text = std::fs::read_to_string(&config).unwrap().replace(
+        "mode = \"aff_c_fusion\" }",
+        "mode = \"aff_c_fusion\", mask_features = \"fpn_c2\" }",
+    );
+    assert!(
+        text.contains("fpn_c2"),
+        "ci-affordance.toml changed: {text}"
+    );
+    std::fs::write(&fpn_config, text).unwrap();
+    let fpn_run = tmp.path().join("fpn");
+    let fpn_args = |extra: &[&str]| {
+        let mut args = vec![
+            "train".to_string(),
+            "affordance".into(),
+            "--data".into(),
+            data.clone(),
+            "--config".into(),
+            fpn_config.display().to_string(),
+            "--out".into(),
+            fpn_run.display().to_string(),
+            "--epochs".into(),
+            "1".into(),
+        ];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args
+    };
+    let args = fpn_args(&["--init", &det_best]);
+    let o = a4t(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = stderr(&o);
+    assert!(
+        log.contains("warm start")
+            && log.contains("4 new (mask_fpn.")
+            && log.contains("0 of the file unused"),
+        "{log}"
+    );
+    let csv = std::fs::read_to_string(fpn_run.join("metrics.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+    // --init starts a run, --resume continues one: not both.
+    let args = fpn_args(&["--init", &det_best, "--resume", &det_best]);
+    let o = a4t(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--init"), "{}", stderr(&o));
+    // A checkpoint of another task is refused by name.
+    let args = fpn_args(&["--init", &best]);
+    let o = a4t(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("task `normals`"), "{}", stderr(&o));
 }

@@ -31,6 +31,10 @@ pub enum LoadMode {
     Strict,
     /// Tensors the network lacks are skipped and reported (e.g. torchvision's `fc.*`).
     AllowUnused,
+    /// A warm start from another configuration of the network: tensors the network lacks
+    /// are skipped, and variables the file lacks keep their initial values; both are
+    /// reported. Shapes and element types must still match where names do.
+    WarmStart,
 }
 
 /// What a load did.
@@ -40,6 +44,9 @@ pub struct LoadInfo {
     pub loaded: usize,
     /// Names in the file that the network does not have, sorted.
     pub unused: Vec<String>,
+    /// Variables of the network that the file does not have, sorted (only
+    /// [`LoadMode::WarmStart`] allows any).
+    pub missing: Vec<String>,
 }
 
 /// A checkpoint read into memory (CPU tensors).
@@ -186,12 +193,18 @@ impl Checkpoint {
     }
 
     /// Copies the file's tensors into the variables of `vs` (converted to each variable's
-    /// device). Every variable must be present with its exact shape and element type.
+    /// device). Every variable must be present with its exact shape and element type, except
+    /// in [`LoadMode::WarmStart`], where absent ones keep their values.
     pub fn load_into(&self, vs: &VarStore, mode: LoadMode) -> Result<LoadInfo> {
         let variables: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
+        let mut missing = Vec::new();
         // Check everything first, so a mismatch leaves the network untouched.
         for (name, var) in &variables {
             let Some(src) = self.tensors.get(name) else {
+                if mode == LoadMode::WarmStart {
+                    missing.push(name.clone());
+                    continue;
+                }
                 return Err(NetsError::MissingTensor {
                     path: self.path.clone(),
                     name: name.clone(),
@@ -230,14 +243,16 @@ impl Checkpoint {
         }
         tch::no_grad(|| -> Result<()> {
             for (name, var) in &variables {
-                let mut var = var.shallow_clone();
-                var.f_copy_(&self.tensors[name])?;
+                if let Some(src) = self.tensors.get(name) {
+                    var.shallow_clone().f_copy_(src)?;
+                }
             }
             Ok(())
         })?;
         Ok(LoadInfo {
-            loaded: variables.len(),
+            loaded: variables.len() - missing.len(),
             unused,
+            missing,
         })
     }
 }
@@ -360,6 +375,34 @@ mod tests {
                 .contains("missing tensor `fc.bias` (expected shape [10])"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn test_warm_start_keeps_the_variables_the_file_lacks() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("no_fc.safetensors");
+        let (vs, _) = tiny_resnet(0, &ResNetConfig::tiny());
+        save_checkpoint(&vs, &ResNetConfig::tiny(), &[], &path).unwrap();
+        let (vs_fc, _) = tiny_resnet(1, &ResNetConfig::tiny().with_classifier(10));
+        let fc_before = vs_fc.variables()["fc.weight"].copy();
+        let info = Checkpoint::read(&path)
+            .unwrap()
+            .load_into(&vs_fc, LoadMode::WarmStart)
+            .unwrap();
+        assert_eq!(info.missing, ["fc.bias", "fc.weight"]);
+        assert!(info.unused.is_empty());
+        assert_eq!(info.loaded, vs_fc.variables().len() - 2);
+        let after = vs_fc.variables();
+        assert!(after["fc.weight"].equal(&fc_before));
+        assert!(after["conv1.weight"].equal(&vs.variables()["conv1.weight"]));
+        // Names that match must still match in shape.
+        let (vs16, _) = tiny_resnet(0, &ResNetConfig::tiny().with_width(16));
+        assert!(matches!(
+            Checkpoint::read(&path)
+                .unwrap()
+                .load_into(&vs16, LoadMode::WarmStart),
+            Err(NetsError::TensorShape { .. })
+        ));
     }
 
     #[test]

@@ -5,8 +5,11 @@
 mod det_common;
 
 use a4t_core::ImageSize;
+use a4t_nets::checkpoint::{Checkpoint, LoadMode, save_checkpoint};
 use a4t_nets::default_device;
-use a4t_nets::det::{AffordanceMode, AffordanceNet, AffordanceNetConfig, DetTarget};
+use a4t_nets::det::{
+    AffordanceMode, AffordanceNet, AffordanceNetConfig, DetTarget, MaskFeatures, ScoredBox,
+};
 use tch::{Device, Tensor, nn};
 
 /// Whether some variable under `prefix` received a non-zero gradient.
@@ -98,6 +101,92 @@ fn check_mode(mode: AffordanceMode) {
             has_grad(&vs, "roi_heads.affordance."),
             "{mode:?}: AFF-C gets no gradient"
         );
+    }
+}
+
+/// The mask head on C3 merged with C2 (`mask_features = "fpn_c2"`): the same losses, the
+/// merge's variables get gradients, and a checkpoint trained without the merge warm-starts
+/// it (every old tensor used, only `mask_fpn.*` new) with nearly the same masks, since the
+/// merge starts as the upsampled C3.
+#[test]
+fn test_fpn_c2_mask_features_train_and_warm_start() {
+    tch::set_num_threads(1);
+    let device = default_device();
+    let scenes = det_common::two_scenes();
+    let images = Tensor::stack(&[scenes[0].0.shallow_clone()], 0);
+    let targets = [scenes[0].1.clone()];
+    let mut config = AffordanceNetConfig::tiny();
+    config.mask_features = MaskFeatures::FpnC2;
+    tch::manual_seed(3);
+    let vs = nn::VarStore::new(device);
+    let net = AffordanceNet::new(vs.root(), &config).unwrap();
+    let losses = net.forward_train(&images, &targets).unwrap();
+    let mask = losses.mask.double_value(&[]);
+    assert!(mask.is_finite() && mask > 0.5, "mask loss {mask}");
+    losses.total().backward();
+    for prefix in ["mask_fpn.lateral.", "mask_fpn.smooth.", "roi_heads.mask."] {
+        assert!(has_grad(&vs, prefix), "no gradient under {prefix}");
+    }
+
+    // Warm start: a plain network's weights into the merged one.
+    tch::manual_seed(4);
+    let plain_vs = nn::VarStore::new(device);
+    let plain = AffordanceNet::new(plain_vs.root(), &AffordanceNetConfig::tiny()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("plain.safetensors");
+    save_checkpoint(&plain_vs, plain.config(), &[], &path).unwrap();
+    let info = Checkpoint::read(&path)
+        .unwrap()
+        .load_into(&vs, LoadMode::WarmStart)
+        .unwrap();
+    assert!(info.unused.is_empty(), "{:?}", info.unused);
+    assert_eq!(
+        info.missing,
+        [
+            "mask_fpn.lateral.bias",
+            "mask_fpn.lateral.weight",
+            "mask_fpn.smooth.bias",
+            "mask_fpn.smooth.weight"
+        ]
+    );
+    // The lateral weights moved with the backward pass above: zero them again, as a fresh
+    // merged network starts.
+    tch::no_grad(|| {
+        for (name, t) in vs.variables() {
+            if name.starts_with("mask_fpn.lateral.") {
+                let _ = t.shallow_clone().zero_();
+            }
+        }
+    });
+    let image = scenes[0].0.to_device(device);
+    let boxes: Vec<ScoredBox> = targets[0]
+        .boxes
+        .iter()
+        .zip(&targets[0].classes)
+        .map(|(b, &c)| ScoredBox {
+            box_xyxy: *b,
+            score: 1.0,
+            class_id: c,
+        })
+        .collect();
+    let a = plain.detect_in_boxes(&image, &boxes).unwrap();
+    let b = net.detect_in_boxes(&image, &boxes).unwrap();
+    assert_eq!(a.len(), b.len());
+    for (da, db) in a.iter().zip(&b) {
+        assert_eq!(da.affordance_scores, db.affordance_scores);
+        // Affordance ids inside the box: the same on nearly every pixel (the bilinear
+        // resampling moves a few argmax ties).
+        let [x1, y1, x2, y2] = da.box_xyxy.map(|v| v as usize);
+        let (mut same, mut all) = (0usize, 0usize);
+        for y in y1..y2 {
+            for x in x1..x2 {
+                all += 1;
+                same += usize::from(da.mask.get(y, x) == db.mask.get(y, x));
+            }
+        }
+        let agreement = same as f64 / all as f64;
+        eprintln!("warm-started masks agree on {agreement:.4} of {all} box pixels");
+        assert!(agreement > 0.9, "masks agree on {agreement}");
     }
 }
 

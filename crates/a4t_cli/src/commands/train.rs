@@ -6,6 +6,8 @@
 //! `--resume CKPT` restores the weights, the epoch counter and the history and trains up
 //! to `train.epochs` (raise it with `--epochs`); without `--config` the checkpoint's own
 //! configuration is used. The optimiser state is not restored (tch cannot save it).
+//! `--init CKPT` instead starts a new run from a checkpoint's weights, wherever the names
+//! and shapes agree (new layers keep their initialisation): it grows a trained network.
 //!
 //! The networks come through the cargo feature `nets` (on by default; it links libtorch).
 //! A build without it still parses the command and says so.
@@ -39,8 +41,12 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// Continue from this checkpoint (e.g. OUT/last.safetensors).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "init")]
     pub resume: Option<PathBuf>,
+    /// Start a new run from this checkpoint's weights where names and shapes agree (a warm
+    /// start; new layers keep their initialisation, epochs count from zero).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
     /// Override `train.epochs` (the total, counting resumed epochs).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -79,6 +85,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let options = TrainOptions {
         resume: args.resume.clone(),
+        init: args.init.clone(),
         epochs: args.epochs,
         max_scenes: args.max_scenes,
         progress: true,
@@ -122,6 +129,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.config,
         args.out,
         args.resume,
+        args.init,
         args.epochs,
         args.max_scenes,
     );

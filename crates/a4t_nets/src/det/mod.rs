@@ -1,7 +1,8 @@
 //! Detection building blocks for the hierarchical AffordanceNet (Do, Nguyen, Reid,
 //! "AffordanceNet", ICRA 2018, arXiv:1709.07326, on Mask R-CNN, He et al. ICCV 2017):
 //! anchors, box coding, non-maximum suppression, the RPN head, anchor matching, proposal
-//! selection, the RoI heads with A4T's affordance classification and fusion, training
+//! selection, the RoI heads with A4T's affordance classification and fusion, the mask head's
+//! optional finer features (one FPN step from C2), training
 //! targets, post-processing, and the whole network ([`AffordanceNet`]), with torchvision
 //! 0.26's semantics (`torchvision/models/detection/{anchor_utils,_utils,rpn,roi_heads}.py`,
 //! `torchvision/ops/boxes.py`).
@@ -10,6 +11,7 @@
 pub mod affordance;
 pub mod anchors;
 pub mod box_coder;
+pub mod mask_features;
 pub mod model;
 pub mod nms;
 pub mod postprocess;
@@ -22,6 +24,7 @@ pub use affordance::{
 };
 pub use anchors::AnchorGenerator;
 pub use box_coder::BoxCoder;
+pub use mask_features::{MaskFeatures, MaskFpn};
 pub use model::{
     AffordanceNet, AffordanceNetConfig, DetLosses, FeatureLevel, IMAGENET_MEAN, IMAGENET_STD,
 };

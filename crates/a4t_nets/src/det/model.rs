@@ -5,7 +5,9 @@
 //!
 //! One feature map feeds both the RPN and RoIAlign, as Faster R-CNN's C4 detector (Ren et
 //! al. 2015): C4 (stride 16) in the paper's configuration, C3 (stride 8) for the small
-//! CPU models, whose images are small. The training pass follows torchvision 0.26
+//! CPU models, whose images are small. Optionally the mask head pools instead from that
+//! level merged top-down with C2 (stride 4; [`crate::det::mask_features`]), for thin
+//! affordance bands. The training pass follows torchvision 0.26
 //! (`models/detection/{generalized_rcnn,rpn,roi_heads}.py`):
 //!
 //! - RPN: anchors matched at IoU 0.7 / 0.3 (plus each ground truth's best anchors), 256
@@ -28,7 +30,8 @@
 //! All losses have weight 1, as torchvision and the paper. Images enter as RGB in [0, 1];
 //! the model subtracts ImageNet's mean and divides by its standard deviation (torchvision's
 //! `GeneralizedRCNNTransform`), so that converted torchvision backbones see what they were
-//! trained on. Variables: `backbone.*` (torchvision ResNet names), `rpn.*`, `roi_heads.*`.
+//! trained on. Variables: `backbone.*` (torchvision ResNet names), `rpn.*`, `roi_heads.*`,
+//! and `mask_fpn.*` with the finer mask features.
 
 use a4t_core::ImageSize;
 use serde::{Deserialize, Serialize};
@@ -42,6 +45,7 @@ use crate::det::affordance::{
 };
 use crate::det::anchors::AnchorGenerator;
 use crate::det::box_coder::BoxCoder;
+use crate::det::mask_features::{MaskFeatures, MaskFpn};
 use crate::det::nms::boxes_from_tensor;
 use crate::det::postprocess::{
     DetectionParams, DetectionScore, ScoredBox, detection_scores, paste_mask, select_detections,
@@ -109,6 +113,10 @@ pub struct AffordanceNetConfig {
     pub mask_rois_per_image: usize,
     /// The RoI heads: box, affordance classification, masks and the ablation mode.
     pub heads: AffordanceHeadsConfig,
+    /// Where the mask head pools from: the detection level, or that level merged with C2
+    /// (absent in checkpoints written before it existed: the detection level).
+    #[serde(default)]
+    pub mask_features: MaskFeatures,
     /// How detections are scored: torchvision's per-class probabilities, or objectness
     /// (absent in checkpoints written before it existed: per class).
     #[serde(default)]
@@ -153,6 +161,7 @@ impl AffordanceNetConfig {
             roi_positive_fraction: 0.25,
             mask_rois_per_image: 128,
             heads: AffordanceHeadsConfig::paper(c, 9),
+            mask_features: MaskFeatures::Detection,
             detection_score: DetectionScore::Class,
             score_threshold: 0.05,
             detection_nms_threshold: 0.5,
@@ -242,9 +251,17 @@ impl AffordanceNetConfig {
         self
     }
 
-    /// Channels and stride of the feature map the heads see.
+    /// Channels and stride of the feature map the RPN and the box head see.
     pub fn feature_spec(&self) -> FeatureSpec {
         level_spec(&self.backbone, self.feature_level)
+    }
+
+    /// Stride of the feature map the mask head pools from (channels as the detection level).
+    pub fn mask_stride(&self) -> i64 {
+        match self.mask_features {
+            MaskFeatures::Detection => self.feature_spec().stride,
+            MaskFeatures::FpnC2 => self.backbone.feature_specs()[0].stride,
+        }
     }
 
     /// Checks the values and combinations that cannot build or train the network.
@@ -442,6 +459,13 @@ pub struct AffordanceNet {
     backbone: ResNet,
     rpn: RpnHead,
     heads: AffordanceHeads,
+    mask_fpn: Option<MaskFpn>,
+}
+
+/// The feature maps of a batch: the detection level (RPN, box head) and the mask head's.
+struct LevelFeatures {
+    detection: Tensor,
+    mask: Tensor,
 }
 
 impl AffordanceNet {
@@ -459,6 +483,18 @@ impl AffordanceNet {
                 config.anchors.anchors_per_cell() as i64,
             ),
             heads: AffordanceHeads::new(&path / "roi_heads", &config.heads)?,
+            mask_fpn: match config.mask_features {
+                MaskFeatures::Detection => None,
+                MaskFeatures::FpnC2 => {
+                    let c2 = config.backbone.feature_specs()[0];
+                    Some(MaskFpn::new(
+                        &path / "mask_fpn",
+                        c2.channels,
+                        spec.channels,
+                        spec.stride / c2.stride,
+                    ))
+                }
+            },
         })
     }
 
@@ -467,11 +503,12 @@ impl AffordanceNet {
         &self.config
     }
 
-    /// The normalised images on the model's device and the features of the chosen level.
+    /// The normalised images on the model's device and the features of the chosen levels.
     ///
     /// # Shapes
-    /// `images` `[N, 3, H, W]` → `[N, C, ⌈H/s⌉, ⌈W/s⌉]` (s = the level's stride).
-    fn features(&self, images: &Tensor, train: bool) -> Result<Tensor> {
+    /// `images` `[N, 3, H, W]` → detection `[N, C, ⌈H/s⌉, ⌈W/s⌉]` (s = the level's stride),
+    /// mask `[N, C, ⌈H/m⌉, ⌈W/m⌉]` (m = [`AffordanceNetConfig::mask_stride`]).
+    fn features(&self, images: &Tensor, train: bool) -> Result<LevelFeatures> {
         let options = (Kind::Float, self.device);
         let mean = Tensor::from_slice(&IMAGENET_MEAN)
             .view([1, 3, 1, 1])
@@ -483,14 +520,27 @@ impl AffordanceNet {
         let f = self
             .backbone
             .forward_features(&xs, train && !self.config.frozen_batch_norm)?;
-        Ok(match self.config.feature_level {
+        let detection = match self.config.feature_level {
             FeatureLevel::C3 => f.c3,
             FeatureLevel::C4 => f.c4,
-        })
+        };
+        let mask = match &self.mask_fpn {
+            Some(fpn) => fpn.forward(&f.c2, &detection)?,
+            None => detection.shallow_clone(),
+        };
+        Ok(LevelFeatures { detection, mask })
     }
 
-    fn roi_params(&self, pool: i64) -> RoiAlignParams {
+    /// RoIAlign of the box head (and the affordance classifier) on the detection level.
+    fn box_roi_params(&self) -> RoiAlignParams {
+        let pool = self.config.heads.box_pool;
         RoiAlignParams::new([pool, pool], 1.0 / self.config.feature_spec().stride as f64)
+    }
+
+    /// RoIAlign of the mask head on its own level.
+    fn mask_roi_params(&self) -> RoiAlignParams {
+        let pool = self.config.heads.mask_pool;
+        RoiAlignParams::new([pool, pool], 1.0 / self.config.mask_stride() as f64)
     }
 
     /// The training losses of a batch (BN statistics updated unless frozen).
@@ -517,7 +567,10 @@ impl AffordanceNet {
                 heads.num_affordances as usize,
             )?;
         }
-        let features = self.features(images, true)?; // [N, C, Hf, Wf]
+        let LevelFeatures {
+            detection: features,
+            mask: mask_level,
+        } = self.features(images, true)?; // [N, C, Hf, Wf]
         // A zero that keeps the graph, for losses without any sample.
         let zero = || features.sum(Kind::Float) * 0.0;
         let fsize = features.size();
@@ -585,7 +638,7 @@ impl AffordanceNet {
         let rois = Tensor::from_slice(&samples.rois)
             .view([k, 5])
             .to_device(self.device);
-        let box_features = roi_align(&features, &rois, &self.roi_params(heads.box_pool))?;
+        let box_features = roi_align(&features, &rois, &self.box_roi_params())?;
         let out = self.heads.forward_boxes(&box_features)?;
         let labels = Tensor::from_slice(&samples.labels).to_device(self.device);
         let classifier = out.class_logits.cross_entropy_for_logits(&labels);
@@ -658,8 +711,7 @@ impl AffordanceNet {
                 Tensor::from_slice(&chosen.iter().map(|&q| q as i64).collect::<Vec<_>>())
                     .to_device(self.device);
             let mask_rois = rois.index_select(0, &pos_rows.index_select(0, &chosen_t));
-            let mask_features =
-                roi_align(&features, &mask_rois, &self.roi_params(heads.mask_pool))?;
+            let mask_features = roi_align(&mask_level, &mask_rois, &self.mask_roi_params())?;
             let mask_affordance = pos_affordance
                 .as_ref()
                 .map(|l| l.index_select(0, &chosen_t));
@@ -806,8 +858,8 @@ impl AffordanceNet {
         let size = ImageSize::new(w as usize, h as usize);
         let heads = &self.config.heads;
         let features = self.features(image, false)?;
-        let fsize = features.size();
-        let rpn = self.rpn.forward(&features)?;
+        let fsize = features.detection.size();
+        let rpn = self.rpn.forward(&features.detection)?;
         let anchors = self
             .config
             .anchors
@@ -824,9 +876,9 @@ impl AffordanceNet {
             return Ok(Vec::new());
         }
         let box_features = roi_align(
-            &features,
+            &features.detection,
             &self.rois_of_image0(&proposals.boxes),
-            &self.roi_params(heads.box_pool),
+            &self.box_roi_params(),
         )?;
         let out = self.heads.forward_boxes(&box_features)?;
         let c = heads.num_object_classes;
@@ -860,7 +912,7 @@ impl AffordanceNet {
     /// The affordance classifier and the mask head on the final boxes `kept`.
     fn instances(
         &self,
-        features: &Tensor,
+        features: &LevelFeatures,
         kept: &[ScoredBox],
         size: ImageSize,
     ) -> Result<Vec<Detection>> {
@@ -871,8 +923,8 @@ impl AffordanceNet {
                 .view([d, 4])
                 .to_device(self.device);
         let rois = self.rois_of_image0(&final_boxes);
-        let box_features = roi_align(features, &rois, &self.roi_params(heads.box_pool))?;
-        let mask_features = roi_align(features, &rois, &self.roi_params(heads.mask_pool))?;
+        let box_features = roi_align(&features.detection, &rois, &self.box_roi_params())?;
+        let mask_features = roi_align(&features.mask, &rois, &self.mask_roi_params())?;
         let out = self.heads.forward(&box_features, &mask_features)?;
         let n = heads.num_affordances;
         let affordance = match &out.affordance_logits {
@@ -924,6 +976,10 @@ mod tests {
             AffordanceNetConfig::paper(),
             AffordanceNetConfig::small(),
             AffordanceNetConfig::tiny(),
+            AffordanceNetConfig {
+                mask_features: MaskFeatures::FpnC2,
+                ..AffordanceNetConfig::paper()
+            },
         ] {
             config.validate().unwrap();
             let json = serde_json::to_string(&config).unwrap();
@@ -932,6 +988,10 @@ mod tests {
         }
         assert_eq!(AffordanceNetConfig::paper().heads.in_channels, 1024);
         assert_eq!(AffordanceNetConfig::small().feature_spec().stride, 8);
+        let mut fpn = AffordanceNetConfig::paper();
+        assert_eq!(fpn.mask_stride(), 16);
+        fpn.mask_features = MaskFeatures::FpnC2;
+        assert_eq!(fpn.mask_stride(), 4);
         let noaffc = AffordanceNetConfig::tiny().with_mode(AffordanceMode::NoAffC);
         assert_eq!(noaffc.heads.mode, AffordanceMode::NoAffC);
     }

@@ -27,7 +27,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::det::{AffordanceMode, AffordanceNetConfig, DetectionScore};
+use crate::det::{AffordanceMode, AffordanceNetConfig, DetectionScore, MaskFeatures};
 use crate::seg::{BoundaryLoss, DeepLabConfig};
 use crate::train::error::{TrainError, TrainResult};
 use crate::train::optim::{LrSchedule, OptimConfig};
@@ -138,6 +138,9 @@ pub struct AffordancePresetSpec {
     /// decides the validation score that picks `best.safetensors`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub score_threshold: Option<f32>,
+    /// Where the mask head pools from, `"detection"` (the preset's) or `"fpn_c2"`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_features: Option<MaskFeatures>,
 }
 
 fn default_mode() -> AffordanceMode {
@@ -170,6 +173,9 @@ impl AffordanceSpec {
                 }
                 if let Some(t) = p.score_threshold {
                     config.score_threshold = t;
+                }
+                if let Some(m) = p.mask_features {
+                    config.mask_features = m;
                 }
                 config
             }
@@ -648,25 +654,32 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn test_affordance_preset_takes_scoring_and_threshold() {
+    fn test_affordance_preset_takes_scoring_threshold_and_mask_features() {
         let text = MINIMAL.replace("\"normals\"", "\"affordance\"").replace(
             "deeplab = \"tiny\"",
-            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5 }",
+            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\" }",
         );
         let c = TrainConfig::from_toml(&text, "t").unwrap();
         let net = c.affordance_net().unwrap();
         assert_eq!(net.detection_score, DetectionScore::Objectness);
         assert_eq!(net.score_threshold, 0.5);
+        assert_eq!(net.mask_features, MaskFeatures::FpnC2);
+        assert_eq!(net.mask_stride(), 4);
         assert_eq!(net.heads.mode, AffordanceMode::AffCFusion);
-        // Without the keys: the preset's per-class scoring at 0.05.
-        let plain = text.replace(", score = \"objectness\", score_threshold = 0.5", "");
+        // Without the keys: the preset's per-class scoring at 0.05, masks from C3.
+        let plain = text.replace(
+            ", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\"",
+            "",
+        );
         let net = TrainConfig::from_toml(&plain, "t")
             .unwrap()
             .affordance_net()
             .unwrap();
         assert_eq!(net.detection_score, DetectionScore::Class);
         assert_eq!(net.score_threshold, 0.05);
-        let bad = err(&text.replace("0.5 }", "1.5 }"));
+        assert_eq!(net.mask_features, MaskFeatures::Detection);
+        assert_eq!(net.mask_stride(), 8);
+        let bad = err(&text.replace("score_threshold = 0.5", "score_threshold = 1.5"));
         assert!(bad.contains("score_threshold"), "{bad}");
     }
 

@@ -47,6 +47,9 @@ pub struct TrainOptions {
     pub out_dir: PathBuf,
     /// Continue from this checkpoint (weights, epoch counter, history).
     pub resume: Option<PathBuf>,
+    /// Start from this checkpoint's weights where names and shapes agree (a warm start;
+    /// epochs count from zero). Excludes `resume`.
+    pub init: Option<PathBuf>,
     /// Override `train.epochs`.
     pub epochs: Option<usize>,
     /// Override `data.max_train_scenes` and `data.max_val_scenes`.
@@ -64,6 +67,7 @@ impl TrainOptions {
             data_dir: data_dir.into(),
             out_dir: out_dir.into(),
             resume: None,
+            init: None,
             epochs: None,
             max_scenes: None,
             progress: false,
@@ -73,6 +77,13 @@ impl TrainOptions {
 
     /// `config` with the command-line overrides applied and validated.
     pub fn apply(&self, mut config: TrainConfig) -> TrainResult<TrainConfig> {
+        if self.resume.is_some() && self.init.is_some() {
+            return Err(TrainError::ConfigValue {
+                source_name: "command line".into(),
+                key: "init".into(),
+                reason: "--init starts a new run and --resume continues one: give one".into(),
+            });
+        }
         if let Some(e) = self.epochs {
             config.train.epochs = e;
         }
@@ -83,6 +94,21 @@ impl TrainOptions {
         config.validate("command line")?;
         Ok(config)
     }
+}
+
+/// The first few names of a list, for a log line.
+fn summarize_names(names: &[String]) -> String {
+    const SHOWN: usize = 4;
+    let mut out = names
+        .iter()
+        .take(SHOWN)
+        .cloned()
+        .collect::<Vec<_>>()
+        .join(", ");
+    if names.len() > SHOWN {
+        out.push_str(", …");
+    }
+    out
 }
 
 /// Scene ids of `split`, capped at `max`.
@@ -162,6 +188,17 @@ fn run_task<T: Task>(
     );
     let mut trainer =
         Trainer::new(task, config, train, val, &options.out_dir)?.with_progress(options.progress);
+    if let Some(path) = &options.init {
+        let info = trainer.warm_start(path)?;
+        tracing::info!(
+            "warm start from {}: {} variables loaded, {} new ({}), {} of the file unused",
+            path.display(),
+            info.loaded,
+            info.missing.len(),
+            summarize_names(&info.missing),
+            info.unused.len()
+        );
+    }
     if let Some(path) = &options.resume {
         trainer.resume(path)?;
         tracing::info!(

@@ -18,7 +18,7 @@ use rand_chacha::rand_core::SeedableRng;
 use tch::Tensor;
 use tch::nn::VarStore;
 
-use crate::checkpoint::{Checkpoint, LoadMode, save_checkpoint};
+use crate::checkpoint::{Checkpoint, LoadInfo, LoadMode, save_checkpoint};
 use crate::train::augment::{SampleAugment, shuffle};
 use crate::train::config::{TaskKind, TrainConfig};
 use crate::train::data::{Batch, SampleCache};
@@ -182,6 +182,33 @@ impl<T: Task> Trainer<T> {
         ckpt.load_into(self.task.var_store(), LoadMode::Strict)?;
         self.history = history;
         Ok(())
+    }
+
+    /// A warm start: the weights of another run of this task (its `best.safetensors`, a
+    /// shipped file) wherever names and shapes agree; variables the file lacks keep their
+    /// initial values. The epoch counter and the history start at zero, unlike
+    /// [`Self::resume`]. This grows a trained network, e.g. `mask_features = "fpn_c2"` on
+    /// a checkpoint trained without it.
+    pub fn warm_start(&mut self, path: &Path) -> TrainResult<LoadInfo> {
+        let ckpt = Checkpoint::read(path)?;
+        let bad = |reason: String| TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            reason,
+        };
+        // Files without an embedded training configuration (converted weights) may serve.
+        if let Ok(saved) = ckpt.config::<TrainConfig>()
+            && saved.task != self.config.task
+        {
+            return Err(bad(format!(
+                "is a checkpoint of task `{}`, this run trains `{}`",
+                saved.task, self.config.task
+            )));
+        }
+        let info = ckpt.load_into(self.task.var_store(), LoadMode::WarmStart)?;
+        if info.loaded == 0 {
+            return Err(bad("shares no tensor name with this run's network".into()));
+        }
+        Ok(info)
     }
 
     /// Batches of one epoch: the shuffled order cut into `batch_size` pieces, a last piece
