@@ -117,8 +117,9 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
 }
 
 // Measured here (8 scenes, seed 9001): normals 9.1° over all valid pixels, 34.4° on the
-// objects against 84.6° for the table normal; occlusion IoU 0.368; F^w 0.746 (the detector
-// shipped before, 12 epochs with per-class scoring at 0.15: 0.473).
+// objects against 84.6° for the table normal; occlusion IoU 0.368; F^w 0.765 (stage 1 of the
+// shipped detector alone: 0.746; the one shipped before it, 12 epochs with per-class
+// scoring at 0.15: 0.473).
 
 /// README: 10.4° on the test split; an untrained network is at 40–60°.
 const ALL_MEAN_DEG_MAX: f64 = 20.0;
@@ -126,6 +127,6 @@ const ALL_MEAN_DEG_MAX: f64 = 20.0;
 const OBJECT_MARGIN_DEG: f64 = 25.0;
 /// README: 0.332 on the test split; an all-background map scores 0.
 const OCCLUSION_IOU_MIN: f64 = 0.18;
-/// README: 0.740 on the test split; an empty map scores 0. Above the previous shipped
-/// detector's 0.473 here, so the stale file fails too.
+/// README: 0.758 on the test split; an empty map scores 0. Above the 12-epoch detector's
+/// 0.473 here, so that stale file fails too (stage 1 alone, at 0.746, would pass).
 const FW_MIN: f64 = 0.6;
