@@ -96,9 +96,12 @@ impl TrainOptions {
     }
 }
 
-/// The first few names of a list, for a log line.
+/// The first few names of a list in brackets, for a log line (empty for none).
 fn summarize_names(names: &[String]) -> String {
     const SHOWN: usize = 4;
+    if names.is_empty() {
+        return String::new();
+    }
     let mut out = names
         .iter()
         .take(SHOWN)
@@ -108,7 +111,7 @@ fn summarize_names(names: &[String]) -> String {
     if names.len() > SHOWN {
         out.push_str(", …");
     }
-    out
+    format!(" ({out})")
 }
 
 /// Scene ids of `split`, capped at `max`.
@@ -191,7 +194,7 @@ fn run_task<T: Task>(
     if let Some(path) = &options.init {
         let info = trainer.warm_start(path)?;
         tracing::info!(
-            "warm start from {}: {} variables loaded, {} new ({}), {} of the file unused",
+            "warm start from {}: {} variables loaded, {} new{}, {} of the file unused",
             path.display(),
             info.loaded,
             info.missing.len(),
