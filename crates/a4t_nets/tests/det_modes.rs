@@ -128,16 +128,18 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
         assert!(has_grad(&vs, prefix), "no gradient under {prefix}");
     }
 
-    // Warm start: a plain network's weights into the merged one.
+    // Warm start: a plain network's weights into a fresh merged one.
     tch::manual_seed(4);
     let plain_vs = nn::VarStore::new(device);
     let plain = AffordanceNet::new(plain_vs.root(), &AffordanceNetConfig::tiny()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("plain.safetensors");
     save_checkpoint(&plain_vs, plain.config(), &[], &path).unwrap();
+    let fresh_vs = nn::VarStore::new(device);
+    let fresh = AffordanceNet::new(fresh_vs.root(), &config).unwrap();
     let info = Checkpoint::read(&path)
         .unwrap()
-        .load_into(&vs, LoadMode::WarmStart)
+        .load_into(&fresh_vs, LoadMode::WarmStart)
         .unwrap();
     assert!(info.unused.is_empty(), "{:?}", info.unused);
     assert_eq!(
@@ -149,15 +151,6 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
             "mask_fpn.smooth.weight"
         ]
     );
-    // The lateral weights moved with the backward pass above: zero them again, as a fresh
-    // merged network starts.
-    tch::no_grad(|| {
-        for (name, t) in vs.variables() {
-            if name.starts_with("mask_fpn.lateral.") {
-                let _ = t.shallow_clone().zero_();
-            }
-        }
-    });
     let image = scenes[0].0.to_device(device);
     let boxes: Vec<ScoredBox> = targets[0]
         .boxes
@@ -170,7 +163,7 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
         })
         .collect();
     let a = plain.detect_in_boxes(&image, &boxes).unwrap();
-    let b = net.detect_in_boxes(&image, &boxes).unwrap();
+    let b = fresh.detect_in_boxes(&image, &boxes).unwrap();
     assert_eq!(a.len(), b.len());
     for (da, db) in a.iter().zip(&b) {
         assert_eq!(da.affordance_scores, db.affordance_scores);

@@ -75,13 +75,15 @@ impl MaskFpn {
     /// `c2` `[N, C2, H, W]`, `top` `[N, C, h, w]` with `factor·h ≥ H`, `factor·w ≥ W` (the
     /// backbone's strided convolutions round up) → `[N, C, H, W]`.
     pub fn forward(&self, c2: &Tensor, top: &Tensor) -> Result<Tensor> {
-        let (Some([n, _, h, w]), Some([tn, _, th, tw])) = (nchw(c2), nchw(top)) else {
-            return Err(NetsError::InputShape {
-                name: "mask_fpn inputs".into(),
-                expected: "two [N, C, H, W] feature maps".into(),
-                actual: top.size(),
-            });
+        let four_d = |name: &str, t: &Tensor| {
+            nchw(t).ok_or_else(|| NetsError::InputShape {
+                name: format!("mask_fpn {name}"),
+                expected: "[N, C, H, W]".into(),
+                actual: t.size(),
+            })
         };
+        let [n, _, h, w] = four_d("c2", c2)?;
+        let [tn, _, th, tw] = four_d("top", top)?;
         let f = self.factor;
         if tn != n || f * th < h || f * tw < w {
             return Err(NetsError::InputShape {

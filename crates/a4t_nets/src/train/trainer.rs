@@ -158,12 +158,7 @@ impl<T: Task> Trainer<T> {
             reason,
         };
         let saved: TrainConfig = ckpt.config()?;
-        if saved.task != self.config.task {
-            return Err(bad(format!(
-                "is a checkpoint of task `{}`, this run trains `{}`",
-                saved.task, self.config.task
-            )));
-        }
+        self.check_same_task(&saved, path)?;
         if saved.model != self.config.model {
             return Err(bad(
                 "its [model] differs from this run's configuration (resume needs the same network)"
@@ -196,19 +191,28 @@ impl<T: Task> Trainer<T> {
             reason,
         };
         // Files without an embedded training configuration (converted weights) may serve.
-        if let Ok(saved) = ckpt.config::<TrainConfig>()
-            && saved.task != self.config.task
-        {
-            return Err(bad(format!(
-                "is a checkpoint of task `{}`, this run trains `{}`",
-                saved.task, self.config.task
-            )));
+        if let Ok(saved) = ckpt.config::<TrainConfig>() {
+            self.check_same_task(&saved, path)?;
         }
         let info = ckpt.load_into(self.task.var_store(), LoadMode::WarmStart)?;
         if info.loaded == 0 {
             return Err(bad("shares no tensor name with this run's network".into()));
         }
         Ok(info)
+    }
+
+    /// Refuses a checkpoint (at `path`, configuration `saved`) of another task than this run's.
+    fn check_same_task(&self, saved: &TrainConfig, path: &Path) -> TrainResult<()> {
+        if saved.task == self.config.task {
+            return Ok(());
+        }
+        Err(TrainError::Checkpoint {
+            path: path.to_path_buf(),
+            reason: format!(
+                "is a checkpoint of task `{}`, this run trains `{}`",
+                saved.task, self.config.task
+            ),
+        })
     }
 
     /// Batches of one epoch: the shuffled order cut into `batch_size` pieces, a last piece
