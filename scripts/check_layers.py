@@ -15,6 +15,7 @@ LAYERS = {
     "a4t_io": 1,
     "a4t_geom": 1,
     "a4t_eval": 1,
+    "a4t_viz": 1,
     "a4t_synth": 2,
     "a4t_nets": 2,
     "a4t_depth": 2,

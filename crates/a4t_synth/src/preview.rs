@@ -1,32 +1,12 @@
 //! The preview panel: RGB | raw depth | ground-truth depth (top row), affordances |
 //! normals | boundaries (bottom row), each panel at half resolution for images 320 px wide
 //! or more. Both depths share one colour map and one range (turbo, Mikhailov 2019,
-//! polynomial fit by the same author); missing depth is black.
+//! polynomial fit by the same author); missing depth is black. Colour map and label
+//! palettes are a4t_viz's; the image has no captions, so that the generator's files stay
+//! byte-identical (`test_preview_bytes_are_pinned`).
 
 use a4t_core::{DepthMap, ImageSize, LabelMap, NormalMap, RgbImage};
-
-/// Turbo colour map of `t ∈ [0, 1]` (polynomial approximation, A. Mikhailov, Google AI
-/// blog 2019, "Turbo, An Improved Rainbow Colormap").
-pub fn turbo(t: f64) -> [u8; 3] {
-    let t = t.clamp(0.0, 1.0);
-    let r = 0.135_725_38
-        + t * (4.615_392_6
-            + t * (-42.660_322_6 + t * (132.131_082_9 + t * (-152.942_393_9 + t * 59.286_379_9))));
-    let g = 0.091_402_61
-        + t * (2.194_188_39
-            + t * (4.842_966_58 + t * (-14.185_033_3 + t * (4.277_298_55 + t * 2.829_566_04))));
-    let b = 0.106_673_3
-        + t * (12.641_946_08
-            + t * (-60.582_048_36
-                + t * (110.362_767_7 + t * (-89.903_109_98 + t * 27.348_249_81))));
-    [r, g, b].map(|v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)
-}
-
-/// Colours of affordance ids 0..=3 (background, contain, wrap-grasp, support).
-pub const AFFORDANCE_COLOURS: [[u8; 3]; 4] =
-    [[20, 20, 20], [40, 110, 255], [60, 200, 70], [240, 70, 50]];
-/// Colours of boundary ids 0..=2 (none, occlusion, contact).
-pub const BOUNDARY_COLOURS: [[u8; 3]; 3] = [[20, 20, 20], [255, 220, 0], [255, 0, 200]];
+use a4t_viz::{AFFORDANCE_COLOURS, BOUNDARY_COLOURS, turbo};
 
 /// One panel: pixel `(y, x)` of the full-size image to a colour.
 type Panel<'a> = Box<dyn Fn(usize, usize) -> [u8; 3] + 'a>;
@@ -92,12 +72,46 @@ pub fn preview(
 mod tests {
     use super::*;
 
+    /// The preview of fixed inputs (depths over a fine grid of the colour map, invalid
+    /// values of every kind, all label ids) hashes to the value the generator produced
+    /// before the colour map moved to a4t_viz: its files must stay byte-identical.
     #[test]
-    fn test_turbo_runs_blue_green_red() {
-        // Turbo: blue at a quarter, green in the middle, red at the top end.
-        let (q, m, e) = (turbo(0.25), turbo(0.5), turbo(1.0));
-        assert!(q[2] > q[0], "{q:?}");
-        assert!(m[1] > m[0] && m[1] > m[2], "{m:?}");
-        assert!(e[0] > e[1] && e[0] > e[2], "{e:?}");
+    fn test_preview_bytes_are_pinned() {
+        let size = ImageSize::new(320, 200);
+        let rgb = RgbImage::from_fn(size, |y, x| {
+            [(x % 256) as u8, (y % 256) as u8, ((x * y) % 256) as u8]
+        });
+        let gt = DepthMap::from_fn(size, |y, x| {
+            if (x + y) % 17 == 0 {
+                [0.0]
+            } else {
+                [0.3 + (y * 320 + x) as f32 * 1.1e-5]
+            }
+        });
+        let raw = DepthMap::from_fn(size, |y, x| match (x * 7 + y * 3) % 11 {
+            0 => [0.0],
+            1 => [f32::NAN],
+            2 => [f32::INFINITY],
+            3 => [-1.0],
+            _ => [0.25 + (x * 200 + y) as f32 * 1.3e-5],
+        });
+        let aff = LabelMap::from_fn(size, |y, x| [((x / 7 + y / 5) % 6) as u8]);
+        let bnd = LabelMap::from_fn(size, |y, x| [((x / 3 + y / 9) % 5) as u8]);
+        let nrm = NormalMap::from_fn(size, |y, x| {
+            if x % 13 == 0 {
+                [0.0; 3]
+            } else {
+                [(x as f32 / 320.0) - 0.5, (y as f32 / 200.0) - 0.5, -0.7]
+            }
+        });
+        let img = preview(&rgb, &raw, &gt, &aff, &nrm, &bnd);
+        // 64-bit FNV-1a of the bytes.
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in img.as_slice() {
+            h ^= *b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+        assert_eq!(img.size(), ImageSize::new(480, 200));
+        assert_eq!(h, 0x17d3_5acb_2b1f_0391, "preview bytes changed: {h:#018x}");
     }
 }

@@ -119,26 +119,9 @@ impl Canvas {
         }
     }
 
-    /// Bresenham's line, all octants.
-    fn line(&mut self, (x0, y0): (i64, i64), (x1, y1): (i64, i64), c: [u8; 3]) {
-        let (dx, dy) = ((x1 - x0).abs(), -(y1 - y0).abs());
-        let (sx, sy) = (if x0 < x1 { 1 } else { -1 }, if y0 < y1 { 1 } else { -1 });
-        let (mut x, mut y, mut err) = (x0, y0, dx + dy);
-        loop {
-            self.put(x, y, c);
-            if x == x1 && y == y1 {
-                break;
-            }
-            let e2 = 2 * err;
-            if e2 >= dy {
-                err += dy;
-                x += sx;
-            }
-            if e2 <= dx {
-                err += dx;
-                y += sy;
-            }
-        }
+    /// A one-pixel line (Bresenham's, clipped: `a4t_viz::draw_line`).
+    fn line(&mut self, a: (i64, i64), b: (i64, i64), c: [u8; 3]) {
+        a4t_viz::draw_line(&mut self.img, a, b, 1, c);
     }
 
     fn dot(&mut self, (x, y): (i64, i64), r: i64, c: [u8; 3]) {
