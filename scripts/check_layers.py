@@ -20,10 +20,12 @@ LAYERS = {
     "a4t_nets": 2,
     "a4t_depth": 2,
     "a4t_manip": 3,
+    "a4t_pipeline": 4,
     "a4t_cli": 9,
 }
 TORCH = {"tch", "torch-sys"}
-TORCH_ALLOWED = {"a4t_nets", "a4t_cli"}
+# a4t_pipeline: only through its `nets` feature (CI builds it without, LIBTORCH=/nonexistent).
+TORCH_ALLOWED = {"a4t_nets", "a4t_pipeline", "a4t_cli"}
 
 
 def main() -> int:

@@ -1,8 +1,9 @@
 //! `a4t`: see transparent containers and handle them. The binary is thin: it parses the
 //! command line, sets up logging and calls into the library crates.
 //!
-//! Feature `nets` (default): the networks (`a4t train`, `a4t eval normals|boundaries`)
-//! through `a4t_nets`, which links libtorch. Without it every other command builds and runs
+//! Feature `nets` (default): the networks (`a4t demo`, `a4t run`, `a4t train`, `a4t eval
+//! normals|boundaries|affordance`, `a4t eval depth --inputs predicted`) through `a4t_nets`,
+//! which links libtorch. Without it every other command builds and runs
 //! with no PyTorch install, and those commands exit with a message saying so.
 
 mod commands;
@@ -22,6 +23,13 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The whole pipeline with the shipped networks on a few generated scenes: depth errors
+    /// on glass (raw, ClearGrasp-style, a4t; oracle and predicted inputs), time per frame,
+    /// and the pictures.
+    Demo(commands::demo::Args),
+    /// Run the pipeline on an RGB-D frame or a folder of frames: affordances, completed
+    /// depth, point clouds, a panel.
+    Run(commands::run::Args),
     /// Generate a synthetic dataset of transparent containers (RGB, raw and true depth, labels).
     Synth(commands::synth::Args),
     /// Complete a depth map (global optimisation; also a drop-in for depth2depth).
@@ -46,6 +54,8 @@ fn main() -> std::process::ExitCode {
         .with_target(false)
         .init();
     let result = match cli.command {
+        Command::Demo(a) => commands::demo::run(a),
+        Command::Run(a) => commands::run::run(a),
         Command::Synth(a) => commands::synth::run(a),
         Command::Complete(a) => commands::complete::run(a),
         Command::Train(a) => commands::train::run(a),

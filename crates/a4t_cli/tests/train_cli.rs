@@ -5,27 +5,9 @@
 //! -p a4t_cli --no-default-features`, as `.ci/run` does): the commands exist and say that
 //! this build has no networks.
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn a4t(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_a4t"))
-        .args(args)
-        .output()
-        .expect("the a4t binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn repo_file(rel: &str) -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../..")
-        .join(rel)
-        .display()
-        .to_string()
-}
+use common::{a4t, repo_file, stderr};
 
 #[cfg(not(feature = "nets"))]
 #[test]

@@ -1,20 +1,20 @@
 //! The baselines of the paper's Table II, in the same code as a4t's method so that they
 //! see exactly the same inputs and solver.
 //!
-//! - [`Method::RawDepth`]: the sensor's depth as it is (invalid → 0).
-//! - [`Method::DeepCompletion`]: Zhang & Funkhouser, "Deep Depth Completion of a Single
+//! - [`raw_depth`]: the sensor's depth as it is (invalid → 0).
+//! - [`deep_completion_style`]: Zhang & Funkhouser, "Deep Depth Completion of a Single
 //!   RGB-D Image" (CVPR 2018): one global optimisation over the whole image that keeps
 //!   every raw depth value, the transparent ones included, as an observation.
-//! - [`Method::ClearGrasp`]: Sajjan et al., "ClearGrasp" (ICRA 2020): the transparent
+//! - [`cleargrasp_style`]: Sajjan et al., "ClearGrasp" (ICRA 2020): the transparent
 //!   pixels' depth is removed, then one global optimisation over the whole image, with
 //!   B = (1 − P_occlusion)³ from the occlusion boundaries.
-//! - [`Method::A4t`]: the multi-step, affordance-guided reconstruction
-//!   ([`crate::multistep`]).
 //!
-//! All of them use the depth2depth energy of [`crate::solver`] with the same weights.
+//! All of them use the depth2depth energy of [`crate::solver`] with the same weights; the
+//! multi-step reconstruction falls back to [`cleargrasp_style`] per object.
+//! [`crate::method::Method`] names all four for callers.
 
 use crate::DepthError;
-use crate::multistep::{MultistepParams, SceneEvidence, boundary_weight_from_labels};
+use crate::evidence::SceneEvidence;
 use crate::solver::{CompletionInput, CompletionParams, complete_depth};
 use a4t_core::{DepthMap, Image, Intrinsics, LabelMap, NormalMap};
 
@@ -34,6 +34,7 @@ pub struct FrameInput<'a> {
 }
 
 impl<'a> From<&SceneEvidence<'a>> for FrameInput<'a> {
+    /// The scene's raw depth, its instances as the transparent mask, normals and B.
     fn from(s: &SceneEvidence<'a>) -> Self {
         Self {
             intrinsics: s.intrinsics,
@@ -108,65 +109,4 @@ pub fn cleargrasp_style(
     params: &CompletionParams,
 ) -> Result<DepthMap, DepthError> {
     whole_image(f, &f.opaque()?, params)
-}
-
-/// The methods of the paper's Table II.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// Raw sensor depth.
-    RawDepth,
-    /// DeepCompletion-style one-step solve with raw transparent depth kept.
-    DeepCompletion,
-    /// ClearGrasp-style one-step solve with transparent depth removed.
-    ClearGrasp,
-    /// a4t's multi-step, affordance-guided reconstruction.
-    A4t,
-}
-
-impl Method {
-    /// Every method, in table order.
-    pub const ALL: [Method; 4] = [
-        Method::RawDepth,
-        Method::DeepCompletion,
-        Method::ClearGrasp,
-        Method::A4t,
-    ];
-
-    /// The row label in tables.
-    pub const fn name(self) -> &'static str {
-        match self {
-            Method::RawDepth => "Raw depth",
-            Method::DeepCompletion => "DeepCompletion-style",
-            Method::ClearGrasp => "ClearGrasp-style",
-            Method::A4t => "a4t (multi-step)",
-        }
-    }
-
-    /// Runs the method on a frame. The baselines use `params.completion`; B defaults to
-    /// [`boundary_weight_from_labels`] of the scene's boundary map for every method.
-    pub fn run(
-        self,
-        scene: &SceneEvidence<'_>,
-        params: &MultistepParams,
-    ) -> Result<DepthMap, DepthError> {
-        scene.validate()?;
-        let derived;
-        let scene = if scene.boundary_weight.is_none() {
-            derived = boundary_weight_from_labels(scene.boundary);
-            SceneEvidence {
-                boundary_weight: Some(&derived),
-                ..*scene
-            }
-        } else {
-            *scene
-        };
-        let f = FrameInput::from(&scene);
-        match self {
-            Method::RawDepth => Ok(raw_depth(&f)),
-            Method::DeepCompletion => deep_completion_style(&f, &params.completion),
-            Method::ClearGrasp => cleargrasp_style(&f, &params.completion),
-            Method::A4t => crate::multistep::reconstruct_scene(&scene, params).map(|r| r.depth),
-        }
-    }
 }

@@ -11,11 +11,11 @@
 
 use a4t_core::pose::{cross, dot, normalize, sub};
 use a4t_core::{DepthMap, ImageSize, Intrinsics, LabelMap, NormalMap};
-use a4t_depth::baselines::Method;
 use a4t_depth::multistep::regions::StepKind;
 use a4t_depth::multistep::{
-    MultistepParams, ObjectEvidence, SceneEvidence, reconstruct_object, reconstruct_scene,
+    MultistepParams, ObjectEvidence, reconstruct_object, reconstruct_scene,
 };
+use a4t_depth::{Method, SceneEvidence};
 
 struct Scene {
     k: Intrinsics,

@@ -5,8 +5,10 @@
 //! support. The metrics are `a4t_eval`'s (per image, then averaged over images).
 
 use a4t_core::ImageSize;
-use a4t_depth::baselines::Method;
-use a4t_depth::multistep::{MultistepParams, SceneEvidence, boundary_weight_from_labels};
+use a4t_depth::Method;
+use a4t_depth::SceneEvidence;
+use a4t_depth::evidence::boundary_weight_from_labels;
+use a4t_depth::multistep::MultistepParams;
 use a4t_eval::depth::{DepthAccumulator, DepthRegion};
 use a4t_synth::{SynthConfig, generate_scene};
 

@@ -27,6 +27,23 @@ pub fn read_rgb(path: &Path) -> Result<RgbImage, IoError> {
     Image::try_new(size, img.into_rgb8().into_raw()).map_err(|e| IoError::content(path, e))
 }
 
+/// Reads an 8-bit colour image (PNG or JPEG) that must be RGB (an alpha channel is
+/// dropped): unlike [`read_rgb`], a grey or 16-bit image is an error, for inputs where a
+/// grey image means the wrong file (a depth or label map given as the colour frame).
+pub fn read_rgb8_strict(path: &Path) -> Result<RgbImage, IoError> {
+    let img = open(path)?;
+    let size = size_of(&img);
+    match img.color() {
+        image::ColorType::Rgb8 | image::ColorType::Rgba8 => {
+            Image::try_new(size, img.into_rgb8().into_raw()).map_err(|e| IoError::content(path, e))
+        }
+        other => Err(IoError::content(
+            path,
+            format!("expected an 8-bit RGB colour image, found {other:?}"),
+        )),
+    }
+}
+
 /// Reads an 8-bit single-channel label PNG (instance ids, affordances, boundaries).
 pub fn read_labels(path: &Path) -> Result<LabelMap, IoError> {
     let img = open(path)?;

@@ -10,6 +10,8 @@ pub enum BenchCommand {
     Synth(super::bench_synth::Args),
     /// Depth completion time and memory against a naive full-image solve.
     Complete(super::bench_complete::Args),
+    /// Time per frame of the whole pipeline in-process, per stage, models loaded once.
+    Run(super::bench_run::Args),
 }
 
 /// Dispatches a bench subcommand.
@@ -17,5 +19,6 @@ pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
         BenchCommand::Synth(a) => super::bench_synth::run(a),
         BenchCommand::Complete(a) => super::bench_complete::run(a),
+        BenchCommand::Run(a) => super::bench_run::run(a),
     }
 }

@@ -1,30 +1,36 @@
 //! `a4t eval depth`: the layout of the A4T paper's Table II (Jiang et al., RA-L 2022):
 //! methods × regions (all, contain, wrap-grasp, support) × RMSE, REL, MAE, δ1.05/1.10/1.25,
-//! computed per image and averaged over images (DESIGN.md "Metrics", `a4t_eval::depth`).
+//! computed per image and averaged over images (DESIGN.md "Metrics"; the protocol is
+//! `a4t_pipeline::eval`).
 //!
 //! - `--data DIR --split test --inputs oracle`: the three baselines and a4t's multi-step
 //!   reconstruction on an `a4t synth` dataset, with the ground truth's affordances,
 //!   normals and boundaries as the networks' outputs ("oracle").
+//! - `--inputs predicted`: the oracle table, then the same four methods with the
+//!   networks' predictions (`--predict` chooses which inputs are predicted; all three by
+//!   default), scored on the true object pixels.
 //! - `--cleargrasp DIR`: ClearGrasp's real frames (ClearGrasp's protocol: resized to
 //!   640x360 with nearest-neighbour, input depth < 0.1 m dropped and > 1.5 m clipped,
-//!   evaluated on mask ∧ valid ground truth), with their ground-truth normals and mask and
-//!   B = 1 (that data has no boundary labels); only the one-step methods, since it has no
-//!   affordance labels.
+//!   evaluated on mask ∧ valid ground truth): the one-step methods with the files'
+//!   ground-truth normals and mask and B = 1 (that data has no boundary labels), and, with
+//!   `--inputs predicted`, all four methods on the networks' predictions alone.
 //!
-//! The table is printed and, with `--out`, written as `table_ii.json`, `table_ii.md` (and
-//! `cleargrasp_real.json/.md`), plus one PNG panel per object of the first scenes.
+//! The tables are printed and, with `--out`, written as JSON and Markdown, plus one PNG
+//! panel per object of the first scenes (and a frame panel per scene).
 
-use a4t_core::{DepthMap, ImageSize, LabelMap};
-use a4t_depth::baselines::{self, FrameInput, Method};
-use a4t_depth::multistep::{MultistepParams, SceneEvidence, boundary_weight_from_labels, panel};
+use super::perception::load_networks;
+use a4t_core::ImageSize;
+use a4t_depth::Method;
+use a4t_depth::baselines::{self, FrameInput};
+use a4t_depth::multistep::{MultistepParams, panel};
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
 use a4t_io::cleargrasp::ClearGraspDataset;
 use a4t_io::dataset::{Dataset, SceneId, Split};
+use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, evaluate_depth};
+use a4t_pipeline::{MixedPerception, OraclePerception, Perceive, PipelineError, frames};
 use anyhow::{Context, bail};
-use rayon::prelude::*;
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 /// Which split of the dataset.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -68,10 +74,23 @@ pub fn open_split(
 }
 
 /// Where the affordances, normals and boundaries come from.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum InputsArg {
     /// The dataset's ground truth.
     Oracle,
+    /// The networks' predictions (`--predict` says which), after the oracle table.
+    Predicted,
+}
+
+/// An input the networks can predict.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum PredictArg {
+    /// Normals (the normals network).
+    Normals,
+    /// Boundary labels and B_p (the boundary network).
+    Boundaries,
+    /// Instances, affordance maps and the transparent mask (the AffordanceNet).
+    Affordance,
 }
 
 /// Arguments of `a4t eval depth`.
@@ -86,6 +105,19 @@ pub struct Args {
     /// Source of affordances, normals and boundaries.
     #[arg(long, value_enum, default_value = "oracle")]
     inputs: InputsArg,
+    /// With `--inputs predicted`: which inputs the networks replace (comma-separated;
+    /// the others stay oracle).
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "normals,boundaries,affordance"
+    )]
+    predict: Vec<PredictArg>,
+    /// Folder of the three checkpoints (normals-, boundaries-, affordance-small.safetensors);
+    /// the shipped weights/ by default.
+    #[arg(long)]
+    weights: Option<PathBuf>,
     /// Evaluate at most this many scenes of the split (all by default).
     #[arg(long)]
     limit: Option<usize>,
@@ -95,7 +127,7 @@ pub struct Args {
     /// Write the tables (JSON, Markdown) and the panels here.
     #[arg(long)]
     out: Option<PathBuf>,
-    /// With `--out`: write the multi-step panels of the objects of this many scenes.
+    /// With `--out`: write the panels of this many scenes.
     #[arg(long, default_value_t = 2)]
     panels: usize,
     /// Ablation: DESIGN.md's literal order, one continuous propagation step per region
@@ -110,179 +142,197 @@ pub struct Args {
     no_rim_plane: bool,
 }
 
-/// Per-method results of one scene.
-struct SceneResult {
-    /// One prediction per method of [`Method::ALL`].
-    preds: Vec<DepthMap>,
-    /// The ground truth.
-    gt: DepthMap,
-    /// Evaluated labels: affordance ids on the instances, 0 elsewhere.
-    labels: LabelMap,
-    seconds: Vec<f64>,
-    fallbacks: usize,
-}
-
 /// Runs `a4t eval depth`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if args.data.is_none() && args.cleargrasp.is_none() {
         bail!("nothing to evaluate: give --data DIR and/or --cleargrasp DIR");
     }
-    let InputsArg::Oracle = args.inputs;
-    if let Some(dir) = &args.data {
-        eval_synthetic(dir, &args)?;
-    }
-    if let Some(dir) = &args.cleargrasp {
-        eval_cleargrasp(dir, args.out.as_deref())?;
-    }
-    Ok(())
-}
-
-fn eval_synthetic(dir: &Path, args: &Args) -> anyhow::Result<()> {
-    let (ds, split, ids) = open_split(dir, args.split, args.limit)?;
+    let networks = match args.inputs {
+        InputsArg::Predicted => Some(load_networks(args.weights.as_deref())?),
+        InputsArg::Oracle => None,
+    };
     let mut params = MultistepParams::default();
     params.regions.merge_continuous = !args.literal_order;
     params.cut_occlusion_links = !args.keep_occlusion_links;
     params.use_rim_plane = !args.no_rim_plane;
-    let panel_dir = args.out.as_ref().map(|o| o.join("panels"));
-    tracing::info!(scenes = ids.len(), split = ?split, "evaluating depth reconstruction");
-    let results: Vec<(usize, anyhow::Result<SceneResult>)> = ids
-        .par_iter()
-        .enumerate()
-        .map(|(i, &id)| {
-            let r = (|| {
-                let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
-                let weight = boundary_weight_from_labels(&s.boundary);
-                let ev = SceneEvidence::oracle(&s, Some(&weight));
-                let mut preds = Vec::new();
-                let mut seconds = Vec::new();
-                let mut fallbacks = 0;
-                for m in Method::ALL {
-                    let t = Instant::now();
-                    let d = if m == Method::A4t {
-                        let r = a4t_depth::multistep::reconstruct_scene(&ev, &params)
-                            .with_context(|| format!("scene {id}: {}", m.name()))?;
-                        fallbacks += r.fallbacks.len();
-                        if let Some(pd) = panel_dir.as_ref().filter(|_| i < args.panels) {
-                            for tr in &r.traces {
-                                let gt = tr.window.crop(&s.gt_depth);
-                                let path = pd.join(format!("{id}-object{}.png", tr.instance_id));
-                                panel::write_panel(&path, tr, Some(&gt))?;
-                            }
-                        }
-                        r.depth
-                    } else {
-                        m.run(&ev, &params)
-                            .with_context(|| format!("scene {id}: {}", m.name()))?
-                    };
-                    seconds.push(t.elapsed().as_secs_f64());
-                    preds.push(d);
+    if let Some(dir) = &args.data {
+        eval_synthetic(dir, &args, &params, &OraclePerception, "oracle", "table_ii")?;
+        if let Some(nets) = networks.as_deref() {
+            let pick = |what: PredictArg| -> &dyn Perceive {
+                if args.predict.contains(&what) {
+                    nets
+                } else {
+                    &OraclePerception
                 }
-                // Score only the instances' pixels: the affordance map restricted to them.
-                let labels = object_labels(&s.affordance, &s.instances);
-                Ok(SceneResult {
-                    preds,
-                    gt: s.gt_depth.sanitized(),
-                    labels,
-                    seconds,
-                    fallbacks,
-                })
-            })();
-            (i, r)
-        })
-        .collect();
-
-    let mut accs: Vec<DepthAccumulator> = Method::ALL
-        .iter()
-        .map(|_| DepthAccumulator::new())
-        .collect();
-    let mut seconds = vec![0.0; Method::ALL.len()];
-    let mut fallbacks = 0;
-    for (_, r) in &results {
-        let r = match r {
-            Ok(r) => r,
-            Err(e) => bail!("{e:#}"),
-        };
-        for (m, acc) in accs.iter_mut().enumerate() {
-            acc.add_image(&r.preds[m], &r.gt, &r.labels)?;
-            seconds[m] += r.seconds[m];
+            };
+            let mixed = MixedPerception {
+                normals: pick(PredictArg::Normals),
+                boundaries: pick(PredictArg::Boundaries),
+                objects: pick(PredictArg::Affordance),
+            };
+            let what = predicted_label(&args.predict);
+            eval_synthetic(dir, &args, &params, &mixed, &what, "table_ii_predicted")?;
         }
-        fallbacks += r.fallbacks;
     }
-    let title = format!(
-        "Table II layout: depth reconstruction on {} ({:?} split, {} scenes, oracle affordances, normals and boundaries)",
-        dir.display(),
-        split,
-        results.len()
-    );
-    let mut table = Table::depth_table_ii(&title);
-    for (m, acc) in Method::ALL.iter().zip(&accs) {
-        table.push_depth_row(m.name(), acc)?;
-    }
-    println!("{}", table.to_text());
-    for (m, s) in Method::ALL.iter().zip(&seconds) {
-        println!(
-            "{:<22} {:.3} s per scene",
-            m.name(),
-            s / results.len() as f64
-        );
-    }
-    if fallbacks > 0 {
-        println!("a4t: {fallbacks} object(s) fell back to the one-step solve (see the log)");
-    }
-    if let Some(out) = &args.out {
-        write_table(&table, out, "table_ii")?;
-        tracing::info!(dir = %out.display(), "wrote table_ii.json, table_ii.md");
+    if let Some(dir) = &args.cleargrasp {
+        eval_cleargrasp(dir, args.out.as_deref(), &params, networks.as_deref())?;
     }
     Ok(())
 }
 
-/// The affordance map where an instance is, background elsewhere: the evaluated pixels
-/// (object mask; the "all" region is every labelled object pixel).
-fn object_labels(affordance: &LabelMap, instances: &LabelMap) -> LabelMap {
-    let mut l = affordance.clone();
-    for (v, &k) in l.as_mut_slice().iter_mut().zip(instances.as_slice()) {
-        if k == 0 {
-            *v = 0;
-        }
+/// "predicted normals, boundaries and affordances" for the table title.
+fn predicted_label(predict: &[PredictArg]) -> String {
+    let names: Vec<&str> = [
+        (PredictArg::Affordance, "affordances"),
+        (PredictArg::Normals, "normals"),
+        (PredictArg::Boundaries, "boundaries"),
+    ]
+    .iter()
+    .filter(|(p, _)| predict.contains(p))
+    .map(|(_, n)| *n)
+    .collect();
+    match names.as_slice() {
+        [] => "oracle (nothing predicted)".into(),
+        [a] => format!("predicted {a}, the rest oracle"),
+        [init @ .., last] => format!("predicted {} and {last}", init.join(", ")),
     }
-    l
+}
+
+fn eval_synthetic(
+    dir: &Path,
+    args: &Args,
+    params: &MultistepParams,
+    perception: &dyn Perceive,
+    inputs: &str,
+    stem: &str,
+) -> anyhow::Result<()> {
+    let (ds, split, ids) = open_split(dir, args.split, args.limit)?;
+    let panel_dir = args.out.as_ref().map(|o| o.join("panels").join(stem));
+    tracing::info!(scenes = ids.len(), split = ?split, inputs, "evaluating depth reconstruction");
+    let load = |i: usize| -> Result<_, PipelineError> { frames::scene_frame(&ds.load(ids[i])?) };
+    let visit = |f: &EvaluatedFrame<'_>| -> Result<(), PipelineError> {
+        if let Some(pd) = panel_dir.as_ref().filter(|_| f.index < args.panels) {
+            write_scene_panels(pd, ids[f.index], f)?;
+        }
+        Ok(())
+    };
+    let eval = evaluate_depth(ids.len(), load, perception, &Method::ALL, params, visit)
+        .with_context(|| format!("evaluating {}", dir.display()))?;
+    let title = format!(
+        "Table II layout: depth reconstruction on {} ({:?} split, {} scenes, {inputs} inputs)",
+        dir.display(),
+        split,
+        eval.frames
+    );
+    print_evaluation(&eval, &title, args.out.as_deref(), stem)
+}
+
+/// Prints the table and the seconds per frame; writes `<stem>.json/.md` into `out`.
+fn print_evaluation(
+    eval: &DepthEvaluation,
+    title: &str,
+    out: Option<&Path>,
+    stem: &str,
+) -> anyhow::Result<()> {
+    let table = eval.table(title)?;
+    println!("{}", table.to_text());
+    for (i, m) in eval.methods.iter().enumerate() {
+        println!(
+            "{:<22} {:.3} s per scene",
+            m.name(),
+            eval.seconds_per_frame(i)
+        );
+    }
+    let n = eval.frames.max(1) as f64;
+    let p = &eval.perception;
+    if p.normals_s + p.boundaries_s + p.objects_s > 0.0 {
+        println!(
+            "{:<22} {:.3} s per scene (normals {:.3}, boundaries {:.3}, objects {:.3})",
+            "perception",
+            (p.normals_s + p.boundaries_s + p.objects_s) / n,
+            p.normals_s / n,
+            p.boundaries_s / n,
+            p.objects_s / n
+        );
+    }
+    if eval.fallbacks > 0 {
+        println!(
+            "a4t: {} object(s) fell back to the one-step solve (see the log)",
+            eval.fallbacks
+        );
+    }
+    if let Some(out) = out {
+        write_table(&table, out, stem)?;
+        tracing::info!(dir = %out.display(), "wrote {stem}.json, {stem}.md");
+    }
+    Ok(())
+}
+
+/// The frame panel of a scene and the step panel of each of its objects (a4t's
+/// reconstruction), into `dir`.
+fn write_scene_panels(
+    dir: &Path,
+    id: SceneId,
+    f: &EvaluatedFrame<'_>,
+) -> Result<(), PipelineError> {
+    let Some(a4t) = f
+        .output
+        .reconstructions
+        .iter()
+        .find(|r| r.reconstruction.method == Method::A4t)
+    else {
+        return Ok(());
+    };
+    let gt = f.truth.depth.as_ref();
+    for tr in &a4t.reconstruction.traces {
+        let crop = gt.map(|g| tr.window.crop(g));
+        let path = dir.join(format!("{id}-object{}.png", tr.instance_id));
+        panel::write_panel(&path, tr, crop.as_ref())?;
+    }
+    let img = a4t_pipeline::panel::render_frame_panel(
+        f.frame,
+        f.perception,
+        &a4t.reconstruction.depth,
+        Some(f.truth),
+    );
+    a4t_io::png::write_rgb(&dir.join(format!("{id}-frame.png")), &img)?;
+    Ok(())
 }
 
 /// ClearGrasp's real frames at 640x360 (module doc).
-fn eval_cleargrasp(dir: &Path, out: Option<&Path>) -> anyhow::Result<()> {
+fn eval_cleargrasp(
+    dir: &Path,
+    out: Option<&Path>,
+    params: &MultistepParams,
+    networks: Option<&dyn Perceive>,
+) -> anyhow::Result<()> {
     let ds = ClearGraspDataset::open(dir).with_context(|| format!("opening {}", dir.display()))?;
     let size = ImageSize::new(640, 360);
-    let params = MultistepParams::default();
-    let methods = [Method::RawDepth, Method::DeepCompletion, Method::ClearGrasp];
-    let mut accs: Vec<DepthAccumulator> = methods.iter().map(|_| DepthAccumulator::new()).collect();
+    let mut loaded = Vec::new();
     for id in ds.ids() {
         let s = ds
             .load(id)
             .with_context(|| format!("loading ClearGrasp frame {id}"))?;
-        let raw = s
-            .raw_depth
-            .as_ref()
-            .with_context(|| format!("frame {id} has no raw depth (synthetic layout?)"))?;
-        let k = s
-            .intrinsics
-            .with_context(|| format!("frame {id} has no intrinsics"))?
-            .scaled_to(size);
-        // ClearGrasp's input handling: depth < 0.1 m dropped, > 1.5 m clipped to 1.5 m.
-        let raw = raw
-            .resize_nearest(size)
-            .map(|d| [if d[0] < 0.1 { 0.0 } else { d[0].min(1.5) }]);
-        let gt = s.gt_depth.resize_nearest(size);
-        let normals = s.normals.resize_nearest(size);
-        // 255 on the objects: evaluated only in the "all" region (no affordance labels).
-        let mask = s
-            .mask
-            .resize_nearest(size)
-            .map(|m| [if m[0] != 0 { 255 } else { 0 }]);
+        let frame = frames::cleargrasp_frame(&s, size)?.with_context(|| {
+            format!("frame {id} has no raw depth or no intrinsics (synthetic layout?)")
+        })?;
+        loaded.push((id.clone(), frame));
+    }
+    let methods = [Method::RawDepth, Method::DeepCompletion, Method::ClearGrasp];
+    let mut accs: Vec<DepthAccumulator> = methods.iter().map(|_| DepthAccumulator::new()).collect();
+    for (_, (frame, truth)) in &loaded {
+        let (Some(gt), Some(normals), Some(labels)) = (
+            truth.depth.as_ref(),
+            truth.normals.as_ref(),
+            truth.evaluation_labels(),
+        ) else {
+            bail!("ClearGrasp frame without ground truth");
+        };
         let f = FrameInput {
-            intrinsics: &k,
-            raw_depth: &raw,
-            transparent: &mask,
-            normals: &normals,
+            intrinsics: &frame.intrinsics,
+            raw_depth: &frame.depth,
+            transparent: &labels,
+            normals,
             boundary_weight: None,
         };
         for (m, acc) in methods.iter().zip(accs.iter_mut()) {
@@ -291,13 +341,13 @@ fn eval_cleargrasp(dir: &Path, out: Option<&Path>) -> anyhow::Result<()> {
                 Method::DeepCompletion => baselines::deep_completion_style(&f, &params.completion)?,
                 _ => baselines::cleargrasp_style(&f, &params.completion)?,
             };
-            acc.add_image(&pred, &gt, &mask)?;
+            acc.add_image(&pred, gt, &labels)?;
         }
     }
     let title = format!(
         "ClearGrasp real frames ({}, {} frames, 640x360, GT normals and mask, B = 1): transparent pixels",
         dir.display(),
-        ds.ids().len()
+        loaded.len()
     );
     let mut table = Table::depth_table_ii(&title);
     for (m, acc) in methods.iter().zip(&accs) {
@@ -307,11 +357,43 @@ fn eval_cleargrasp(dir: &Path, out: Option<&Path>) -> anyhow::Result<()> {
     if let Some(out) = out {
         write_table(&table, out, "cleargrasp_real")?;
     }
-    Ok(())
+    let Some(nets) = networks else {
+        return Ok(());
+    };
+    let panel_dir = out.map(|o| o.join("panels").join("cleargrasp_real_predicted"));
+    let visit = |f: &EvaluatedFrame<'_>| -> Result<(), PipelineError> {
+        if let Some(pd) = &panel_dir
+            && let Some(a4t) = f.output.reconstructions.last()
+        {
+            let img = a4t_pipeline::panel::render_frame_panel(
+                f.frame,
+                f.perception,
+                &a4t.reconstruction.depth,
+                Some(f.truth),
+            );
+            let id = &loaded[f.index].0;
+            a4t_io::png::write_rgb(&pd.join(format!("{id}-frame.png")), &img)?;
+        }
+        Ok(())
+    };
+    let eval = evaluate_depth(
+        loaded.len(),
+        |i| Ok(loaded[i].1.clone()),
+        nets,
+        &Method::ALL,
+        params,
+        visit,
+    )?;
+    let title = format!(
+        "ClearGrasp real frames ({}, {} frames, 640x360), whole pipeline on the networks' predictions (trained on synthetic scenes only): transparent pixels",
+        dir.display(),
+        eval.frames
+    );
+    print_evaluation(&eval, &title, out, "cleargrasp_real_predicted")
 }
 
 /// Writes `<stem>.json` and `<stem>.md` into `out`, atomically.
-fn write_table(table: &Table, out: &Path, stem: &str) -> anyhow::Result<()> {
+pub fn write_table(table: &Table, out: &Path, stem: &str) -> anyhow::Result<()> {
     a4t_io::atomic::write_bytes(
         &out.join(format!("{stem}.json")),
         table.to_json().as_bytes(),

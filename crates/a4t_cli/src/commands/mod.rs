@@ -2,12 +2,16 @@
 
 pub mod bench;
 pub mod bench_complete;
+pub mod bench_run;
 pub mod bench_synth;
 pub mod complete;
+pub mod demo;
 pub mod eval;
 pub mod eval_affordance;
 pub mod eval_depth;
 pub mod eval_nets;
+pub mod perception;
+pub mod run;
 pub mod synth;
 pub mod train;
 

@@ -51,7 +51,8 @@
 //! - **The table plane** is fitted to the whole frame's reliable depth (it is the
 //!   dominant plane; the crop of an object at the back may show more wall than table).
 //!
-//! Entry points: [`reconstruct_scene`] for a frame ([`SceneEvidence`]), or
+//! Entry points: [`reconstruct_scene`] for a frame ([`SceneEvidence`]; [`reconstruct_prepared`]
+//! when its [`PreparedEvidence`] is at hand), or
 //! [`ObjectEvidence::from_scene`] and [`reconstruct_object`] for one instance.
 //!
 //! Bad input: mismatched sizes and invalid intrinsics are errors; an instance id that has
@@ -65,12 +66,13 @@ pub mod panel;
 pub mod regions;
 
 use crate::DepthError;
+use crate::baselines::{FrameInput, cleargrasp_style};
+use crate::evidence::{PreparedEvidence, SceneEvidence, fit_table_plane};
 use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
 use a4t_core::labels::{Affordance, Boundary};
 use a4t_core::pose::dot;
 use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
-use a4t_io::dataset::SceneSample;
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
 /// A rectangle of the full frame (the object's crop).
@@ -134,110 +136,6 @@ impl CropWindow {
     }
 }
 
-/// One frame's evidence: depth, the camera, and the per-pixel labels the networks (or the
-/// ground truth, "oracle") provide. All images have the intrinsics' size.
-#[derive(Debug, Clone, Copy)]
-pub struct SceneEvidence<'a> {
-    /// The camera (OpenCV meaning).
-    pub intrinsics: &'a Intrinsics,
-    /// Raw sensor depth, metres; 0 or non-finite = missing.
-    pub raw_depth: &'a DepthMap,
-    /// Instance ids: 0 background, k = object k. Every non-zero pixel is transparent.
-    pub instances: &'a LabelMap,
-    /// Affordance ids (0 background, 1 contain, 2 wrap-grasp, 3 support).
-    pub affordance: &'a LabelMap,
-    /// Boundary ids (0 none, 1 occlusion, 2 contact edge).
-    pub boundary: &'a LabelMap,
-    /// Camera-frame normals, a4t (OpenCV) convention; (0,0,0) invalid.
-    pub normals: &'a NormalMap,
-    /// B_p of the energy; `None` = [`boundary_weight_from_labels`] of `boundary`.
-    pub boundary_weight: Option<&'a Image<f32, 1>>,
-}
-
-impl<'a> SceneEvidence<'a> {
-    /// Oracle evidence: the ground-truth labels and normals of an `a4t synth` scene, with its
-    /// simulated raw depth.
-    pub fn oracle(sample: &'a SceneSample, boundary_weight: Option<&'a Image<f32, 1>>) -> Self {
-        Self {
-            intrinsics: &sample.intrinsics,
-            raw_depth: &sample.raw_depth,
-            instances: &sample.instances,
-            affordance: &sample.affordance,
-            boundary: &sample.boundary,
-            normals: &sample.normals,
-            boundary_weight,
-        }
-    }
-
-    /// Checks intrinsics and sizes.
-    pub fn validate(&self) -> Result<(), DepthError> {
-        self.intrinsics
-            .validate()
-            .map_err(|e| DepthError::InvalidIntrinsics {
-                reason: e.to_string(),
-            })?;
-        let size = self.intrinsics.size();
-        let check = |what: &'static str, s: ImageSize| {
-            if s == size {
-                Ok(())
-            } else {
-                Err(DepthError::SizeMismatch {
-                    what,
-                    expected_width: size.width,
-                    expected_height: size.height,
-                    actual_width: s.width,
-                    actual_height: s.height,
-                })
-            }
-        };
-        check("raw_depth", self.raw_depth.size())?;
-        check("instances", self.instances.size())?;
-        check("affordance", self.affordance.size())?;
-        check("boundary", self.boundary.size())?;
-        check("normals", self.normals.size())?;
-        if let Some(b) = self.boundary_weight {
-            check("boundary_weight", b.size())?;
-        }
-        Ok(())
-    }
-
-    /// The instance ids present, ascending.
-    pub fn instance_ids(&self) -> Vec<u8> {
-        let mut seen = [false; 256];
-        for &v in self.instances.as_slice() {
-            seen[v as usize] = true;
-        }
-        (1..=255u8).filter(|&k| seen[k as usize]).collect()
-    }
-
-    /// The raw depth with every transparent (instance) pixel and every invalid value set
-    /// to 0: the reliable observation of all methods that distrust the sensor on glass.
-    pub fn opaque_depth(&self) -> DepthMap {
-        let inst = self.instances.as_slice();
-        let mut d = self.raw_depth.sanitized();
-        for (v, &k) in d.as_mut_slice().iter_mut().zip(inst) {
-            if k != 0 {
-                *v = 0.0;
-            }
-        }
-        d
-    }
-}
-
-/// B_p from boundary labels, as ClearGrasp derives it from its boundary network:
-/// B = (1 − P_occlusion)³ written as uint16 × 1000 with 0 → 1 and 1000 → 999 (DESIGN.md,
-/// "Global optimisation"), with P_occlusion = 1 on occlusion-boundary pixels and 0
-/// elsewhere: 0.001 on the occlusion boundary, 0.999 everywhere else.
-pub fn boundary_weight_from_labels(boundary: &LabelMap) -> Image<f32, 1> {
-    boundary.map(|b| {
-        [if b[0] == Boundary::Occlusion as u8 {
-            0.001
-        } else {
-            0.999
-        }]
-    })
-}
-
 /// One instance, cropped: everything a reconstruction of it needs.
 #[derive(Debug, Clone)]
 pub struct ObjectEvidence {
@@ -271,13 +169,24 @@ pub struct ObjectEvidence {
 }
 
 impl ObjectEvidence {
-    /// Crops instance `instance_id` of `scene` with `margin_px` around its box.
+    /// Crops instance `instance_id` of `scene` with `margin_px` around its box (prepares the
+    /// frame's evidence for this one object; [`ObjectEvidence::from_prepared`] reuses it).
     pub fn from_scene(
         scene: &SceneEvidence<'_>,
         instance_id: u8,
         margin_px: usize,
     ) -> Result<Self, DepthError> {
-        scene.validate()?;
+        let prepared = scene.prepare()?;
+        Self::from_prepared(scene, &prepared, instance_id, margin_px)
+    }
+
+    /// Crops instance `instance_id` of `scene`, whose evidence `prepared` derived once.
+    pub fn from_prepared(
+        scene: &SceneEvidence<'_>,
+        prepared: &PreparedEvidence,
+        instance_id: u8,
+        margin_px: usize,
+    ) -> Result<Self, DepthError> {
         let window =
             CropWindow::around_label(scene.instances, instance_id, margin_px).ok_or_else(|| {
                 DepthError::Object {
@@ -285,14 +194,15 @@ impl ObjectEvidence {
                     reason: "the instance mask is empty".into(),
                 }
             })?;
-        Ok(Self::with_window(scene, instance_id, window))
+        Ok(Self::with_window(scene, prepared, instance_id, window))
     }
 
-    fn with_window(scene: &SceneEvidence<'_>, instance_id: u8, window: CropWindow) -> Self {
-        let weight = match scene.boundary_weight {
-            Some(b) => window.crop(b),
-            None => boundary_weight_from_labels(&window.crop(scene.boundary)),
-        };
+    fn with_window(
+        scene: &SceneEvidence<'_>,
+        prepared: &PreparedEvidence,
+        instance_id: u8,
+        window: CropWindow,
+    ) -> Self {
         Self {
             instance_id,
             window,
@@ -300,20 +210,14 @@ impl ObjectEvidence {
             mask: window
                 .crop(scene.instances)
                 .map(|k| [u8::from(k[0] == instance_id)]),
-            observed_depth: window.crop(&scene.opaque_depth()),
+            observed_depth: window.crop(&prepared.opaque_depth),
             raw_depth: window.crop(&scene.raw_depth.sanitized()),
             transparent: window.crop(scene.instances).map(|k| [u8::from(k[0] != 0)]),
-            table: fit_table_plane(
-                &scene.opaque_depth(),
-                scene.instances,
-                scene.intrinsics,
-                &RansacConfig::default(),
-                0.3,
-            ),
+            table: prepared.table,
             affordance: window.crop(scene.affordance),
             boundary: window.crop(scene.boundary),
             normals: window.crop(scene.normals),
-            boundary_weight: weight.map(|b| [if b[0].is_finite() { b[0].max(0.0) } else { 0.0 }]),
+            boundary_weight: window.crop(&prepared.boundary_weight),
         }
     }
 }
@@ -483,38 +387,6 @@ fn neighbours(p: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
     ]
     .into_iter()
     .flatten()
-}
-
-/// The table plane from reliable non-transparent points (RANSAC plane, DESIGN.md
-/// "RANSAC plane fitting": the table's normal fitted from the table pixels); `None` when
-/// there are fewer than 30 points or the best plane holds less than `min_fraction` of them.
-fn fit_table_plane(
-    depth: &DepthMap,
-    transparent: &LabelMap,
-    k: &Intrinsics,
-    ransac: &RansacConfig,
-    min_fraction: f64,
-) -> Option<Plane> {
-    let (w, h) = (depth.width(), depth.height());
-    let mut pts = Vec::new();
-    for y in 0..h {
-        for x in 0..w {
-            let d = depth.get(y, x);
-            if transparent.get(y, x) == 0 && d.is_finite() && d > 0.0 {
-                pts.push(k.unproject(x as f64, y as f64, d as f64));
-            }
-        }
-    }
-    // Subsample to bound the cost (RANSAC scores every point per hypothesis).
-    let stride = (pts.len() / 4000).max(1);
-    let pts: Vec<[f64; 3]> = pts.into_iter().step_by(stride).collect();
-    if pts.len() < 30 {
-        return None;
-    }
-    let r = fit_plane_ransac(&pts, ransac).ok()?;
-    (r.num_inliers() as f64 >= min_fraction * pts.len() as f64)
-        .then_some(r.model)
-        .flatten()
 }
 
 /// Reconstructs one object (see the module doc); the result's `depth` is the crop with
@@ -1135,8 +1007,17 @@ pub fn reconstruct_scene(
     scene: &SceneEvidence<'_>,
     params: &MultistepParams,
 ) -> Result<SceneReconstruction, DepthError> {
+    reconstruct_prepared(scene, &scene.prepare()?, params)
+}
+
+/// [`reconstruct_scene`] with the frame's evidence already prepared.
+pub fn reconstruct_prepared(
+    scene: &SceneEvidence<'_>,
+    prepared: &PreparedEvidence,
+    params: &MultistepParams,
+) -> Result<SceneReconstruction, DepthError> {
     scene.validate()?;
-    let mut out = scene.opaque_depth();
+    let mut out = prepared.opaque_depth.clone();
     let mut traces = Vec::new();
     let mut fallbacks = Vec::new();
     for id in scene.instance_ids() {
@@ -1149,12 +1030,13 @@ pub fn reconstruct_scene(
             })?;
             let side = window.size.width.max(window.size.height) as f64;
             let margin = ((params.margin_frac * side).ceil() as usize).max(params.margin_min_px);
-            let ev = ObjectEvidence::from_scene(scene, id, margin)?;
+            let ev = ObjectEvidence::from_prepared(scene, prepared, id, margin)?;
             match reconstruct_object(&ev, params) {
                 Err(DepthError::NoObservations { .. }) => {
                     // Nothing reliable around the box: try the whole frame as the crop.
                     let full = CropWindow::full(scene.intrinsics.size());
-                    reconstruct_object(&ObjectEvidence::with_window(scene, id, full), params)
+                    let ev = ObjectEvidence::with_window(scene, prepared, id, full);
+                    reconstruct_object(&ev, params)
                 }
                 other => other,
             }
@@ -1168,18 +1050,11 @@ pub fn reconstruct_scene(
         }
     }
     if !fallbacks.is_empty() {
-        let derived;
-        let weighted = match scene.boundary_weight {
-            Some(_) => *scene,
-            None => {
-                derived = boundary_weight_from_labels(scene.boundary);
-                SceneEvidence {
-                    boundary_weight: Some(&derived),
-                    ..*scene
-                }
-            }
+        let frame = FrameInput {
+            boundary_weight: Some(&prepared.boundary_weight),
+            ..FrameInput::from(scene)
         };
-        let one = crate::baselines::cleargrasp_style(&(&weighted).into(), &params.completion)?;
+        let one = cleargrasp_style(&frame, &params.completion)?;
         let inst = scene.instances.as_slice();
         for (id, why) in &fallbacks {
             tracing::warn!(instance = id, reason = %why, "multi-step failed; one-step fallback");

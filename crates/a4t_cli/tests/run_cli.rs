@@ -1,0 +1,270 @@
+//! `a4t run`, `a4t eval depth --inputs predicted` and `a4t demo` through the binary: every
+//! output written and readable, bad input reported with the file and the problem. Oracle
+//! perception needs no networks, so those tests run in the build without them too.
+
+mod common;
+
+use a4t_io::dataset::Dataset;
+use common::{a4t, stderr};
+#[cfg(feature = "nets")]
+use common::{repo_file, stdout};
+use std::path::{Path, PathBuf};
+
+/// A small generated dataset.
+fn dataset(dir: &Path, scenes: &str) -> String {
+    let data = dir.join("data").display().to_string();
+    let o = a4t(&[
+        "synth", "--out", &data, "--scenes", scenes, "--seed", "5", "--width", "320", "--height",
+        "180",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    data
+}
+
+/// Every file `a4t_pipeline::output` promises, each non-empty and readable.
+fn check_frame_outputs(dir: &Path) {
+    for f in a4t_pipeline::output::FRAME_FILES {
+        let p = dir.join(f);
+        assert!(
+            p.metadata().map(|m| m.len() > 0).unwrap_or(false),
+            "{} missing or empty",
+            p.display()
+        );
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("result.json")).unwrap()).unwrap();
+    let objects = json["objects"].as_array().unwrap();
+    let completed = a4t_io::exr::read_depth(&dir.join("depth_completed.exr")).unwrap();
+    let png = a4t_io::png::read_depth_u16(&dir.join("depth_completed.png"), 4000.0).unwrap();
+    assert_eq!(completed.size(), png.size());
+    // The PNG is the EXR rounded to 0.25 mm.
+    let worst = completed
+        .as_slice()
+        .iter()
+        .zip(png.as_slice())
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0, f32::max);
+    assert!(worst <= 0.000126, "PNG vs EXR differ by {worst} m");
+    let instances = a4t_io::png::read_labels(&dir.join("instances.png")).unwrap();
+    let max_id = instances.as_slice().iter().copied().max().unwrap_or(0) as usize;
+    assert_eq!(
+        max_id,
+        objects.len(),
+        "instance ids 1..=N, one per listed object"
+    );
+    for name in ["cloud_raw.ply", "cloud_completed.ply"] {
+        let cloud = a4t_io::ply::read_ply(&dir.join(name)).unwrap();
+        assert!(!cloud.is_empty() && cloud.colors.is_some(), "{name}");
+    }
+    let panel = a4t_io::png::read_rgb(&dir.join("panel.png")).unwrap();
+    assert!(
+        panel.width() > completed.width(),
+        "the panel holds several tiles"
+    );
+    for o in objects {
+        if !o["steps"].as_array().unwrap().is_empty() {
+            let id = o["instance_id"].as_u64().unwrap();
+            assert!(dir.join(format!("steps/object{id}.png")).is_file());
+        }
+    }
+}
+
+#[test]
+fn test_run_on_a_dataset_folder_with_oracle_perception() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "3");
+    let out = tmp.path().join("out");
+    let o = a4t(&[
+        "run",
+        "--dir",
+        &data,
+        "--perception",
+        "oracle",
+        "--limit",
+        "2",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ds = Dataset::open(Path::new(&data)).unwrap();
+    for id in ds.all_ids().into_iter().take(2) {
+        check_frame_outputs(&out.join(id.dir_name()));
+    }
+    assert!(!out.join("000002").exists(), "--limit 2");
+}
+
+/// The first scene of `data` as user files: its RGB and raw depth PNGs and a4t intrinsics.
+fn user_frame(data: &str, dir: &Path) -> (String, String, String) {
+    let ds = Dataset::open(Path::new(data)).unwrap();
+    let id = ds.all_ids()[0];
+    let scene = ds.scene_dir(id);
+    let k = dir.join("camera.json");
+    a4t_io::intrinsics::save_intrinsics(&k, &ds.load(id).unwrap().intrinsics).unwrap();
+    let s = |p: PathBuf| p.display().to_string();
+    (
+        s(scene.join("rgb.png")),
+        s(scene.join("depth_raw.png")),
+        s(k),
+    )
+}
+
+#[test]
+fn test_run_rejects_bad_input_before_loading_anything_else() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "1");
+    let (rgb, depth, k) = user_frame(&data, tmp.path());
+    let out = tmp.path().join("out").display().to_string();
+    // A depth scale that makes the readings kilometres.
+    let o = a4t(&[
+        "run",
+        "--rgb",
+        &rgb,
+        "--depth",
+        &depth,
+        "--intrinsics",
+        &k,
+        "--depth-scale",
+        "1",
+        "--out",
+        &out,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("depth_raw.png") && e.contains("implausible depth"),
+        "{e}"
+    );
+    // A label map given as the colour frame.
+    let scene = Path::new(&rgb).parent().unwrap();
+    let labels = scene.join("instances.png").display().to_string();
+    let o = a4t(&[
+        "run",
+        "--rgb",
+        &labels,
+        "--depth",
+        &depth,
+        "--intrinsics",
+        &k,
+        "--out",
+        &out,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    let e = stderr(&o);
+    assert!(
+        e.contains("instances.png") && e.contains("8-bit RGB"),
+        "{e}"
+    );
+    // Oracle perception has no ground truth for a user's frame.
+    let o = a4t(&[
+        "run",
+        "--rgb",
+        &rgb,
+        "--depth",
+        &depth,
+        "--intrinsics",
+        &k,
+        "--perception",
+        "oracle",
+        "--out",
+        &out,
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("needs ground truth"));
+    assert!(!Path::new(&out).exists(), "nothing written on bad input");
+}
+
+#[cfg(feature = "nets")]
+#[test]
+fn test_run_on_one_user_frame_with_the_networks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "1");
+    let (rgb, depth, k) = user_frame(&data, tmp.path());
+    let out = tmp.path().join("out");
+    let o = a4t(&[
+        "run",
+        "--rgb",
+        &rgb,
+        "--depth",
+        &depth,
+        "--intrinsics",
+        &k,
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    check_frame_outputs(&out);
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("result.json")).unwrap()).unwrap();
+    assert_eq!(json["perception"]["objects"], "networks");
+}
+
+#[cfg(feature = "nets")]
+#[test]
+fn test_run_on_the_real_cleargrasp_folder() {
+    let tmp = tempfile::tempdir().unwrap();
+    let real = repo_file("../shared/data/cleargrasp-real-d435");
+    let out = tmp.path().join("out");
+    let o = a4t(&["run", "--dir", &real, "--out", &out.display().to_string()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for id in ["000000080", "000000123"] {
+        check_frame_outputs(&out.join(id));
+    }
+}
+
+#[cfg(feature = "nets")]
+#[test]
+fn test_eval_depth_prints_the_oracle_and_the_predicted_tables() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "10");
+    let out = tmp.path().join("tables").display().to_string();
+    let o = a4t(&[
+        "eval",
+        "depth",
+        "--data",
+        &data,
+        "--inputs",
+        "predicted",
+        "--predict",
+        "normals",
+        "--out",
+        &out,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(text.contains("oracle inputs"), "{text}");
+    assert!(
+        text.contains("predicted normals, the rest oracle inputs"),
+        "{text}"
+    );
+    for f in [
+        "table_ii.json",
+        "table_ii_predicted.json",
+        "table_ii_predicted.md",
+    ] {
+        assert!(Path::new(&out).join(f).is_file(), "{f}");
+    }
+}
+
+#[cfg(not(feature = "nets"))]
+#[test]
+fn test_network_perception_explains_a_build_without_networks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "1");
+    let out = tmp.path().join("out").display().to_string();
+    for args in [
+        vec!["run", "--dir", data.as_str(), "--out", out.as_str()],
+        vec!["demo", "--out", out.as_str()],
+        vec![
+            "eval",
+            "depth",
+            "--data",
+            data.as_str(),
+            "--inputs",
+            "predicted",
+        ],
+    ] {
+        let o = a4t(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr(&o).contains("no networks"), "{}", stderr(&o));
+    }
+}

@@ -1,0 +1,133 @@
+//! The frame panel a person reads at a glance: captioned tiles — RGB with the detections,
+//! the affordance map (and the true one when the frame has it), raw depth, completed
+//! depth, and, with ground truth, the true depth and the error of the completed depth —
+//! with a depth colour bar in metres (one range for every depth tile) and an error bar in
+//! centimetres.
+
+use crate::perception::{GroundTruth, Perception};
+use a4t_core::{DepthMap, ImageSize, LabelMap, RgbImage, RgbdFrame};
+use a4t_viz::{
+    DepthColours, ErrorColours, Panel, affordance_colour, draw_rect_outline, draw_text,
+    instance_colour, overlay_labels, text_height, text_width,
+};
+
+/// Tiles are shown at most this wide (frames are shrunk by an integer factor to fit).
+const MAX_TILE_WIDTH: usize = 480;
+/// The error tile's brightest colour, metres.
+const MAX_ERROR_M: f64 = 0.05;
+
+/// The frame shrunk by an integer factor to at most [`MAX_TILE_WIDTH`] (nearest pixel).
+fn tile_size(size: ImageSize) -> ImageSize {
+    let f = size.width.div_ceil(MAX_TILE_WIDTH).max(1);
+    ImageSize::new((size.width / f).max(1), (size.height / f).max(1))
+}
+
+/// The affordance map over the RGB image.
+fn affordance_tile(rgb: &RgbImage, labels: &LabelMap, size: ImageSize) -> RgbImage {
+    let base = rgb.resize_nearest(size);
+    let labels = labels.resize_nearest(size);
+    overlay_labels(&base, &labels, affordance_colour, 0.7).unwrap_or(base)
+}
+
+/// The RGB image with each object's box, its instance id and its score.
+fn detection_tile(frame: &RgbdFrame, perception: &Perception, size: ImageSize) -> RgbImage {
+    let mut img = frame.rgb.resize_nearest(size);
+    let (sx, sy) = (
+        size.width as f32 / frame.rgb.width().max(1) as f32,
+        size.height as f32 / frame.rgb.height().max(1) as f32,
+    );
+    for d in &perception.objects.detections {
+        let c = instance_colour(d.instance_id);
+        let [x1, y1, x2, y2] = d.box_xyxy;
+        let (x, y) = ((x1 * sx).round() as i64, (y1 * sy).round() as i64);
+        let (w, h) = (
+            ((x2 - x1) * sx).round() as i64,
+            ((y2 - y1) * sy).round() as i64,
+        );
+        draw_rect_outline(&mut img, x, y, w.max(1), h.max(1), 2, c);
+        let label = format!("{} {:.2}", d.instance_id, d.score);
+        let (tw, th) = (text_width(&label, 1) as i64 + 2, text_height(1) as i64 + 2);
+        let ty = if y >= th { y - th } else { y };
+        a4t_viz::fill_rect(&mut img, x, ty, tw, th, c);
+        draw_text(&mut img, x + 1, ty + 1, &label, 1, [255, 255, 255]);
+    }
+    img
+}
+
+/// Renders the panel of one frame; `depth` is the completed depth, `depth_caption` names
+/// how it was made.
+pub fn render_frame_panel(
+    frame: &RgbdFrame,
+    perception: &Perception,
+    depth: &DepthMap,
+    truth: Option<&GroundTruth>,
+) -> RgbImage {
+    render_frame_panel_captioned(frame, perception, depth, truth, "completed depth")
+}
+
+/// [`render_frame_panel`] with the completed-depth tile's caption given.
+pub fn render_frame_panel_captioned(
+    frame: &RgbdFrame,
+    perception: &Perception,
+    depth: &DepthMap,
+    truth: Option<&GroundTruth>,
+    depth_caption: &str,
+) -> RgbImage {
+    let size = tile_size(frame.rgb.size());
+    let gt = truth
+        .and_then(|t| t.depth.as_ref())
+        .filter(|g| g.size() == depth.size());
+    let mut ranged: Vec<&DepthMap> = vec![depth];
+    ranged.extend(gt);
+    let colours = DepthColours::from_percentiles(&ranged, 2, 98);
+    let small = |d: &DepthMap| colours.render(&d.resize_nearest(size));
+    let sources = &perception.sources;
+    let n = perception.objects.detections.len();
+    let has_aff = truth
+        .and_then(|t| t.affordance.as_ref())
+        .is_some_and(|a| a.size() == frame.rgb.size());
+    // Two rows: RGB, affordances (true ones), raw, completed (true depth, error).
+    let tiles = 4 + usize::from(has_aff) + 2 * usize::from(gt.is_some());
+    let mut panel = Panel::new(tiles.div_ceil(2))
+        .title(&format!(
+            "{} object(s); normals: {}, boundaries: {}, objects: {}",
+            n, sources.normals, sources.boundaries, sources.objects
+        ))
+        .tile(
+            &format!("RGB + detections ({})", sources.objects),
+            detection_tile(frame, perception, size),
+        )
+        .tile(
+            &format!("affordances ({})", sources.objects),
+            affordance_tile(&frame.rgb, &perception.objects.affordance, size),
+        );
+    if let Some(aff) = truth
+        .and_then(|t| t.affordance.as_ref())
+        .filter(|a| a.size() == frame.rgb.size())
+    {
+        panel = panel.tile(
+            "affordances (ground truth)",
+            affordance_tile(&frame.rgb, aff, size),
+        );
+    }
+    panel = panel
+        .tile("raw depth", small(&frame.depth))
+        .tile(depth_caption, small(depth));
+    if let Some(g) = gt {
+        let errors = ErrorColours::new(MAX_ERROR_M);
+        let err = errors
+            .render(&depth.resize_nearest(size), &g.resize_nearest(size))
+            .unwrap_or_else(|_| RgbImage::filled(size, 0));
+        panel = panel
+            .tile("ground-truth depth", small(g))
+            .tile("|completed - true|", err)
+            .colour_bar(errors.colour_bar("|error|"));
+    }
+    panel
+        .colour_bar(colours.colour_bar("depth"))
+        .note(
+            "affordances: blue contain, green wrap-grasp, red support; depth black = missing; \
+             box label: instance id and score",
+        )
+        .render()
+}

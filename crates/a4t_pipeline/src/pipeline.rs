@@ -1,0 +1,164 @@
+//! The pipeline: frame → perception → evidence (prepared once) → reconstruction → result.
+
+use crate::PipelineError;
+use crate::perception::{GroundTruth, Perceive, Perception};
+use crate::result::{FrameResult, StageTimings};
+use a4t_core::RgbdFrame;
+use a4t_depth::multistep::MultistepParams;
+use a4t_depth::{DepthError, Method, PreparedEvidence, Reconstruction, SceneEvidence};
+use std::time::Instant;
+
+/// How the pipeline reconstructs depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PipelineConfig {
+    /// The reconstruction method (a4t's multi-step one by default).
+    pub method: Method,
+    /// Its knobs (the one-step methods use `multistep.completion`).
+    pub multistep: MultistepParams,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        Self {
+            method: Method::A4t,
+            multistep: MultistepParams::default(),
+        }
+    }
+}
+
+/// Perception plus reconstruction, set up once and run per frame ([`Pipeline::run`]).
+#[derive(Debug)]
+pub struct Pipeline<P> {
+    perception: P,
+    config: PipelineConfig,
+}
+
+impl<P: Perceive> Pipeline<P> {
+    /// A pipeline with this perception (e.g. the loaded networks) and configuration.
+    pub fn new(perception: P, config: PipelineConfig) -> Self {
+        Self { perception, config }
+    }
+
+    /// The perception.
+    pub fn perception(&self) -> &P {
+        &self.perception
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PipelineConfig {
+        &self.config
+    }
+
+    /// Runs the whole pipeline on one frame.
+    pub fn run(&self, frame: &RgbdFrame) -> Result<FrameResult, PipelineError> {
+        self.run_with_truth(frame, None)
+    }
+
+    /// [`Pipeline::run`] for a frame with ground truth (needed by oracle perception; the
+    /// networks ignore it).
+    pub fn run_with_truth(
+        &self,
+        frame: &RgbdFrame,
+        truth: Option<&GroundTruth>,
+    ) -> Result<FrameResult, PipelineError> {
+        let start = Instant::now();
+        let perception = self.perception.perceive(frame, truth)?;
+        let mut out = reconstruct_methods(
+            frame,
+            &perception,
+            &[self.config.method],
+            &self.config.multistep,
+        )?;
+        let timed = out
+            .reconstructions
+            .pop()
+            .expect("one method asked, one returned");
+        let timings = StageTimings {
+            perception: perception.timings,
+            evidence_s: out.evidence_s,
+            reconstruction_s: timed.seconds,
+            total_s: start.elapsed().as_secs_f64(),
+        };
+        Ok(FrameResult::assemble(
+            timed.reconstruction,
+            perception,
+            out.prepared,
+            timings,
+        ))
+    }
+}
+
+/// The reconstruction's view of a frame and its perception.
+pub fn scene_evidence<'a>(frame: &'a RgbdFrame, perception: &'a Perception) -> SceneEvidence<'a> {
+    SceneEvidence {
+        intrinsics: &frame.intrinsics,
+        raw_depth: &frame.depth,
+        instances: &perception.objects.instances,
+        affordance: &perception.objects.affordance,
+        boundary: &perception.boundaries.labels,
+        normals: &perception.normals,
+        boundary_weight: Some(&perception.boundaries.weight),
+    }
+}
+
+/// One method's reconstruction and the seconds it took.
+#[derive(Debug, Clone)]
+pub struct TimedReconstruction {
+    /// What the method made of the frame.
+    pub reconstruction: Reconstruction,
+    /// Wall time of the method alone.
+    pub seconds: f64,
+}
+
+/// Several methods on one frame from one perception.
+#[derive(Debug, Clone)]
+pub struct MethodsOutput {
+    /// The frame's evidence, prepared once for all methods.
+    pub prepared: PreparedEvidence,
+    /// Seconds to prepare it.
+    pub evidence_s: f64,
+    /// One per method asked, in order.
+    pub reconstructions: Vec<TimedReconstruction>,
+}
+
+/// Prepares the frame's evidence once and runs each method on it. A frame in which no
+/// depth at all anchors a solve (every reading missing) is not an error: the method's
+/// depth is then the opaque raw depth (0 where missing) and every object gets the reason.
+pub fn reconstruct_methods(
+    frame: &RgbdFrame,
+    perception: &Perception,
+    methods: &[Method],
+    params: &MultistepParams,
+) -> Result<MethodsOutput, PipelineError> {
+    let scene = scene_evidence(frame, perception);
+    let t = Instant::now();
+    let prepared = scene.prepare()?;
+    let evidence_s = t.elapsed().as_secs_f64();
+    let mut reconstructions = Vec::with_capacity(methods.len());
+    for &method in methods {
+        let t = Instant::now();
+        let reconstruction = match method.reconstruct(&scene, &prepared, params) {
+            Ok(r) => r,
+            Err(e @ DepthError::NoObservations { .. }) => Reconstruction {
+                method,
+                depth: prepared.opaque_depth.clone(),
+                traces: Vec::new(),
+                fallbacks: scene
+                    .instance_ids()
+                    .into_iter()
+                    .map(|id| (id, format!("not reconstructed: {e}")))
+                    .collect(),
+            },
+            Err(e) => return Err(e.into()),
+        };
+        reconstructions.push(TimedReconstruction {
+            reconstruction,
+            seconds: t.elapsed().as_secs_f64(),
+        });
+    }
+    Ok(MethodsOutput {
+        prepared,
+        evidence_s,
+        reconstructions,
+    })
+}

@@ -1,0 +1,112 @@
+//! The pipeline on the shipped networks' predictions (no ground truth read): on generated
+//! scenes and on the two real ClearGrasp D435 frames of `../shared/data`, every output is
+//! finite, the completed depth stays in the range the frame can hold, and the result is
+//! consistent with the maps it reports.
+#![cfg(feature = "nets")]
+
+use a4t_core::{DepthMap, ImageSize};
+use a4t_io::cleargrasp::ClearGraspDataset;
+use a4t_pipeline::{
+    FrameResult, Method, NetworkPerception, NetworkWeights, Pipeline, PipelineConfig, frames,
+};
+use a4t_synth::{SynthConfig, generate_scene};
+use std::path::Path;
+
+/// The shipped networks (loaded per test: libtorch tensors are not `Sync`).
+fn networks() -> Pipeline<NetworkPerception> {
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).expect("shipped weights");
+    Pipeline::new(nets, PipelineConfig::default())
+}
+
+/// Every depth finite and either 0 or within `lo..hi` metres; the maps consistent.
+fn check(result: &FrameResult, lo: f32, hi: f32, what: &str) {
+    let bad = result
+        .depth
+        .as_slice()
+        .iter()
+        .filter(|&&d| !(d.is_finite() && (d == 0.0 || (lo..=hi).contains(&d))))
+        .count();
+    assert_eq!(
+        bad, 0,
+        "{what}: {bad} depth values outside 0 ∪ [{lo}, {hi}] m"
+    );
+    let inst = &result.perception.objects.instances;
+    assert_eq!(
+        result.objects.len(),
+        result.perception.objects.detections.len()
+    );
+    for o in &result.objects {
+        let id = o.detection.instance_id;
+        let px = inst.as_slice().iter().filter(|&&k| k == id).count();
+        assert_eq!(px, o.detection.pixels, "{what}: object {id}'s pixel count");
+        assert!((0.0..=1.0).contains(&o.detection.score));
+    }
+    assert!(
+        result
+            .perception
+            .normals
+            .as_slice()
+            .iter()
+            .all(|v| v.is_finite())
+    );
+    assert!(
+        result
+            .perception
+            .boundaries
+            .weight
+            .as_slice()
+            .iter()
+            .all(|b| (0.001..=0.999).contains(b))
+    );
+}
+
+fn valid_range(d: &DepthMap) -> (f32, f32) {
+    let v: Vec<f32> = d.as_slice().iter().copied().filter(|v| *v > 0.0).collect();
+    let lo = v.iter().copied().fold(f32::INFINITY, f32::min);
+    let hi = v.iter().copied().fold(0.0, f32::max);
+    (lo, hi)
+}
+
+#[test]
+fn test_networks_pipeline_on_generated_scenes() {
+    let mut cfg = SynthConfig::default();
+    cfg.output.write_preview = false;
+    for index in 0..2 {
+        let s = generate_scene(&cfg, 31, index).sample;
+        let (frame, _) = frames::scene_frame(&s).unwrap();
+        let r = networks().run(&frame).unwrap();
+        assert_eq!(r.method, Method::A4t);
+        assert_eq!(r.depth.size(), ImageSize::new(640, 360));
+        // Through glass the completed depth lies between the camera and the table behind.
+        let (lo, hi) = valid_range(&s.gt_depth);
+        check(&r, 0.5 * lo, 1.5 * hi, &format!("scene {index}"));
+        assert!(!r.objects.is_empty(), "scene {index}: no object detected");
+    }
+}
+
+#[test]
+fn test_networks_pipeline_on_the_real_d435_frames() {
+    let dir =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = ClearGraspDataset::open(&dir).unwrap();
+    assert_eq!(ds.ids().len(), 2);
+    let nets = networks();
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let (frame, _) = frames::cleargrasp_frame(&s, ImageSize::new(640, 360))
+            .unwrap()
+            .unwrap();
+        for method in Method::ALL {
+            let p = Pipeline::new(
+                nets.perception(),
+                PipelineConfig {
+                    method,
+                    ..PipelineConfig::default()
+                },
+            );
+            let r = p.run(&frame).unwrap();
+            // ClearGrasp's protocol clips the input at 1.5 m.
+            check(&r, 0.05, 3.0, &format!("frame {id}, {method}"));
+        }
+    }
+}
