@@ -327,3 +327,49 @@ fn test_bad_input_is_an_error_or_fallback() {
             .all(|d| d.is_finite() && *d >= 0.0)
     );
 }
+
+#[test]
+fn test_geometric_contacts_replace_missing_contact_labels() {
+    let mut s = box_scene(160, 120, 300.0);
+    // The labels lose every contact edge (as a predicted boundary map nearly does).
+    s.boundary = s.boundary.map(|b| [if b[0] == 2 { 1 } else { b[0] }]);
+    let ev = ObjectEvidence::from_scene(&s.evidence(), 1, 12).unwrap();
+    let labels_only = reconstruct_object(&ev, &MultistepParams::default()).unwrap();
+    assert_ne!(labels_only.kinds()[0], StepKind::ContactSolve);
+    let params = MultistepParams {
+        geometric_contact_tol_m: Some(0.01),
+        ..MultistepParams::default()
+    };
+    let geometric = reconstruct_object(&ev, &params).unwrap();
+    let kinds = geometric.kinds();
+    assert_eq!(kinds[0], StepKind::ContactSolve, "{kinds:?}");
+    assert!(kinds.contains(&StepKind::RimPlane), "{kinds:?}");
+    let mut full = s.raw.clone();
+    geometric.paste_into(&mut full);
+    let rmse = s.rmse(&full, 0);
+    assert!(rmse < 0.01, "object RMSE {rmse} m with geometric contacts");
+}
+
+#[test]
+fn test_plausibility_flags_depth_below_the_table_and_above_any_cup() {
+    use a4t_depth::multistep::plausibility::{PlausibilityParams, assess};
+    let s = box_scene(160, 120, 300.0);
+    let ev = ObjectEvidence::from_scene(&s.evidence(), 1, 12).unwrap();
+    let p = PlausibilityParams::default();
+    let truth = ev.window.crop(&s.gt);
+    let ok = assess(&ev, &truth, &p);
+    assert!(ok.below_table + ok.too_high < 0.01, "{ok:?}");
+    // 20 cm deeper: behind the table (or behind the raw reading).
+    let deep = truth.map(|d| [d[0] + 0.2]);
+    let bad = assess(&ev, &deep, &p);
+    assert!(bad.below_table + bad.behind_raw > 0.9, "{bad:?}");
+    // Next to the camera, which is 0.4 m from the table plane: higher than any cup (0.35 m).
+    let near = truth.map(|d| [d[0] * 0.05]);
+    let high = assess(&ev, &near, &p);
+    assert!(high.too_high > 0.9, "{high:?}");
+    // Missing depth is counted, not held against the result.
+    let none = truth.map(|_| [0.0]);
+    let missing = assess(&ev, &none, &p);
+    assert_eq!(missing.missing, 1.0);
+    assert_eq!(missing.violations(), 0.0);
+}

@@ -103,7 +103,7 @@ fn test_result_lists_every_instance_with_its_trace_and_boxes() {
 }
 
 #[test]
-fn test_no_transparent_object_gives_the_raw_depth() {
+fn test_no_transparent_object_keeps_the_raw_depth_and_fills_its_holes() {
     let s = scene(23, 0);
     let (frame, mut truth) = frames::scene_frame(&s).unwrap();
     let empty = LabelMap::filled(s.instances.size(), 0);
@@ -113,7 +113,19 @@ fn test_no_transparent_object_gives_the_raw_depth() {
         .run_with_truth(&frame, Some(&truth))
         .unwrap();
     assert!(r.objects.is_empty());
-    assert_eq!(bits(&r.depth), bits(&frame.depth.sanitized()));
+    let raw = frame.depth.sanitized();
+    for (&d, &r0) in r.depth.as_slice().iter().zip(raw.as_slice()) {
+        if r0 > 0.0 {
+            assert_eq!(d.to_bits(), r0.to_bits(), "a reading is kept as it is");
+        }
+    }
+    // Sensor holes are filled from their surroundings (MultistepParams::fill_frame_holes).
+    let holes = raw.as_slice().iter().filter(|&&d| d == 0.0).count();
+    let left = r.depth.as_slice().iter().filter(|&&d| d == 0.0).count();
+    assert!(
+        holes > 0 && left * 100 < holes,
+        "{left} of {holes} holes left"
+    );
 }
 
 #[test]
@@ -329,5 +341,55 @@ mod load_frame {
         )
         .unwrap();
         assert!(load_frame(&rgb, &zero, PNG4000, &kp).is_ok());
+    }
+}
+
+/// Today's oracle Table II must not move: the test split of `a4t synth --scenes 30 --seed 9
+/// --width 320 --height 180`, evaluated with the pipeline, gives the RMSE (all, contain)
+/// that `a4t eval depth` printed for it before the pipeline existed (commit 7e0daab, in
+/// full precision from its `table_ii.json`).
+#[test]
+fn test_oracle_table_ii_is_unchanged() {
+    const BEFORE: [(Method, f64, f64); 4] = [
+        (Method::RawDepth, 0.3238861054160724, 0.27365397484655474),
+        (
+            Method::DeepCompletion,
+            0.07427327386050724,
+            0.07129449640923798,
+        ),
+        (Method::ClearGrasp, 0.08632863086655114, 0.18714078445281804),
+        (Method::A4t, 0.0148864851511709, 0.012423931329863164),
+    ];
+    // Written and read back: the raw depth goes through its 16-bit PNG, as in the CLI.
+    let dir = tempfile::tempdir().unwrap();
+    let mut cfg = SynthConfig::default();
+    cfg.image.width = 320;
+    cfg.image.height = 180;
+    a4t_synth::generate_dataset(dir.path(), &cfg, 9, 30, &|| {}).unwrap();
+    let ds = a4t_io::dataset::Dataset::open(dir.path()).unwrap();
+    let test_ids = ds.ids(a4t_io::dataset::Split::Test);
+    assert_eq!(test_ids.len(), 3);
+    let methods: Vec<Method> = BEFORE.iter().map(|b| b.0).collect();
+    let load = |i: usize| frames::scene_frame(&ds.load(test_ids[i])?);
+    let eval = a4t_pipeline::eval::evaluate_depth(
+        test_ids.len(),
+        load,
+        &OraclePerception,
+        &methods,
+        &MultistepParams::default(),
+        |_| Ok(()),
+    )
+    .unwrap();
+    for (i, (m, all, contain)) in BEFORE.iter().enumerate() {
+        let acc = &eval.accumulators[i];
+        let got_all = acc.mean(a4t_eval::depth::DepthRegion::All).unwrap().rmse_m;
+        let got_contain = acc
+            .mean(a4t_eval::depth::DepthRegion::Contain)
+            .unwrap()
+            .rmse_m;
+        assert!(
+            (got_all - all).abs() < 1e-12 && (got_contain - contain).abs() < 1e-12,
+            "{m}: all {got_all} (was {all}), contain {got_contain} (was {contain})"
+        );
     }
 }

@@ -140,6 +140,17 @@ pub struct Args {
     /// Ablation: no rim plane (the contain region gets no plane depths).
     #[arg(long)]
     no_rim_plane: bool,
+    /// Experiment: contact edges from the table plane too, for objects whose labels give
+    /// none (`MultistepParams::geometric_contact_tol_m`, 1 cm).
+    #[arg(long)]
+    geometric_contacts: bool,
+    /// Experiment: replace implausible multi-step results by the object's one-step solve
+    /// (`MultistepParams::plausibility`).
+    #[arg(long)]
+    plausibility: bool,
+    /// Ablation: leave the frame's remaining holes at 0.
+    #[arg(long)]
+    no_hole_fill: bool,
 }
 
 /// Runs `a4t eval depth`.
@@ -155,6 +166,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     params.regions.merge_continuous = !args.literal_order;
     params.cut_occlusion_links = !args.keep_occlusion_links;
     params.use_rim_plane = !args.no_rim_plane;
+    if args.geometric_contacts {
+        params.geometric_contact_tol_m = Some(0.01);
+    }
+    if args.plausibility {
+        params.plausibility = Some(Default::default());
+    }
+    params.fill_frame_holes = !args.no_hole_fill;
     if let Some(dir) = &args.data {
         eval_synthetic(dir, &args, &params, &OraclePerception, "oracle", "table_ii")?;
         if let Some(nets) = networks.as_deref() {

@@ -63,6 +63,7 @@
 //! contain NaN (unsolvable pixels stay 0, "no depth").
 
 pub mod panel;
+pub mod plausibility;
 pub mod regions;
 
 use crate::DepthError;
@@ -73,6 +74,7 @@ use a4t_core::labels::{Affordance, Boundary};
 use a4t_core::pose::dot;
 use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
+use plausibility::{PlausibilityParams, assess};
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
 /// A rectangle of the full frame (the object's crop).
@@ -280,6 +282,30 @@ pub struct MultistepParams {
     pub max_rim_tilt_rad: f64,
     /// A plane depth is used only within this factor of the rim points' median depth.
     pub max_plane_depth_ratio: f64,
+    /// After every object is pasted, solve every pixel of the frame still without depth
+    /// (sensor holes, object pixels a step left unsolved, glass the masks missed) with
+    /// everything else pinned, as the one-step methods fill them: a completed depth map has
+    /// no holes where the surroundings determine it.
+    pub fill_frame_holes: bool,
+    /// Contact edges from geometry when the labels give the object none: an object pixel
+    /// in the lowest [`GEOMETRIC_CONTACT_BAND`] of the object's box whose neighbour below
+    /// is an opaque pixel on the table plane within this distance (metres) is where the
+    /// object stands on the table (`None`: labels only). A predicted boundary map finds
+    /// few contact edges (IoU ≈ 0.2) and calls most of the silhouette occlusion, which
+    /// leaves the object unanchored. Off by default: on the 20 test scenes of
+    /// `a4t eval depth --data /tmp/ds200` (README) 0.01 m takes the predicted-input RMSE
+    /// from 0.069 to 0.058–0.062 m but the oracle one from 0.012 to 0.10–0.13 m: objects
+    /// whose base is hidden by another object get a contact edge on whatever table shows
+    /// below them and the contact solve drifts.
+    pub geometric_contact_tol_m: Option<f64>,
+    /// Check each object's result for physical plausibility ([`plausibility`]) and take the
+    /// object's one-step solve instead where it is clearly more plausible (`None`: never).
+    /// Off by default: on the 20 test scenes of `a4t eval depth --data /tmp/ds200` (README)
+    /// it takes the predicted-input RMSE from 0.071 to 0.069 m but the oracle one from
+    /// 0.0102 to 0.0122 m — the simulated sensor does read nearer than the true surface
+    /// next to other objects (its stereo window mixes them in), so "behind the raw
+    /// reading" also flags correct results.
+    pub plausibility: Option<PlausibilityParams>,
 }
 
 impl Default for MultistepParams {
@@ -306,6 +332,9 @@ impl Default for MultistepParams {
             max_plane_depth_ratio: 1.5,
             max_rim_tilt_rad: 30f64.to_radians(),
             near_rim_slope_m: 1e-4,
+            fill_frame_holes: true,
+            geometric_contact_tol_m: None,
+            plausibility: None,
         }
     }
 }
@@ -426,7 +455,11 @@ pub fn reconstruct_object(
     if !object.iter().any(|&o| o) {
         return Err(bad("the instance mask is empty".into()));
     }
-    let graph = RegionGraph::build(&ev.mask, &ev.affordance, &ev.boundary, &params.regions)
+    let boundary = match (params.geometric_contact_tol_m, ev.table) {
+        (Some(tol), Some(table)) => with_geometric_contacts(ev, &table, tol),
+        _ => ev.boundary.clone(),
+    };
+    let graph = RegionGraph::build(&ev.mask, &ev.affordance, &boundary, &params.regions)
         .ok_or_else(|| bad("label maps of different sizes".into()))?;
     let mut plan = plan_steps(&graph, &params.regions);
     // Object pixels outside every region (unlabelled) are solved with the last step.
@@ -456,8 +489,7 @@ pub fn reconstruct_object(
             sources: Vec::new(),
         });
     }
-    let occl: Vec<bool> = ev
-        .boundary
+    let occl: Vec<bool> = boundary
         .as_slice()
         .iter()
         .map(|&b| b == Boundary::Occlusion as u8)
@@ -788,6 +820,62 @@ pub fn reconstruct_object(
     })
 }
 
+/// The fraction of an object's box height, from its bottom, where geometric contact edges
+/// may lie: the front arc of the base ellipse, seen from 20–60° above the table.
+pub const GEOMETRIC_CONTACT_BAND: f64 = 0.15;
+
+/// The crop's boundary labels with the geometric contact edges added (see
+/// [`MultistepParams::geometric_contact_tol_m`]): both pixels of each object-above-table
+/// pair are labelled contact (labels sit on both sides of a mask edge, as the generator's
+/// and ClearGrasp's are widened by a pixel).
+fn with_geometric_contacts(ev: &ObjectEvidence, table: &Plane, tol_m: f64) -> LabelMap {
+    let mut out = ev.boundary.clone();
+    let (w, h) = (ev.mask.width(), ev.mask.height());
+    let contact = Boundary::Contact as u8;
+    let labelled = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (y, x)))
+        .filter(|&(y, x)| ev.mask.get(y, x) != 0 && ev.boundary.get(y, x) == contact)
+        .count();
+    let rows: Vec<usize> = (0..h)
+        .filter(|&y| (0..w).any(|x| ev.mask.get(y, x) != 0))
+        .collect();
+    let (Some(&top), Some(&bottom)) = (rows.first(), rows.last()) else {
+        return out;
+    };
+    if labelled > 0 {
+        return out;
+    }
+    // The side silhouette of a tapered cup also has the table below it, but behind the
+    // wall: only the bottom band of the box can stand on the table.
+    let band_top = bottom - ((bottom - top) as f64 * GEOMETRIC_CONTACT_BAND).round() as usize;
+    let mut pairs = Vec::new();
+    for y in band_top..h.saturating_sub(1) {
+        for x in 0..w {
+            let d = ev.observed_depth.get(y + 1, x);
+            if ev.mask.get(y, x) == 0 || ev.transparent.get(y + 1, x) != 0 || d <= 0.0 {
+                continue;
+            }
+            let q = ev.intrinsics.unproject(x as f64, (y + 1) as f64, d as f64);
+            if table.signed_distance(q).abs() <= tol_m {
+                pairs.push((y, x));
+            }
+        }
+    }
+    // A few table pixels below the object (its base mostly hidden by another object)
+    // anchor nothing well: then the labels decide.
+    if pairs.len() < GEOMETRIC_CONTACT_MIN_PX {
+        return out;
+    }
+    for (y, x) in pairs {
+        out.set(y, x, contact);
+        out.set(y + 1, x, contact);
+    }
+    out
+}
+
+/// Fewest geometric contact pairs that make an object's contact edge.
+pub const GEOMETRIC_CONTACT_MIN_PX: usize = 10;
+
 /// How a step's solve is set up (see the attempts in [`reconstruct_object`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Attempt {
@@ -1021,7 +1109,7 @@ pub fn reconstruct_prepared(
     let mut traces = Vec::new();
     let mut fallbacks = Vec::new();
     for id in scene.instance_ids() {
-        let attempt = (|| {
+        let attempt = (|| -> Result<ReconstructionTrace, DepthError> {
             let window = CropWindow::around_label(scene.instances, id, 0).ok_or_else(|| {
                 DepthError::Object {
                     instance_id: id,
@@ -1031,15 +1119,20 @@ pub fn reconstruct_prepared(
             let side = window.size.width.max(window.size.height) as f64;
             let margin = ((params.margin_frac * side).ceil() as usize).max(params.margin_min_px);
             let ev = ObjectEvidence::from_prepared(scene, prepared, id, margin)?;
-            match reconstruct_object(&ev, params) {
+            let (ev, trace) = match reconstruct_object(&ev, params) {
                 Err(DepthError::NoObservations { .. }) => {
                     // Nothing reliable around the box: try the whole frame as the crop.
                     let full = CropWindow::full(scene.intrinsics.size());
                     let ev = ObjectEvidence::with_window(scene, prepared, id, full);
-                    reconstruct_object(&ev, params)
+                    let t = reconstruct_object(&ev, params)?;
+                    (ev, t)
                 }
-                other => other,
-            }
+                other => (ev, other?),
+            };
+            Ok(match &params.plausibility {
+                Some(p) => most_plausible(&ev, trace, params, p),
+                None => trace,
+            })
         })();
         match attempt {
             Ok(t) => {
@@ -1065,9 +1158,103 @@ pub fn reconstruct_prepared(
             }
         }
     }
+    let mut depth = out.sanitized();
+    if params.fill_frame_holes {
+        fill_holes(scene, prepared, params, &mut depth)?;
+    }
     Ok(SceneReconstruction {
-        depth: out.sanitized(),
+        depth,
         traces,
         fallbacks,
     })
+}
+
+/// `trace` when it is plausible ([`plausibility::assess`]); otherwise the object's one-step
+/// solve (every link kept, one global optimisation of the whole object from its
+/// surroundings) if that breaks the rules on clearly fewer pixels, with a note saying so.
+fn most_plausible(
+    ev: &ObjectEvidence,
+    trace: ReconstructionTrace,
+    params: &MultistepParams,
+    p: &PlausibilityParams,
+) -> ReconstructionTrace {
+    let multi = assess(ev, &trace.depth, p);
+    if multi.violations() <= p.max_violations {
+        return trace;
+    }
+    let Ok(mut one) = reconstruct_object_one_step(ev, params) else {
+        return trace;
+    };
+    let single = assess(ev, &one.depth, p);
+    if single.violations() + p.max_violations >= multi.violations() {
+        return trace;
+    }
+    if let Some(step) = one.steps.last_mut() {
+        step.note = Some(format!(
+            "multi-step result implausible on {:.0} % of the object's pixels (below the table \
+             {:.0} %, too high {:.0} %, behind the raw reading {:.0} %, missing {:.0} %): \
+             one-step solve taken ({:.0} %)",
+            100.0 * multi.violations(),
+            100.0 * multi.below_table,
+            100.0 * multi.too_high,
+            100.0 * multi.behind_raw,
+            100.0 * multi.missing,
+            100.0 * single.violations()
+        ));
+    }
+    one
+}
+
+/// The object as one region with no boundary labels: one global optimisation of all its
+/// pixels from the surrounding depth, no link cut (the one-step method, in the crop).
+fn reconstruct_object_one_step(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+) -> Result<ReconstructionTrace, DepthError> {
+    let flat = ObjectEvidence {
+        affordance: ev.mask.map(|m| {
+            [if m[0] != 0 {
+                Affordance::WrapGrasp as u8
+            } else {
+                0
+            }]
+        }),
+        boundary: ev.mask.map(|_| [0]),
+        ..ev.clone()
+    };
+    let one = MultistepParams {
+        cut_occlusion_links: false,
+        geometric_contact_tol_m: None,
+        plausibility: None,
+        ..params.clone()
+    };
+    reconstruct_object(&flat, &one)
+}
+
+/// Solves the pixels of `depth` that are 0 with every other pixel pinned (masked mode);
+/// holes no depth anchors stay 0.
+fn fill_holes(
+    scene: &SceneEvidence<'_>,
+    prepared: &PreparedEvidence,
+    params: &MultistepParams,
+    depth: &mut DepthMap,
+) -> Result<(), DepthError> {
+    let holes = depth.map(|d| [u8::from(d[0] <= 0.0)]);
+    if !holes.as_slice().iter().any(|&h| h != 0) || !depth.as_slice().iter().any(|&d| d > 0.0) {
+        return Ok(());
+    }
+    let input = CompletionInput {
+        intrinsics: scene.intrinsics,
+        observed_depth: depth,
+        normals: scene.normals,
+        boundary_weight: Some(&prepared.boundary_weight),
+        solve_mask: Some(&holes),
+    };
+    let completion = CompletionParams {
+        poorly_anchored: PoorlyAnchoredPolicy::SetZero,
+        ..params.completion
+    };
+    let (filled, _) = complete_depth(&input, &completion)?;
+    *depth = filled.sanitized();
+    Ok(())
 }
