@@ -5,6 +5,7 @@ use crate::perception::{GroundTruth, Perceive, Perception};
 use crate::result::{FrameResult, StageTimings};
 use a4t_core::RgbdFrame;
 use a4t_depth::multistep::MultistepParams;
+use a4t_depth::multistep::plausibility::PlausibilityParams;
 use a4t_depth::{DepthError, Method, PreparedEvidence, Reconstruction, SceneEvidence};
 use std::time::Instant;
 
@@ -121,7 +122,27 @@ pub struct MethodsOutput {
     pub reconstructions: Vec<TimedReconstruction>,
 }
 
-/// Prepares the frame's evidence once and runs each method on it. A frame in which no
+/// The multi-step knobs for this perception: `params` as they are for exact (ground-truth)
+/// boundary labels; for predicted ones, contact edges from the table plane where the labels
+/// give an object none, and the plausibility fallback to the object's one-step solve
+/// (`MultistepParams::geometric_contact_tol_m`, `plausibility`), unless `params` already
+/// sets them. With exact labels both only cost: a missing contact edge there means a
+/// hidden base, on which a geometric contact drifts (README, "The pipeline").
+pub fn reconstruction_params(perception: &Perception, params: &MultistepParams) -> MultistepParams {
+    let mut p = params.clone();
+    if !perception.boundaries.exact {
+        p.geometric_contact_tol_m = p.geometric_contact_tol_m.or(Some(PREDICTED_CONTACT_TOL_M));
+        p.plausibility = p.plausibility.or(Some(PlausibilityParams::default()));
+    }
+    p
+}
+
+/// How near the table plane (metres) the pixel below an object must lie for a geometric
+/// contact edge, with predicted boundaries: a few sigma of the sensor's noise at 1 m.
+pub const PREDICTED_CONTACT_TOL_M: f64 = 0.01;
+
+/// Prepares the frame's evidence once and runs each method on it (the multi-step knobs
+/// adapted to the perception by [`reconstruction_params`]). A frame in which no
 /// depth at all anchors a solve (every reading missing) is not an error: the method's
 /// depth is then the opaque raw depth (0 where missing) and every object gets the reason.
 pub fn reconstruct_methods(
@@ -131,6 +152,7 @@ pub fn reconstruct_methods(
     params: &MultistepParams,
 ) -> Result<MethodsOutput, PipelineError> {
     let scene = scene_evidence(frame, perception);
+    let params = &reconstruction_params(perception, params);
     let t = Instant::now();
     let prepared = scene.prepare()?;
     let evidence_s = t.elapsed().as_secs_f64();

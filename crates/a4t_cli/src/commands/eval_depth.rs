@@ -140,12 +140,14 @@ pub struct Args {
     /// Ablation: no rim plane (the contain region gets no plane depths).
     #[arg(long)]
     no_rim_plane: bool,
-    /// Experiment: contact edges from the table plane too, for objects whose labels give
-    /// none (`MultistepParams::geometric_contact_tol_m`, 1 cm).
+    /// Contact edges from the table plane too, for objects whose labels give none
+    /// (`MultistepParams::geometric_contact_tol_m`, 1 cm), also on exact labels (the
+    /// pipeline uses them with predicted boundaries anyway).
     #[arg(long)]
     geometric_contacts: bool,
-    /// Experiment: replace implausible multi-step results by the object's one-step solve
-    /// (`MultistepParams::plausibility`).
+    /// Replace implausible multi-step results by the object's one-step solve
+    /// (`MultistepParams::plausibility`), also on exact labels (the pipeline uses it with
+    /// predicted boundaries anyway).
     #[arg(long)]
     plausibility: bool,
     /// Ablation: leave the frame's remaining holes at 0.

@@ -296,7 +296,8 @@ pub struct MultistepParams {
     /// `a4t eval depth --data /tmp/ds200` (README) 0.01 m takes the predicted-input RMSE
     /// from 0.069 to 0.058–0.062 m but the oracle one from 0.012 to 0.10–0.13 m: objects
     /// whose base is hidden by another object get a contact edge on whatever table shows
-    /// below them and the contact solve drifts.
+    /// below them and the contact solve drifts. `a4t_pipeline` turns it on for predicted
+    /// boundary maps only.
     pub geometric_contact_tol_m: Option<f64>,
     /// Check each object's result for physical plausibility ([`plausibility`]) and take the
     /// object's one-step solve instead where it is clearly more plausible (`None`: never).
@@ -304,7 +305,8 @@ pub struct MultistepParams {
     /// it takes the predicted-input RMSE from 0.071 to 0.069 m but the oracle one from
     /// 0.0102 to 0.0122 m — the simulated sensor does read nearer than the true surface
     /// next to other objects (its stereo window mixes them in), so "behind the raw
-    /// reading" also flags correct results.
+    /// reading" also flags correct results. `a4t_pipeline` turns it on for predicted
+    /// boundary maps only.
     pub plausibility: Option<PlausibilityParams>,
 }
 

@@ -30,6 +30,10 @@ pub struct BoundaryEvidence {
     pub labels: LabelMap,
     /// B_p, the tangent term's weight in the depth2depth energy.
     pub weight: Image<f32, 1>,
+    /// Whether the labels are exact (ground truth): then a missing contact edge means the
+    /// object's base is hidden. Predicted labels miss most contact edges
+    /// ([`crate::pipeline::reconstruction_params`] adapts to that).
+    pub exact: bool,
 }
 
 /// Seconds each part of perception took.

@@ -91,6 +91,7 @@ impl Perceive for OraclePerception {
         Ok(BoundaryEvidence {
             weight: boundary_weight_from_labels(labels),
             labels: labels.clone(),
+            exact: true,
         })
     }
 
