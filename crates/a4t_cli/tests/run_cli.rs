@@ -268,3 +268,37 @@ fn test_network_perception_explains_a_build_without_networks() {
         assert!(stderr(&o).contains("no networks"), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn test_eval_manipulation_prints_table_iii_with_attempts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path(), "10");
+    let out = tmp.path().join("tables");
+    let o = a4t(&[
+        "eval",
+        "manipulation",
+        "--data",
+        &data,
+        "--split",
+        "train",
+        "--limit",
+        "3",
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("Table III layout"), "{text}");
+    for row in [
+        "Raw depth",
+        "ClearGrasp-style",
+        "a4t (multi-step)",
+        "(true depth)",
+    ] {
+        assert!(text.contains(row), "row {row} missing:\n{text}");
+    }
+    assert!(
+        std::fs::read_dir(&out).unwrap().count() >= 2,
+        "JSON and Markdown written"
+    );
+}

@@ -16,6 +16,10 @@ pub enum PipelineError {
     /// A metric could not be computed (sizes of prediction and ground truth differ).
     #[error(transparent)]
     Eval(#[from] a4t_eval::EvalError),
+    /// The manipulation proposals could not be computed for the frame (per-object
+    /// refusals are reasons in the result, not errors).
+    #[error(transparent)]
+    Manip(#[from] a4t_manip::ManipError),
     /// A network failed to load or run.
     #[cfg(feature = "nets")]
     #[error(transparent)]

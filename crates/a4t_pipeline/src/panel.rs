@@ -1,13 +1,16 @@
-//! The frame panel a person reads at a glance: captioned tiles — RGB with the detections,
-//! the affordance map (and the true one when the frame has it), raw depth, completed
-//! depth, and, with ground truth, the true depth and the error of the completed depth —
-//! with a depth colour bar in metres (one range for every depth tile) and an error bar in
-//! centimetres.
+//! The frame panel a person reads at a glance: captioned tiles — RGB with the detections
+//! (and a result's pick, pour and stack poses as axes), the affordance map (and the true
+//! one when the frame has it), raw depth, completed depth, and, with ground truth, the
+//! true depth and the error of the completed depth — with a depth colour bar in metres
+//! (one range for every depth tile) and an error bar in centimetres.
 
 use crate::perception::{GroundTruth, Perception};
-use a4t_core::{DepthMap, ImageSize, LabelMap, RgbImage, RgbdFrame};
+use crate::result::FrameResult;
+use a4t_core::pose::{add, scale};
+use a4t_core::{DepthMap, ImageSize, Intrinsics, LabelMap, RgbImage, RgbdFrame};
+use a4t_manip::FrameProposals;
 use a4t_viz::{
-    DepthColours, ErrorColours, Panel, affordance_colour, draw_rect_outline, draw_text,
+    DepthColours, ErrorColours, Panel, affordance_colour, draw_line, draw_rect_outline, draw_text,
     instance_colour, overlay_labels, text_height, text_width,
 };
 
@@ -15,6 +18,10 @@ use a4t_viz::{
 const MAX_TILE_WIDTH: usize = 480;
 /// The error tile's brightest colour, metres.
 const MAX_ERROR_M: f64 = 0.05;
+/// Length of a drawn pose axis, metres.
+const AXIS_LENGTH_M: f64 = 0.05;
+/// Axis colours x, y, z: red, green, blue (as the paper's figure).
+const AXIS_COLOURS: [[u8; 3]; 3] = [[230, 30, 30], [30, 200, 30], [40, 80, 255]];
 
 /// The frame shrunk by an integer factor to at most [`MAX_TILE_WIDTH`] (nearest pixel).
 fn tile_size(size: ImageSize) -> ImageSize {
@@ -54,6 +61,46 @@ fn detection_tile(frame: &RgbdFrame, perception: &Perception, size: ImageSize) -
     img
 }
 
+/// Draws each proposed pose as its three axes, [`AXIS_LENGTH_M`] long, projected with
+/// the frame's intrinsics and scaled to the tile.
+fn draw_poses(img: &mut RgbImage, k: &Intrinsics, proposals: &FrameProposals) {
+    let (sx, sy) = (
+        img.width() as f64 / k.width.max(1) as f64,
+        img.height() as f64 / k.height.max(1) as f64,
+    );
+    let pixel = |p: [f64; 3]| -> Option<(i64, i64)> {
+        let (u, v) = k.project(p)?;
+        let (x, y) = ((u * sx).round(), (v * sy).round());
+        (x.abs() < 1e6 && y.abs() < 1e6).then_some((x as i64, y as i64))
+    };
+    for (_, _, pose) in proposals.poses() {
+        let t = pose.translation_m;
+        let Some(origin) = pixel(t) else { continue };
+        for (axis, colour) in AXIS_COLOURS.iter().enumerate() {
+            if let Some(end) = pixel(add(t, scale(pose.axis(axis), AXIS_LENGTH_M))) {
+                draw_line(img, origin, end, 2, *colour);
+            }
+        }
+    }
+}
+
+/// The panel of a pipeline result: [`render_frame_panel`] with the result's pick, pour
+/// and stack poses drawn as axes over the RGB.
+pub fn render_result_panel(
+    frame: &RgbdFrame,
+    result: &FrameResult,
+    truth: Option<&GroundTruth>,
+) -> RgbImage {
+    render(
+        frame,
+        &result.perception,
+        &result.depth,
+        truth,
+        "completed depth",
+        Some(&result.proposals),
+    )
+}
+
 /// Renders the panel of one frame; `depth` is the completed depth, `depth_caption` names
 /// how it was made.
 pub fn render_frame_panel(
@@ -73,7 +120,22 @@ pub fn render_frame_panel_captioned(
     truth: Option<&GroundTruth>,
     depth_caption: &str,
 ) -> RgbImage {
+    render(frame, perception, depth, truth, depth_caption, None)
+}
+
+fn render(
+    frame: &RgbdFrame,
+    perception: &Perception,
+    depth: &DepthMap,
+    truth: Option<&GroundTruth>,
+    depth_caption: &str,
+    proposals: Option<&FrameProposals>,
+) -> RgbImage {
     let size = tile_size(frame.rgb.size());
+    let mut detections = detection_tile(frame, perception, size);
+    if let Some(p) = proposals {
+        draw_poses(&mut detections, &frame.intrinsics, p);
+    }
     let gt = truth
         .and_then(|t| t.depth.as_ref())
         .filter(|g| g.size() == depth.size());
@@ -95,7 +157,7 @@ pub fn render_frame_panel_captioned(
         ))
         .tile(
             &format!("RGB + detections ({})", sources.objects),
-            detection_tile(frame, perception, size),
+            detections,
         )
         .tile(
             &format!("affordances ({})", sources.objects),
@@ -125,9 +187,14 @@ pub fn render_frame_panel_captioned(
     }
     panel
         .colour_bar(colours.colour_bar("depth"))
-        .note(
+        .note(&format!(
             "affordances: blue contain, green wrap-grasp, red support; depth black = missing; \
-             box label: instance id and score",
-        )
+             box label: instance id and score{}",
+            if proposals.is_some() {
+                "; pick, pour, stack poses: axes x red, y green, z blue (5 cm)"
+            } else {
+                ""
+            }
+        ))
         .render()
 }

@@ -1,4 +1,5 @@
-//! The pipeline: frame → perception → evidence (prepared once) → reconstruction → result.
+//! The pipeline: frame → perception → evidence (prepared once) → reconstruction →
+//! manipulation proposals → result.
 
 use crate::PipelineError;
 use crate::perception::{GroundTruth, Perceive, Perception};
@@ -7,6 +8,7 @@ use a4t_core::RgbdFrame;
 use a4t_depth::multistep::MultistepParams;
 use a4t_depth::multistep::plausibility::PlausibilityParams;
 use a4t_depth::{DepthError, Method, PreparedEvidence, Reconstruction, SceneEvidence};
+use a4t_manip::ProposalConfig;
 use std::time::Instant;
 
 /// How the pipeline reconstructs depth.
@@ -16,6 +18,8 @@ pub struct PipelineConfig {
     pub method: Method,
     /// Its knobs (the one-step methods use `multistep.completion`).
     pub multistep: MultistepParams,
+    /// The gripper and the knobs of the pick, pour and stack proposals.
+    pub manipulation: ProposalConfig,
 }
 
 impl Default for PipelineConfig {
@@ -23,6 +27,7 @@ impl Default for PipelineConfig {
         Self {
             method: Method::A4t,
             multistep: MultistepParams::default(),
+            manipulation: ProposalConfig::default(),
         }
     }
 }
@@ -78,14 +83,13 @@ impl<P: Perceive> Pipeline<P> {
             perception: perception.timings,
             evidence_s: out.evidence_s,
             reconstruction_s: timed.seconds,
-            total_s: start.elapsed().as_secs_f64(),
+            total_s: 0.0,
         };
-        Ok(FrameResult::assemble(
-            timed.reconstruction,
-            perception,
-            out.prepared,
-            timings,
-        ))
+        let mut result =
+            FrameResult::assemble(timed.reconstruction, perception, out.prepared, timings);
+        result.propose(&frame.intrinsics, &self.config.manipulation)?;
+        result.timings.total_s = start.elapsed().as_secs_f64();
+        Ok(result)
     }
 }
 

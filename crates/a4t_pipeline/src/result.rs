@@ -2,11 +2,12 @@
 
 use crate::perception::{ObjectDetection, Perception, PerceptionSources, PerceptionTimings};
 use a4t_core::labels::Affordance;
-use a4t_core::{DepthMap, LabelMap};
+use a4t_core::{DepthMap, Intrinsics, LabelMap};
 use a4t_depth::multistep::regions::StepKind;
 use a4t_depth::multistep::{CropWindow, ReconstructionTrace};
 use a4t_depth::{Method, PreparedEvidence, Reconstruction};
 use a4t_geom::Plane;
+use a4t_manip::{FrameProposals, ManipError, ProposalConfig, SceneInputs};
 
 /// Seconds per stage of one frame.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
@@ -39,8 +40,8 @@ pub struct ObjectResult {
 
 /// Everything the pipeline says about one frame.
 ///
-/// Manipulation proposals (pick, pour, stack) join this struct when the manipulation
-/// crate lands: they are computed from `depth`, `perception` and `table` alone.
+/// The manipulation proposals (pick, pour, stack) are computed from `depth`, `perception`
+/// and `table` alone ([`FrameResult::propose`]).
 #[derive(Debug, Clone)]
 pub struct FrameResult {
     /// The reconstruction method.
@@ -53,12 +54,15 @@ pub struct FrameResult {
     pub objects: Vec<ObjectResult>,
     /// The table plane fitted to the opaque depth, if any.
     pub table: Option<Plane>,
+    /// Pick, pour and stack poses, or why there are none (empty until
+    /// [`FrameResult::propose`]; `Pipeline::run` fills them).
+    pub proposals: FrameProposals,
     /// Seconds per stage.
     pub timings: StageTimings,
 }
 
 impl FrameResult {
-    /// Puts a reconstruction and its perception together.
+    /// Puts a reconstruction and its perception together (no proposals yet).
     pub fn assemble(
         reconstruction: Reconstruction,
         perception: Perception,
@@ -106,8 +110,30 @@ impl FrameResult {
             perception,
             objects,
             table: prepared.table,
+            proposals: FrameProposals::default(),
             timings,
         }
+    }
+
+    /// Computes the manipulation proposals from the completed depth, the perception's
+    /// instance, affordance and normal maps and the table plane (a4t_manip; the
+    /// intrinsics are the frame's).
+    pub fn propose(
+        &mut self,
+        intrinsics: &Intrinsics,
+        config: &ProposalConfig,
+    ) -> Result<(), ManipError> {
+        let inputs = SceneInputs {
+            depth: &self.depth,
+            instances: &self.perception.objects.instances,
+            affordance: &self.perception.objects.affordance,
+            normals: &self.perception.normals,
+            intrinsics,
+            table: self.table.as_ref(),
+            robot_from_camera: None,
+        };
+        self.proposals = a4t_manip::propose(&inputs, config)?;
+        Ok(())
     }
 
     /// The JSON-ready summary (no images).
@@ -117,6 +143,7 @@ impl FrameResult {
             perception: self.perception.sources.clone(),
             table_plane: self.table,
             objects: self.objects.iter().map(ObjectReport::from).collect(),
+            proposals: self.proposals.clone(),
             timings: self.timings,
         }
     }
@@ -133,6 +160,9 @@ pub struct FrameReport {
     pub table_plane: Option<Plane>,
     /// Per object.
     pub objects: Vec<ObjectReport>,
+    /// Pick, pour and stack poses (camera frame) with the points they came from, or the
+    /// reason there is none.
+    pub proposals: FrameProposals,
     /// Seconds per stage.
     pub timings: StageTimings,
 }

@@ -71,7 +71,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             reconstruction_s: a4t.seconds,
             total_s: 0.0,
         };
-        let result = FrameResult::assemble(
+        let mut result = FrameResult::assemble(
             a4t.reconstruction.clone(),
             f.perception.clone(),
             f.output.prepared.clone(),
@@ -84,6 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 ..timings
             },
         );
+        result.propose(&f.frame.intrinsics, &Default::default())?;
         let dir = run_dir.join(ids[f.index].dir_name());
         write_frame_outputs(&dir, f.frame, &result, Some(f.truth), 4000.0)?;
         Ok(())

@@ -7,6 +7,9 @@ use clap::Subcommand;
 pub enum EvalCommand {
     /// Depth reconstruction: the layout of the paper's Table II.
     Depth(super::eval_depth::Args),
+    /// Picking, pouring and stacking success (geometric criteria): the layout of the
+    /// paper's Table III.
+    Manipulation(super::eval_manipulation::Args),
     /// Trained AffordanceNets: the layout of the paper's Table I, one row per checkpoint.
     Affordance(super::eval_affordance::Args),
     /// A trained normals network: angular errors over all pixels and transparent objects.
@@ -19,6 +22,7 @@ pub enum EvalCommand {
 pub fn run(cmd: EvalCommand) -> anyhow::Result<()> {
     match cmd {
         EvalCommand::Depth(a) => super::eval_depth::run(a),
+        EvalCommand::Manipulation(a) => super::eval_manipulation::run(a),
         EvalCommand::Affordance(a) => super::eval_affordance::run(a),
         EvalCommand::Normals(a) => super::eval_nets::run(super::eval_nets::Which::Normals, a),
         EvalCommand::Boundaries(a) => super::eval_nets::run(super::eval_nets::Which::Boundaries, a),

@@ -9,6 +9,7 @@ pub mod demo;
 pub mod eval;
 pub mod eval_affordance;
 pub mod eval_depth;
+pub mod eval_manipulation;
 pub mod eval_nets;
 pub mod perception;
 pub mod run;

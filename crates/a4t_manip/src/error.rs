@@ -1,0 +1,32 @@
+//! The crate's error: bad input that makes a whole frame unusable. A single object without
+//! a proposal is not an error but a [`crate::NoProposal`] reason.
+
+use a4t_core::{CoreError, ImageSize};
+
+/// What can go wrong before any proposal is computed.
+#[derive(Debug, thiserror::Error)]
+pub enum ManipError {
+    /// An input map does not have the intrinsics' size.
+    #[error("{what} is {got}, but the intrinsics are for {expected}")]
+    InputSize {
+        /// Which map.
+        what: &'static str,
+        /// The intrinsics' size.
+        expected: ImageSize,
+        /// The map's size.
+        got: ImageSize,
+    },
+    /// A configuration value is out of range.
+    #[error("configuration key {key} = {value}: {reason}")]
+    InvalidConfig {
+        /// The key, as in the serde form.
+        key: &'static str,
+        /// Its value.
+        value: String,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// A pose (input transform or annotation) or the intrinsics are invalid.
+    #[error(transparent)]
+    Core(#[from] CoreError),
+}

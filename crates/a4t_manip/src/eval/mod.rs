@@ -1,0 +1,20 @@
+//! Success of proposals against a synthetic scene's exact geometry: the paper's Table III
+//! [A4T, Sec. V-C] without a robot.
+//!
+//! - [`solid`]: the generator's container solids, queried in their object frames;
+//! - [`criteria`]: one geometric criterion per task, each tolerance named and reasoned;
+//! - [`score`]: which attempts a scene poses, which perceived instance answers which true
+//!   object, and the per-task counts ([`score_frame`]).
+//!
+//! The physics check (rapier3d: candies poured into the true mesh, the held cup released
+//! into the target) is not implemented; the geometric criteria are the measure.
+
+pub mod criteria;
+pub mod score;
+pub mod solid;
+
+pub use criteria::{
+    CriteriaConfig, PickCheck, PourCheck, StackCheck, check_pick, check_pour, check_stack,
+};
+pub use score::{SceneScore, TaskScore, Truth, match_instances, score_frame};
+pub use solid::{Section, TrueContainer};

@@ -1,0 +1,362 @@
+//! Scoring a frame's proposals against its scene annotation: which attempts the truth
+//! poses, which perceived instance answers each true object, and the success counts per
+//! task (the paper's Table III, judged by [`super::criteria`]).
+//!
+//! Attempts (what a person would ask the robot to do in the scene):
+//! - pick: every visible object whose wrap-grasp region is visible in the true labels and
+//!   which fits the gripper on its whole wrap-grasp band: its widest true section there
+//!   (support band to rim), across the jaws of a horizontal approach from the camera's
+//!   side, leaves `min_jaw_clearance_m` of the stroke free (a bowl wider than 85 mm is no
+//!   attempt for a 2F-85, nor is a tapered cup that fits only near its base);
+//! - pour: every visible object whose contain region is visible in the true labels;
+//! - stack: every ordered pair of distinct visible objects that can nest — the held cup's
+//!   base fits through the target's opening with at least `min_clearance_m` to spare
+//!   ([`super::criteria::StackTolerances`]) — with the held cup's
+//!   support region and the target's contain region visible, and the held cup as narrow
+//!   on its whole support band. The paper stacks a cup into one "of the
+//!   same kind" because such cups nest; the generator rarely puts two of a kind in a scene,
+//!   so nesting itself defines the pairs.
+//!
+//! A perceived instance answers the true object it overlaps most
+//! ([`match_instances`]); a true object that no perceived instance overlaps fails its
+//! attempts, as does a missing proposal.
+
+use super::criteria::{
+    CriteriaConfig, PickFailure, PourFailure, StackFailure, check_pick, check_pour, check_stack,
+};
+use super::solid::TrueContainer;
+use crate::ManipError;
+use crate::config::GripperConfig;
+use crate::proposal::FrameProposals;
+use a4t_core::LabelMap;
+use a4t_core::labels::Affordance;
+use a4t_io::dataset::{ObjectAnnotation, SceneAnnotation};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// Attempts and successes of one task, with the failures counted by reason.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct TaskScore {
+    /// Attempts the truth poses.
+    pub attempts: usize,
+    /// Of which succeeded.
+    pub successes: usize,
+    /// Failed attempts by reason (`no_match`, `no_proposal:<kind>`, criterion names).
+    pub failures: BTreeMap<String, usize>,
+    /// Objects (pairs for stacking) of the scenes that pose no attempt, by reason.
+    pub not_posed: BTreeMap<String, usize>,
+}
+
+impl TaskScore {
+    /// Success rate, percent; `None` without attempts.
+    pub fn rate_percent(&self) -> Option<f64> {
+        (self.attempts > 0).then(|| 100.0 * self.successes as f64 / self.attempts as f64)
+    }
+
+    /// Adds another score's counts.
+    pub fn merge(&mut self, other: &TaskScore) {
+        self.attempts += other.attempts;
+        self.successes += other.successes;
+        for (k, v) in &other.failures {
+            *self.failures.entry(k.clone()).or_default() += v;
+        }
+        for (k, v) in &other.not_posed {
+            *self.not_posed.entry(k.clone()).or_default() += v;
+        }
+    }
+
+    fn skip(&mut self, why: &str) {
+        *self.not_posed.entry(why.to_string()).or_default() += 1;
+    }
+
+    fn record(&mut self, outcome: Result<(), String>) {
+        self.attempts += 1;
+        match outcome {
+            Ok(()) => self.successes += 1,
+            Err(why) => *self.failures.entry(why).or_default() += 1,
+        }
+    }
+}
+
+/// The three tasks' scores.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SceneScore {
+    /// Picking.
+    pub pick: TaskScore,
+    /// Pouring.
+    pub pour: TaskScore,
+    /// Stacking.
+    pub stack: TaskScore,
+}
+
+impl SceneScore {
+    /// Adds another scene's counts.
+    pub fn merge(&mut self, other: &SceneScore) {
+        self.pick.merge(&other.pick);
+        self.pour.merge(&other.pour);
+        self.stack.merge(&other.stack);
+    }
+}
+
+/// What is true about the frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Truth<'a> {
+    /// The exact scene.
+    pub annotation: &'a SceneAnnotation,
+    /// The true instance map (0 background, k = `annotation.objects[k-1]`).
+    pub instances: &'a LabelMap,
+}
+
+/// For each true object k (index k − 1), the perceived instance id with the largest
+/// overlap with it in the true instance map; `None` when nothing overlaps. Ties go to the
+/// smaller id.
+pub fn match_instances(perceived: &LabelMap, truth: &LabelMap, objects: usize) -> Vec<Option<u8>> {
+    let mut overlap = vec![[0usize; 256]; objects];
+    for (&p, &t) in perceived.as_slice().iter().zip(truth.as_slice()) {
+        if p != 0 && t != 0 && (t as usize) <= objects {
+            overlap[t as usize - 1][p as usize] += 1;
+        }
+    }
+    overlap
+        .iter()
+        .map(|row| {
+            let (best, &n) = row
+                .iter()
+                .enumerate()
+                .rev()
+                .max_by_key(|(_, n)| **n)
+                .unwrap_or((0, &0));
+            (n > 0).then_some(best as u8)
+        })
+        .collect()
+}
+
+/// Scores one frame's proposals (computed on `perceived_instances`) against the truth.
+pub fn score_frame(
+    proposals: &FrameProposals,
+    perceived_instances: &LabelMap,
+    truth: &Truth<'_>,
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<SceneScore, ManipError> {
+    if perceived_instances.size() != truth.instances.size() {
+        return Err(ManipError::InputSize {
+            what: "perceived instance map",
+            expected: truth.instances.size(),
+            got: perceived_instances.size(),
+        });
+    }
+    let annotations = &truth.annotation.objects;
+    let solids = annotations
+        .iter()
+        .map(TrueContainer::from_annotation)
+        .collect::<Result<Vec<_>, _>>()?;
+    let matches = match_instances(perceived_instances, truth.instances, annotations.len());
+    let mut score = SceneScore::default();
+    for (k, (ann, solid)) in annotations.iter().zip(&solids).enumerate() {
+        match pick_is_posed(ann, solid, gripper, criteria) {
+            Ok(()) => score
+                .pick
+                .record(judge_pick(proposals, matches[k], solid, gripper, criteria)),
+            Err(why) => score.pick.skip(why),
+        }
+        match pour_is_posed(ann) {
+            Ok(()) => score
+                .pour
+                .record(judge_pour(proposals, matches[k], solid, criteria)),
+            Err(why) => score.pour.skip(why),
+        }
+    }
+    for (h, held) in annotations.iter().zip(&solids).enumerate() {
+        for (t, target) in annotations.iter().zip(&solids).enumerate() {
+            if h == t {
+                continue;
+            }
+            match stack_is_posed(held, target, gripper, criteria) {
+                Ok(()) => score.stack.record(judge_stack(
+                    proposals,
+                    (matches[h], matches[t]),
+                    (held.1, target.1),
+                    gripper,
+                    criteria,
+                )),
+                Err(why) => score.stack.skip(why),
+            }
+        }
+    }
+    Ok(score)
+}
+
+fn visible_with(ann: &ObjectAnnotation, region: Affordance) -> Result<(), &'static str> {
+    if ann.pixel_count == 0 {
+        return Err("not_visible");
+    }
+    if !ann.affordances.contains(&region) {
+        return Err(match region {
+            Affordance::Contain => "contain_not_visible",
+            Affordance::Support => "support_not_visible",
+            _ => "wrap_grasp_not_visible",
+        });
+    }
+    Ok(())
+}
+
+/// True width across the jaws of a horizontal approach from the camera's side, at height
+/// `z`, twice the section's reach along the jaw axis.
+fn camera_side_width(solid: &TrueContainer, z: f64) -> f64 {
+    let c = solid.camera_in_object();
+    let len = c[0].hypot(c[1]);
+    let (ux, uy) = if len > 1e-9 {
+        (-c[1] / len, c[0] / len)
+    } else {
+        (1.0, 0.0)
+    };
+    2.0 * solid.outer_at(z).reach(ux, uy)
+}
+
+/// The band's widest section is at one of the listed heights (linear in between) or at
+/// the band's ends.
+fn widest_on_band(solid: &TrueContainer, lo: f64, hi: f64) -> f64 {
+    solid
+        .section_heights()
+        .filter(|z| *z > lo && *z < hi)
+        .chain([lo, hi])
+        .map(|z| camera_side_width(solid, z))
+        .fold(0.0, f64::max)
+}
+
+fn fits_jaws(width_m: f64, gripper: &GripperConfig, criteria: &CriteriaConfig) -> bool {
+    width_m + criteria.pick.min_jaw_clearance_m <= gripper.stroke_m
+}
+
+fn pick_is_posed(
+    ann: &ObjectAnnotation,
+    solid: &TrueContainer,
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<(), &'static str> {
+    visible_with(ann, Affordance::WrapGrasp)?;
+    let widest = widest_on_band(solid, solid.support_band_height_m, solid.height_m);
+    fits_jaws(widest, gripper, criteria)
+        .then_some(())
+        .ok_or("wider_than_the_stroke")
+}
+
+fn pour_is_posed(ann: &ObjectAnnotation) -> Result<(), &'static str> {
+    visible_with(ann, Affordance::Contain)
+}
+
+fn stack_is_posed(
+    (held_ann, held): (&ObjectAnnotation, &TrueContainer),
+    (target_ann, target): (&ObjectAnnotation, &TrueContainer),
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<(), &'static str> {
+    visible_with(held_ann, Affordance::Support)?;
+    visible_with(target_ann, Affordance::Contain)?;
+    let clearance = target.opening.inscribed_radius() - held.base.circumscribed_radius();
+    if clearance < criteria.stack.min_clearance_m {
+        return Err("does_not_nest");
+    }
+    let widest = widest_on_band(held, 0.0, held.support_band_height_m);
+    fits_jaws(widest, gripper, criteria)
+        .then_some(())
+        .ok_or("held_wider_than_the_stroke")
+}
+
+fn failure_names<T: Copy>(failures: &[T], name: fn(T) -> &'static str) -> String {
+    let names: Vec<&str> = failures.iter().map(|&f| name(f)).collect();
+    names.join("+")
+}
+
+fn judge_pick(
+    proposals: &FrameProposals,
+    matched: Option<u8>,
+    solid: &TrueContainer,
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<(), String> {
+    let id = matched.ok_or("no_match")?;
+    let object = proposals.object(id).ok_or("no_match")?;
+    let grasp = match object.pick.reason() {
+        Some(r) => return Err(format!("no_proposal:{}", r.kind())),
+        None => object.pick.proposed().ok_or("no_proposal")?,
+    };
+    let check = check_pick(&grasp.pose.camera, solid, gripper, &criteria.pick);
+    check
+        .success()
+        .then_some(())
+        .ok_or_else(|| failure_names(&check.failures, PickFailure::name))
+}
+
+fn judge_pour(
+    proposals: &FrameProposals,
+    matched: Option<u8>,
+    solid: &TrueContainer,
+    criteria: &CriteriaConfig,
+) -> Result<(), String> {
+    let id = matched.ok_or("no_match")?;
+    let object = proposals.object(id).ok_or("no_match")?;
+    let pour = match object.pour.reason() {
+        Some(r) => return Err(format!("no_proposal:{}", r.kind())),
+        None => object.pour.proposed().ok_or("no_proposal")?,
+    };
+    let check = check_pour(&pour.pose.camera, solid, &criteria.pour);
+    check
+        .success()
+        .then_some(())
+        .ok_or_else(|| failure_names(&check.failures, PourFailure::name))
+}
+
+fn judge_stack(
+    proposals: &FrameProposals,
+    matched: (Option<u8>, Option<u8>),
+    solids: (&TrueContainer, &TrueContainer),
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<(), String> {
+    let (Some(h), Some(t)) = matched else {
+        return Err("no_match".into());
+    };
+    if h == t {
+        return Err("held_and_target_merged".into());
+    }
+    let stack = proposals.stack(h, t).ok_or("no_match")?;
+    let place = match stack.place.reason() {
+        Some(r) => return Err(format!("no_proposal:{}", r.detailed_kind())),
+        None => stack.place.proposed().ok_or("no_proposal")?,
+    };
+    let grasp = proposals
+        .object(h)
+        .and_then(|o| o.support_grasp.proposed())
+        .ok_or("no_proposal:held_not_graspable")?;
+    let check = check_stack(
+        &grasp.pose.camera,
+        &place.pose.camera,
+        solids.0,
+        solids.1,
+        gripper,
+        criteria,
+    );
+    check
+        .success()
+        .then_some(())
+        .ok_or_else(|| failure_names(&check.failures, StackFailure::name))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use a4t_core::ImageSize;
+
+    #[test]
+    fn test_match_by_largest_overlap_and_unmatched() {
+        let size = ImageSize::new(4, 1);
+        let truth = LabelMap::try_new(size, vec![1, 1, 1, 2]).unwrap();
+        let perceived = LabelMap::try_new(size, vec![3, 5, 5, 0]).unwrap();
+        assert_eq!(
+            match_instances(&perceived, &truth, 3),
+            vec![Some(5), None, None]
+        );
+    }
+}

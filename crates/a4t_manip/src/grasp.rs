@@ -1,0 +1,181 @@
+//! Grasps: pick on the wrap-grasp region and the held object's grasp for stacking on the
+//! support region.
+//!
+//! A4T [Jiang, Cao, Do, Luo, RA-L 2022, Sec. III-D]: "T = mean of the wrap-grasp points;
+//! the z-axis parallel to the surface normal at the centre pixel of the wrap-grasp region,
+//! the y-axis in the same vertical plane". Here:
+//! - T is the mean of the region's 3D points (pixels with valid depth, off the table);
+//! - the centre pixel is the region pixel with a valid normal nearest the centroid of the
+//!   region's pixels; its normal is averaged over a small window of the same region
+//!   (`normal_window_px`) against per-pixel noise;
+//! - z = −n: a4t's normals point towards the camera, out of the visible surface, so the
+//!   approach points into the object;
+//! - y is "up" made perpendicular to z ([`crate::vertical`]): y lies in the vertical plane
+//!   through the approach, and the jaws (x) close horizontally across a standing object.
+//!
+//! Refused, with the reason: no region, too few points, no normal, an approach parallel
+//! to up, a jaw opening wider than the stroke (the object's width across the jaws measured
+//! from the instance's depth points in a slab around T's height, plus `jaw_clearance_m`),
+//! or a pose or pre-grasp point at or below the table.
+
+use crate::context::{CAMERA_FRAME, Context, mean, quantile};
+use crate::proposal::{Grasp, NoProposal, PointSummary};
+use crate::scene::ObjectPixels;
+use a4t_core::Pose;
+use a4t_core::labels::Affordance;
+use a4t_core::pose::{dot, normalize, sub};
+
+/// The grasp of `object` on `region` (wrap-grasp for pick, support for stacking).
+pub(crate) fn grasp(
+    ctx: &Context<'_>,
+    object: &ObjectPixels,
+    region: Affordance,
+) -> Result<Grasp, NoProposal> {
+    let pixels = object.class(region);
+    if pixels.is_empty() {
+        return Err(NoProposal::NoRegion { region });
+    }
+    let points: Vec<[f64; 3]> = pixels
+        .iter()
+        .filter_map(|&i| object_point(ctx, i))
+        .collect();
+    let needed = ctx.config.min_region_points;
+    if points.len() < needed {
+        return Err(NoProposal::TooFewPoints {
+            region,
+            points: points.len(),
+            needed,
+        });
+    }
+    let t = mean(&points);
+    let centre = centre_pixel(ctx, pixels).ok_or(NoProposal::NoNormal { region })?;
+    let n = window_normal(ctx, object, region, centre).ok_or(NoProposal::NoNormal { region })?;
+    let z = n.map(|v| -v);
+    let pose = Pose::from_axes(z, ctx.vertical.up, t, CAMERA_FRAME).map_err(|e| {
+        NoProposal::Degenerate {
+            what: "grasp frame",
+            detail: format!("approach parallel to up: {e}"),
+        }
+    })?;
+    let (width, opening) = width_across_jaws(ctx, object, &points, &pose);
+    let stroke = ctx.config.gripper.stroke_m;
+    if opening + ctx.config.jaw_clearance_m > stroke {
+        return Err(NoProposal::TooWide {
+            opening_needed_m: opening,
+            stroke_m: stroke,
+        });
+    }
+    ctx.check_table(&pose)?;
+    let w = ctx.inputs.depth.width();
+    Ok(Grasp {
+        region,
+        height_above_table_m: ctx.vertical.height_above_table(t),
+        pose: ctx.both_frames(pose)?,
+        points: PointSummary::of(&points).ok_or(NoProposal::TooFewPoints {
+            region,
+            points: 0,
+            needed,
+        })?,
+        centre_pixel_xy: [centre % w, centre / w],
+        width_across_jaws_m: width,
+        opening_needed_m: opening,
+        up: ctx.vertical.source,
+    })
+}
+
+/// The region pixel with a valid normal nearest the centroid of the region's pixels.
+fn centre_pixel(ctx: &Context<'_>, pixels: &[usize]) -> Option<usize> {
+    let w = ctx.inputs.depth.width();
+    let n = pixels.len() as f64;
+    let (sx, sy) = pixels.iter().fold((0.0, 0.0), |(sx, sy), &i| {
+        (sx + (i % w) as f64, sy + (i / w) as f64)
+    });
+    let (cx, cy) = (sx / n, sy / n);
+    pixels
+        .iter()
+        .copied()
+        .filter(|&i| ctx.inputs.normal(i).is_some())
+        .min_by(|&a, &b| {
+            let d = |i: usize| ((i % w) as f64 - cx).powi(2) + ((i / w) as f64 - cy).powi(2);
+            d(a).total_cmp(&d(b))
+        })
+}
+
+/// Mean of the valid normals of the region's pixels in the window around `centre`.
+fn window_normal(
+    ctx: &Context<'_>,
+    object: &ObjectPixels,
+    region: Affordance,
+    centre: usize,
+) -> Option<[f64; 3]> {
+    let (w, h) = (ctx.inputs.depth.width(), ctx.inputs.depth.height());
+    let r = ctx.config.normal_window_px;
+    let (cy, cx) = (centre / w, centre % w);
+    let (inst, aff) = (
+        ctx.inputs.instances.as_slice(),
+        ctx.inputs.affordance.as_slice(),
+    );
+    let mut sum = [0.0; 3];
+    for y in cy.saturating_sub(r)..=(cy + r).min(h - 1) {
+        for x in cx.saturating_sub(r)..=(cx + r).min(w - 1) {
+            let i = y * w + x;
+            if inst[i] != object.id || aff[i] != region.id() {
+                continue;
+            }
+            if let Some(n) = ctx.inputs.normal(i) {
+                for k in 0..3 {
+                    sum[k] += n[k];
+                }
+            }
+        }
+    }
+    normalize(sum)
+}
+
+/// The 3D point of pixel `i` unless it lies within `table_band_m` of the table plane
+/// (then it is the table's, whatever the mask says).
+fn object_point(ctx: &Context<'_>, i: usize) -> Option<[f64; 3]> {
+    let p = ctx.inputs.point(i)?;
+    match ctx.vertical.height_above_table(p) {
+        Some(h) if h.abs() < ctx.config.table_band_m => None,
+        _ => Some(p),
+    }
+}
+
+/// The object's width across the jaws (x) and the jaw opening it needs with the jaws
+/// centred on the pose: quantiles of the instance's outer points (contain pixels see the
+/// inside and never reach the extent) along x within a slab of `width_slab_m` around the
+/// pose's height and within a stroke of the pose along the approach (farther points are
+/// the background a mask spilled onto), or the region's own points if the slab is nearly
+/// empty. Seen from the front, the silhouette shows the widest extent across the line of
+/// sight, so the visible points measure it.
+fn width_across_jaws(
+    ctx: &Context<'_>,
+    object: &ObjectPixels,
+    region_points: &[[f64; 3]],
+    pose: &Pose,
+) -> (f64, f64) {
+    let t = pose.translation_m;
+    let x = pose.axis(0);
+    let level = ctx.vertical.level(t);
+    let slab = ctx.config.width_slab_m;
+    let contain = Affordance::Contain.id();
+    let aff = ctx.inputs.affordance.as_slice();
+    let (z, reach) = (pose.axis(2), ctx.config.gripper.stroke_m);
+    let mut along: Vec<f64> = object
+        .all
+        .iter()
+        .filter(|&&i| aff[i] != contain)
+        .filter_map(|&i| object_point(ctx, i))
+        .filter(|p| (ctx.vertical.level(*p) - level).abs() <= slab)
+        .filter(|p| dot(sub(*p, t), z).abs() <= reach)
+        .map(|p| dot(sub(p, t), x))
+        .collect();
+    if along.len() < 3 {
+        along = region_points.iter().map(|p| dot(sub(*p, t), x)).collect();
+    }
+    let q = ctx.config.width_quantile;
+    let lo = quantile(&mut along, q).unwrap_or(0.0);
+    let hi = quantile(&mut along, 1.0 - q).unwrap_or(0.0);
+    (hi - lo, 2.0 * lo.abs().max(hi.abs()))
+}
