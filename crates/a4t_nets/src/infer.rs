@@ -277,8 +277,19 @@ impl BoundaryPredictor {
     /// Labels and probabilities of one RGB frame, at its size.
     pub fn predict(&self, rgb: &RgbImage) -> Result<BoundaryPrediction> {
         let logits = self.predict_logits(&rgb_to_tensor(rgb))?.squeeze_dim(0); // [3, H, W]
-        let labels = tensor_to_labels(&logits.argmax(0, false))?;
         let probs = tensor_to_normals(&logits.softmax(0, Kind::Float))?; // any 3-channel f32 map
+        // The argmax of the probabilities (softmax keeps the order), first index on ties as
+        // torch's argmax: on the CPU here, libtorch's argmax over the channel dimension of a
+        // 640x360 map plus its uint8 copy took 34 ms, this loop well under 1.
+        let labels = probs.map(|p| {
+            let mut best = 0;
+            for c in 1..3 {
+                if p[c] > p[best] {
+                    best = c;
+                }
+            }
+            [best as u8]
+        });
         Ok(BoundaryPrediction {
             labels,
             probabilities: probs,

@@ -84,12 +84,15 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
         table_on_objects
             .add_image(&table_normal(s), &s.normals, Some(&s.instances))
             .unwrap();
-        iou.add_image(
-            &boundaries.predict(&s.rgb).unwrap().labels,
-            &s.boundary,
-            None,
-        )
-        .unwrap();
+        let predicted = boundaries.predict(&s.rgb).unwrap();
+        // The labels are libtorch's argmax of the logits (computed in Rust, for speed).
+        let logits = boundaries
+            .predict_logits(&a4t_nets::infer::rgb_to_tensor(&s.rgb))
+            .unwrap()
+            .squeeze_dim(0);
+        let torch = a4t_nets::infer::tensor_to_labels(&logits.argmax(0, false)).unwrap();
+        assert_eq!(predicted.labels, torch, "labels = argmax of the logits");
+        iou.add_image(&predicted.labels, &s.boundary, None).unwrap();
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
     }
