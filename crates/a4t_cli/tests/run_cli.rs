@@ -5,9 +5,9 @@
 mod common;
 
 use a4t_io::dataset::Dataset;
-use common::{a4t, stderr};
 #[cfg(feature = "nets")]
-use common::{repo_file, stdout};
+use common::repo_file;
+use common::{a4t, stderr, stdout};
 use std::path::{Path, PathBuf};
 
 /// A small generated dataset.
@@ -287,7 +287,7 @@ fn test_eval_manipulation_prints_table_iii_with_attempts() {
         &out.display().to_string(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let text = String::from_utf8_lossy(&o.stdout);
+    let text = stdout(&o);
     assert!(text.contains("Table III layout"), "{text}");
     for row in [
         "Raw depth",

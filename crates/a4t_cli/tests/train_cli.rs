@@ -7,6 +7,8 @@
 
 mod common;
 
+#[cfg(feature = "nets")]
+use common::stdout;
 use common::{a4t, repo_file, stderr};
 
 #[cfg(not(feature = "nets"))]
@@ -82,7 +84,7 @@ fn test_train_then_eval_through_the_cli() {
         &eval_out.display().to_string(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let table = String::from_utf8_lossy(&o.stdout);
+    let table = stdout(&o);
     assert!(
         table.contains("all valid") && table.contains("transparent objects"),
         "{table}"
@@ -156,7 +158,7 @@ fn test_train_then_eval_through_the_cli() {
         &eval_out.display().to_string(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let table = String::from_utf8_lossy(&o.stdout);
+    let table = stdout(&o);
     assert!(
         table.contains("AFF-C + fusion (best; objectness > 0.3)")
             && table.contains("AFF-C + fusion (best; ground-truth boxes)"),

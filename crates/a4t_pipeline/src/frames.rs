@@ -24,6 +24,13 @@ pub const CLEARGRASP_MIN_DEPTH_M: f32 = 0.1;
 /// … and clips depth farther than this to it.
 pub const CLEARGRASP_MAX_DEPTH_M: f32 = 1.5;
 
+/// The size ClearGrasp's real frames are evaluated and run at here (the D435's 1280x720
+/// halved; ClearGrasp itself uses 256x144, at which depth2depth's output is coarser).
+pub const CLEARGRASP_FRAME_SIZE: ImageSize = ImageSize {
+    width: 640,
+    height: 360,
+};
+
 /// A ClearGrasp real frame under ClearGrasp's protocol: every image resized to `size`
 /// with nearest-neighbour, input depth < [`CLEARGRASP_MIN_DEPTH_M`] dropped and >
 /// [`CLEARGRASP_MAX_DEPTH_M`] clipped, the intrinsics scaled to match. The ground truth is

@@ -96,31 +96,18 @@ pub fn render_result_panel(
         &result.perception,
         &result.depth,
         truth,
-        "completed depth",
         Some(&result.proposals),
     )
 }
 
-/// Renders the panel of one frame; `depth` is the completed depth, `depth_caption` names
-/// how it was made.
+/// Renders the panel of one frame; `depth` is the completed depth.
 pub fn render_frame_panel(
     frame: &RgbdFrame,
     perception: &Perception,
     depth: &DepthMap,
     truth: Option<&GroundTruth>,
 ) -> RgbImage {
-    render_frame_panel_captioned(frame, perception, depth, truth, "completed depth")
-}
-
-/// [`render_frame_panel`] with the completed-depth tile's caption given.
-pub fn render_frame_panel_captioned(
-    frame: &RgbdFrame,
-    perception: &Perception,
-    depth: &DepthMap,
-    truth: Option<&GroundTruth>,
-    depth_caption: &str,
-) -> RgbImage {
-    render(frame, perception, depth, truth, depth_caption, None)
+    render(frame, perception, depth, truth, None)
 }
 
 fn render(
@@ -128,7 +115,6 @@ fn render(
     perception: &Perception,
     depth: &DepthMap,
     truth: Option<&GroundTruth>,
-    depth_caption: &str,
     proposals: Option<&FrameProposals>,
 ) -> RgbImage {
     let size = tile_size(frame.rgb.size());
@@ -174,7 +160,7 @@ fn render(
     }
     panel = panel
         .tile("raw depth", small(&frame.depth))
-        .tile(depth_caption, small(depth));
+        .tile("completed depth", small(depth));
     if let Some(g) = gt {
         let errors = ErrorColours::new(MAX_ERROR_M);
         let err = errors

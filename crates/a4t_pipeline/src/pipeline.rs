@@ -79,18 +79,43 @@ impl<P: Perceive> Pipeline<P> {
             .reconstructions
             .pop()
             .expect("one method asked, one returned");
-        let timings = StageTimings {
-            perception: perception.timings,
-            evidence_s: out.evidence_s,
-            reconstruction_s: timed.seconds,
-            total_s: 0.0,
-        };
-        let mut result =
-            FrameResult::assemble(timed.reconstruction, perception, out.prepared, timings);
-        result.propose(&frame.intrinsics, &self.config.manipulation)?;
+        let mut result = frame_result(
+            frame,
+            perception,
+            out.prepared,
+            out.evidence_s,
+            timed,
+            &self.config.manipulation,
+        )?;
         result.timings.total_s = start.elapsed().as_secs_f64();
         Ok(result)
     }
+}
+
+/// One method's reconstruction of a frame put together with its perception and evidence,
+/// the manipulation proposals computed; `timings.total_s` is the sum of the stages (a
+/// caller that timed the whole frame overwrites it with its wall time).
+pub fn frame_result(
+    frame: &RgbdFrame,
+    perception: Perception,
+    prepared: PreparedEvidence,
+    evidence_s: f64,
+    timed: TimedReconstruction,
+    manipulation: &ProposalConfig,
+) -> Result<FrameResult, PipelineError> {
+    let p = perception.timings;
+    let stages = p.normals_s + p.boundaries_s + p.objects_s + evidence_s + timed.seconds;
+    let timings = StageTimings {
+        perception: p,
+        evidence_s,
+        reconstruction_s: timed.seconds,
+        total_s: stages,
+    };
+    let mut result = FrameResult::assemble(timed.reconstruction, perception, prepared, timings);
+    let t = Instant::now();
+    result.propose(&frame.intrinsics, manipulation)?;
+    result.timings.total_s += t.elapsed().as_secs_f64();
+    Ok(result)
 }
 
 /// The reconstruction's view of a frame and its perception.

@@ -93,7 +93,7 @@ fn test_networks_pipeline_on_the_real_d435_frames() {
     let nets = networks();
     for id in ds.ids() {
         let s = ds.load(id).unwrap();
-        let (frame, _) = frames::cleargrasp_frame(&s, ImageSize::new(640, 360))
+        let (frame, _) = frames::cleargrasp_frame(&s, frames::CLEARGRASP_FRAME_SIZE)
             .unwrap()
             .unwrap();
         for method in Method::ALL {

@@ -11,7 +11,7 @@ use a4t_eval::depth::DepthRegion;
 use a4t_io::dataset::Dataset;
 use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, evaluate_depth};
 use a4t_pipeline::output::write_frame_outputs;
-use a4t_pipeline::result::{FrameResult, StageTimings};
+use a4t_pipeline::pipeline::frame_result;
 use a4t_pipeline::{OraclePerception, Perceive, PipelineError, frames};
 use anyhow::Context;
 use std::path::PathBuf;
@@ -65,26 +65,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .iter()
             .find(|r| r.reconstruction.method == Method::A4t)
             .expect("the demo runs a4t");
-        let timings = StageTimings {
-            perception: f.perception.timings,
-            evidence_s: f.output.evidence_s,
-            reconstruction_s: a4t.seconds,
-            total_s: 0.0,
-        };
-        let mut result = FrameResult::assemble(
-            a4t.reconstruction.clone(),
+        let result = frame_result(
+            f.frame,
             f.perception.clone(),
             f.output.prepared.clone(),
-            StageTimings {
-                total_s: timings.perception.normals_s
-                    + timings.perception.boundaries_s
-                    + timings.perception.objects_s
-                    + timings.evidence_s
-                    + timings.reconstruction_s,
-                ..timings
-            },
-        );
-        result.propose(&f.frame.intrinsics, &Default::default())?;
+            f.output.evidence_s,
+            a4t.clone(),
+            &Default::default(),
+        )?;
         let dir = run_dir.join(ids[f.index].dir_name());
         write_frame_outputs(&dir, f.frame, &result, Some(f.truth), 4000.0)?;
         Ok(())

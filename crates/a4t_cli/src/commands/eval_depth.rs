@@ -19,7 +19,6 @@
 //! panel per object of the first scenes (and a frame panel per scene).
 
 use super::perception::load_networks;
-use a4t_core::ImageSize;
 use a4t_depth::Method;
 use a4t_depth::baselines::{self, FrameInput};
 use a4t_depth::multistep::{MultistepParams, panel};
@@ -327,7 +326,7 @@ fn eval_cleargrasp(
     networks: Option<&dyn Perceive>,
 ) -> anyhow::Result<()> {
     let ds = ClearGraspDataset::open(dir).with_context(|| format!("opening {}", dir.display()))?;
-    let size = ImageSize::new(640, 360);
+    let size = frames::CLEARGRASP_FRAME_SIZE;
     let mut loaded = Vec::new();
     for id in ds.ids() {
         let s = ds

@@ -10,7 +10,7 @@
 
 use super::eval_depth::SplitArg;
 use super::perception::load_networks;
-use a4t_core::{ImageSize, RgbdFrame};
+use a4t_core::RgbdFrame;
 use a4t_depth::Method;
 use a4t_io::cleargrasp::ClearGraspDataset;
 use a4t_io::dataset::{Dataset, Split};
@@ -235,10 +235,10 @@ impl FolderFrames {
                 let s = ds
                     .load(&ids[i])
                     .with_context(|| format!("loading ClearGrasp frame {}", ids[i]))?;
-                let (frame, truth) = frames::cleargrasp_frame(&s, ImageSize::new(640, 360))?
+                let (frame, truth) = frames::cleargrasp_frame(&s, frames::CLEARGRASP_FRAME_SIZE)?
                     .with_context(|| {
-                        format!("frame {} has no raw depth or no intrinsics", ids[i])
-                    })?;
+                    format!("frame {} has no raw depth or no intrinsics", ids[i])
+                })?;
                 Ok((ids[i].clone(), frame, truth))
             }
         }

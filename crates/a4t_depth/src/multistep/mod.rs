@@ -205,16 +205,16 @@ impl ObjectEvidence {
         instance_id: u8,
         window: CropWindow,
     ) -> Self {
+        let instances = window.crop(scene.instances);
         Self {
             instance_id,
             window,
             intrinsics: window.intrinsics(scene.intrinsics),
-            mask: window
-                .crop(scene.instances)
-                .map(|k| [u8::from(k[0] == instance_id)]),
+            mask: instances.map(|k| [u8::from(k[0] == instance_id)]),
             observed_depth: window.crop(&prepared.opaque_depth),
-            raw_depth: window.crop(&scene.raw_depth.sanitized()),
-            transparent: window.crop(scene.instances).map(|k| [u8::from(k[0] != 0)]),
+            // Cropped first: sanitising is per pixel, and the frame is bigger than the crop.
+            raw_depth: window.crop(scene.raw_depth).sanitized(),
+            transparent: instances.map(|k| [u8::from(k[0] != 0)]),
             table: prepared.table,
             affordance: window.crop(scene.affordance),
             boundary: window.crop(scene.boundary),
@@ -836,15 +836,15 @@ fn with_geometric_contacts(ev: &ObjectEvidence, table: &Plane, tol_m: f64) -> La
     let contact = Boundary::Contact as u8;
     let labelled = (0..h)
         .flat_map(|y| (0..w).map(move |x| (y, x)))
-        .filter(|&(y, x)| ev.mask.get(y, x) != 0 && ev.boundary.get(y, x) == contact)
-        .count();
-    let rows: Vec<usize> = (0..h)
-        .filter(|&y| (0..w).any(|x| ev.mask.get(y, x) != 0))
-        .collect();
-    let (Some(&top), Some(&bottom)) = (rows.first(), rows.last()) else {
+        .any(|(y, x)| ev.mask.get(y, x) != 0 && ev.boundary.get(y, x) == contact);
+    let object_row = |y: usize| (0..w).any(|x| ev.mask.get(y, x) != 0);
+    let (Some(top), Some(bottom)) = (
+        (0..h).find(|&y| object_row(y)),
+        (0..h).rfind(|&y| object_row(y)),
+    ) else {
         return out;
     };
-    if labelled > 0 {
+    if labelled {
         return out;
     }
     // The side silhouette of a tapered cup also has the table below it, but behind the

@@ -125,13 +125,7 @@ impl Objects {
                 pixels: count[i],
             });
         }
-        let mut objects = Self {
-            detections,
-            instances,
-            affordance,
-        };
-        objects.fill_affordance_classes();
-        objects
+        Self::with_affordance_classes(detections, instances, affordance)
     }
 
     /// From label maps (the ground truth): one object per instance id present, its box
@@ -168,33 +162,31 @@ impl Objects {
                 }
             })
             .collect();
-        let mut objects = Self {
-            detections,
-            instances,
-            affordance,
-        };
-        objects.fill_affordance_classes();
-        objects
+        Self::with_affordance_classes(detections, instances, affordance)
     }
 
-    /// Sets each detection's `affordances` from the painted maps.
-    fn fill_affordance_classes(&mut self) {
+    /// The objects with each detection's `affordances` set from the painted maps.
+    fn with_affordance_classes(
+        mut detections: Vec<ObjectDetection>,
+        instances: LabelMap,
+        affordance: LabelMap,
+    ) -> Self {
         let mut present = [[false; 4]; 256];
-        for (&k, &a) in self
-            .instances
-            .as_slice()
-            .iter()
-            .zip(self.affordance.as_slice())
-        {
+        for (&k, &a) in instances.as_slice().iter().zip(affordance.as_slice()) {
             if k != 0 && (a as usize) < 4 {
                 present[k as usize][a as usize] = true;
             }
         }
-        for d in &mut self.detections {
+        for d in &mut detections {
             d.affordances = Affordance::FOREGROUND
                 .into_iter()
                 .filter(|a| present[d.instance_id as usize][a.id() as usize])
                 .collect();
+        }
+        Self {
+            detections,
+            instances,
+            affordance,
         }
     }
 
