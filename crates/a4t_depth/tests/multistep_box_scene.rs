@@ -373,3 +373,68 @@ fn test_plausibility_flags_depth_below_the_table_and_above_any_cup() {
     assert_eq!(missing.missing, 1.0);
     assert_eq!(missing.violations(), 0.0);
 }
+
+/// Normals as a network predicts them on glass: each object normal turned by 35° about
+/// the camera's x axis, then by a pixel-dependent 10° about its y axis.
+fn predicted_like_normals(s: &Scene) -> NormalMap {
+    let mut out = s.normals.clone();
+    let (w, h) = (s.normals.width(), s.normals.height());
+    for y in 0..h {
+        for x in 0..w {
+            if s.instances.get(y, x) == 0 {
+                continue;
+            }
+            let p = 3 * (y * w + x);
+            let n = &mut out.as_mut_slice()[p..p + 3];
+            let (a, b) = (
+                35f32.to_radians(),
+                (10.0 * ((x + 2 * y) % 3) as f32 - 10.0).to_radians(),
+            );
+            let (sa, ca, sb, cb) = (a.sin(), a.cos(), b.sin(), b.cos());
+            let (x1, y1, z1) = (n[0], ca * n[1] - sa * n[2], sa * n[1] + ca * n[2]);
+            n.copy_from_slice(&[cb * x1 + sb * z1, y1, -sb * x1 + cb * z1]);
+        }
+    }
+    out
+}
+
+#[test]
+fn test_raw_readings_every_step_rescue_wrong_normals() {
+    use a4t_depth::multistep::RawReadings;
+    let mut s = box_scene(160, 120, 300.0);
+    s.normals = predicted_like_normals(&s);
+    let last_resort = MultistepParams {
+        raw_readings: Some(RawReadings::LastResort),
+        ..MultistepParams::default()
+    };
+    let every_step = MultistepParams {
+        raw_readings: Some(RawReadings::EveryStep),
+        ..MultistepParams::default()
+    };
+    // Every reading on the glass saw the table through it: the filter drops them all, so
+    // the choice changes nothing.
+    let a = reconstruct_scene(&s.evidence(), &last_resort).unwrap();
+    let b = reconstruct_scene(&s.evidence(), &every_step).unwrap();
+    assert_eq!(a.depth.as_slice(), b.depth.as_slice());
+    let wrong = s.rmse(&a.depth, 0);
+    // A third of the glass pixels read the true surface (1 mm noise), the rest the table.
+    for (p, r) in s.raw.as_mut_slice().iter_mut().enumerate() {
+        if s.instances.as_slice()[p] != 0 && p % 3 == 0 {
+            *r = s.gt.as_slice()[p] + if p % 2 == 0 { 0.001 } else { -0.001 };
+        }
+    }
+    let a = reconstruct_scene(&s.evidence(), &last_resort).unwrap();
+    let b = reconstruct_scene(&s.evidence(), &every_step).unwrap();
+    let (paper, raw) = (s.rmse(&a.depth, 0), s.rmse(&b.depth, 0));
+    eprintln!(
+        "wrong normals: {wrong:.4}; with readings: last resort {paper:.4}, every step {raw:.4}"
+    );
+    assert!(wrong > 0.01, "the corrupted normals should hurt: {wrong}");
+    // Measured: 0.207 → 0.025 m (the wrong normals still bend the surface between
+    // readings).
+    assert!(raw < 0.2 * paper, "every step {raw} vs last resort {paper}");
+    assert!(
+        raw < 0.04,
+        "object RMSE {raw} m with readings in every step"
+    );
+}

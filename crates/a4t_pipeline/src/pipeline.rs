@@ -5,8 +5,7 @@ use crate::PipelineError;
 use crate::perception::{GroundTruth, Perceive, Perception};
 use crate::result::{FrameResult, StageTimings};
 use a4t_core::RgbdFrame;
-use a4t_depth::multistep::MultistepParams;
-use a4t_depth::multistep::plausibility::PlausibilityParams;
+use a4t_depth::multistep::{MultistepParams, RawReadings};
 use a4t_depth::{DepthError, Method, PreparedEvidence, Reconstruction, SceneEvidence};
 use a4t_manip::ProposalConfig;
 use std::time::Instant;
@@ -151,24 +150,18 @@ pub struct MethodsOutput {
     pub reconstructions: Vec<TimedReconstruction>,
 }
 
-/// The multi-step knobs for this perception: `params` as they are for exact (ground-truth)
-/// boundary labels; for predicted ones, contact edges from the table plane where the labels
-/// give an object none, and the plausibility fallback to the object's one-step solve
-/// (`MultistepParams::geometric_contact_tol_m`, `plausibility`), unless `params` already
-/// sets them. With exact labels both only cost: a missing contact edge there means a
-/// hidden base, on which a geometric contact drifts (README, "The pipeline").
+/// The multi-step knobs for this perception: `params` as they are, except that when any
+/// input is predicted (not the oracle's) and `params` does not choose, the object's
+/// plausible raw readings are observations in every step ([`RawReadings::EveryStep`]: its
+/// doc has the measurements). With every input exact the paper's choice stays, so the
+/// oracle Table II is today's.
 pub fn reconstruction_params(perception: &Perception, params: &MultistepParams) -> MultistepParams {
     let mut p = params.clone();
-    if !perception.boundaries.exact {
-        p.geometric_contact_tol_m = p.geometric_contact_tol_m.or(Some(PREDICTED_CONTACT_TOL_M));
-        p.plausibility = p.plausibility.or(Some(PlausibilityParams::default()));
+    if p.raw_readings.is_none() && !perception.sources.all_oracle() {
+        p.raw_readings = Some(RawReadings::EveryStep);
     }
     p
 }
-
-/// How near the table plane (metres) the pixel below an object must lie for a geometric
-/// contact edge, with predicted boundaries: a few sigma of the sensor's noise at 1 m.
-pub const PREDICTED_CONTACT_TOL_M: f64 = 0.01;
 
 /// Prepares the frame's evidence once and runs each method on it (the multi-step knobs
 /// adapted to the perception by [`reconstruction_params`]). A frame in which no

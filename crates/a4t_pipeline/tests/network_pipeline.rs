@@ -110,3 +110,60 @@ fn test_networks_pipeline_on_the_real_d435_frames() {
         }
     }
 }
+
+/// RMSE of `depth` on the pixels of `mask` with valid true depth (missing = the full true
+/// depth as error, as the Table II protocol counts it).
+fn masked_rmse(depth: &DepthMap, truth: &DepthMap, mask: &a4t_core::LabelMap) -> f64 {
+    let (mut se, mut n) = (0.0f64, 0usize);
+    for ((&d, &g), &m) in depth
+        .as_slice()
+        .iter()
+        .zip(truth.as_slice())
+        .zip(mask.as_slice())
+    {
+        if m == 0 || g.is_nan() || g <= 0.0 {
+            continue;
+        }
+        let e = if d > 0.0 { d - g } else { g } as f64;
+        se += e * e;
+        n += 1;
+    }
+    (se / n.max(1) as f64).sqrt()
+}
+
+#[test]
+fn test_a4t_on_predictions_is_no_worse_than_cleargrasp_style_on_real_frames() {
+    use a4t_depth::multistep::{MultistepParams, RawReadings};
+    use a4t_pipeline::{Perceive, pipeline::reconstruction_params, reconstruct_methods};
+    let dir =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = ClearGraspDataset::open(&dir).unwrap();
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).expect("shipped weights");
+    let methods = [Method::ClearGrasp, Method::A4t];
+    let mut sum = [0.0f64; 2];
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let (frame, truth) = frames::cleargrasp_frame(&s, frames::CLEARGRASP_FRAME_SIZE)
+            .unwrap()
+            .unwrap();
+        let p = nets.perceive(&frame, None).unwrap();
+        // Predicted evidence: the object's raw readings enter every step.
+        let params = MultistepParams::default();
+        assert_eq!(
+            reconstruction_params(&p, &params).raw_readings,
+            Some(RawReadings::EveryStep)
+        );
+        let out = reconstruct_methods(&frame, &p, &methods, &params).unwrap();
+        let (gt, mask) = (
+            truth.depth.as_ref().unwrap(),
+            truth.transparent.as_ref().unwrap(),
+        );
+        for (i, r) in out.reconstructions.iter().enumerate() {
+            sum[i] += masked_rmse(&r.reconstruction.depth, gt, mask);
+        }
+    }
+    let [cg, a4t] = sum.map(|s| s / ds.ids().len() as f64);
+    eprintln!("real frames, predicted inputs: ClearGrasp-style {cg:.4} m, a4t {a4t:.4} m");
+    // Measured: 0.061 and 0.051 m (the paper's last-resort readings: a4t 0.061).
+    assert!(a4t < 0.95 * cg, "a4t {a4t} m vs ClearGrasp-style {cg} m");
+}

@@ -21,7 +21,7 @@
 use super::perception::load_networks;
 use a4t_depth::Method;
 use a4t_depth::baselines::{self, FrameInput};
-use a4t_depth::multistep::{MultistepParams, panel};
+use a4t_depth::multistep::{MultistepParams, RawReadings, panel};
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
 use a4t_io::cleargrasp::ClearGraspDataset;
@@ -92,6 +92,18 @@ pub enum PredictArg {
     Affordance,
 }
 
+/// When the multi-step reconstruction observes an object's own raw readings
+/// (`MultistepParams::raw_readings`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum RawReadingsArg {
+    /// The pipeline's choice: every step with predicted inputs, the last resort with exact.
+    Auto,
+    /// Only when nothing else anchors a step (the paper's choice).
+    LastResort,
+    /// In every step's first attempt.
+    EveryStep,
+}
+
 /// Arguments of `a4t eval depth`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -140,15 +152,17 @@ pub struct Args {
     #[arg(long)]
     no_rim_plane: bool,
     /// Contact edges from the table plane too, for objects whose labels give none
-    /// (`MultistepParams::geometric_contact_tol_m`, 1 cm), also on exact labels (the
-    /// pipeline uses them with predicted boundaries anyway).
+    /// (`MultistepParams::geometric_contact_tol_m`, 1 cm).
     #[arg(long)]
     geometric_contacts: bool,
     /// Replace implausible multi-step results by the object's one-step solve
-    /// (`MultistepParams::plausibility`), also on exact labels (the pipeline uses it with
-    /// predicted boundaries anyway).
+    /// (`MultistepParams::plausibility`).
     #[arg(long)]
     plausibility: bool,
+    /// When the objects' own raw readings are observations (ablation of the pipeline's
+    /// choice).
+    #[arg(long, value_enum, default_value_t = RawReadingsArg::Auto)]
+    raw_readings: RawReadingsArg,
     /// Ablation: leave the frame's remaining holes at 0.
     #[arg(long)]
     no_hole_fill: bool,
@@ -174,6 +188,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         params.plausibility = Some(Default::default());
     }
     params.fill_frame_holes = !args.no_hole_fill;
+    params.raw_readings = match args.raw_readings {
+        RawReadingsArg::Auto => None,
+        RawReadingsArg::LastResort => Some(RawReadings::LastResort),
+        RawReadingsArg::EveryStep => Some(RawReadings::EveryStep),
+    };
     if let Some(dir) = &args.data {
         eval_synthetic(dir, &args, &params, &OraclePerception, "oracle", "table_ii")?;
         if let Some(nets) = networks.as_deref() {

@@ -296,8 +296,9 @@ pub struct MultistepParams {
     /// `a4t eval depth --data /tmp/ds200` (README) 0.01 m takes the predicted-input RMSE
     /// from 0.069 to 0.058–0.062 m but the oracle one from 0.012 to 0.10–0.13 m: objects
     /// whose base is hidden by another object get a contact edge on whatever table shows
-    /// below them and the contact solve drifts. `a4t_pipeline` turns it on for predicted
-    /// boundary maps only.
+    /// below them and the contact solve drifts. With predicted inputs and
+    /// [`RawReadings::EveryStep`] it no longer helps (0.0432 → 0.0434 m with it; real
+    /// frames 0.051 → 0.054), so nothing turns it on.
     pub geometric_contact_tol_m: Option<f64>,
     /// Check each object's result for physical plausibility ([`plausibility`]) and take the
     /// object's one-step solve instead where it is clearly more plausible (`None`: never).
@@ -305,9 +306,38 @@ pub struct MultistepParams {
     /// it takes the predicted-input RMSE from 0.071 to 0.069 m but the oracle one from
     /// 0.0102 to 0.0122 m — the simulated sensor does read nearer than the true surface
     /// next to other objects (its stereo window mixes them in), so "behind the raw
-    /// reading" also flags correct results. `a4t_pipeline` turns it on for predicted
-    /// boundary maps only.
+    /// reading" also flags correct results. With predicted inputs and
+    /// [`RawReadings::EveryStep`] it changes nothing measurable (0.0432 m either way), so
+    /// nothing turns it on.
     pub plausibility: Option<PlausibilityParams>,
+    /// When the object's own raw readings enter the solves (`None`: the caller did not
+    /// choose; this crate then uses [`RawReadings::LastResort`], the paper's choice, and
+    /// `a4t_pipeline` picks by the evidence: [`RawReadings::EveryStep`] when any input is
+    /// predicted).
+    pub raw_readings: Option<RawReadings>,
+}
+
+/// When the raw sensor readings on an object's own pixels are observations.
+///
+/// The paper removes them (DESIGN.md, multi-step step 1): glass reads wrong. But where
+/// the simulated and the real D435 read glass at all, most readings are right or behind
+/// the surface (the background through the glass), and the filter of
+/// [`RawReadings::LastResort`] drops those at or behind the table plane and beyond a
+/// container's extent; predicted normals, meanwhile, err by 30–50° on glass, so a shape
+/// solved from them alone drifts. Measured with `a4t eval depth --inputs predicted`
+/// (README): `EveryStep` takes the all-predicted RMSE from 0.062 to 0.043 m (contain 0.059
+/// → 0.041) on the 20 test scenes of seed 1, 0.066 → 0.036 on seed 2, and 0.061 → 0.051
+/// on the real frames; with every input exact it costs (0.010 → 0.033: the true normals
+/// are better than the readings), so it is not the default.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RawReadings {
+    /// Only when nothing else anchors a step's target (the second attempt, after links
+    /// across occlusion boundaries are cut).
+    LastResort,
+    /// As observations in every step's first attempt, with the same filter (DeepCompletion
+    /// keeps all raw depth; this keeps the plausible part of it inside the multi-step
+    /// structure).
+    EveryStep,
 }
 
 impl Default for MultistepParams {
@@ -337,6 +367,7 @@ impl Default for MultistepParams {
             fill_frame_holes: true,
             geometric_contact_tol_m: None,
             plausibility: None,
+            raw_readings: None,
         }
     }
 }
@@ -654,7 +685,11 @@ pub fn reconstruct_object(
         // Attempts, best first: links across occlusion boundaries cut; then the same with
         // the target's own raw sensor depth as a weak anchor (an object whose contact
         // edge is hidden has nothing else); then every link kept, as a whole-image solve.
+        // With `RawReadings::EveryStep` the readings come first, before the plain cut.
         let mut attempts = Vec::new();
+        if params.raw_readings == Some(RawReadings::EveryStep) {
+            attempts.push(Attempt::RawDepthFirst);
+        }
         if params.cut_occlusion_links {
             attempts.push(Attempt::Cut);
             attempts.push(Attempt::CutWithRawDepth);
@@ -685,42 +720,11 @@ pub fn reconstruct_object(
                     }
                 }
             }
-            if attempt == Attempt::CutWithRawDepth {
-                let raw = ev.raw_depth.as_slice();
-                let mut any = false;
-                for p in 0..n {
-                    if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
-                        continue;
-                    }
-                    // Glass stands on the table, in front of it: a reading at or behind
-                    // the table plane along the ray saw the background through the glass.
-                    let (y, x) = ((p / w) as f64, (p % w) as f64);
-                    let in_front = table
-                        .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
-                        .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
-                    if in_front {
-                        o[p] = raw[p];
-                        any = true;
-                    }
-                }
-                // The sensor almost never reads glass too near (DESIGN.md, "Details worth
-                // knowing"), but through the glass it may see a far wall that is in front
-                // of the (infinite) table plane: keep the readings within the object's
-                // plausible depth extent of the nearest ones.
-                let mut zs: Vec<f32> = (0..n)
-                    .filter(|&p| remaining[p] && o[p] > 0.0)
-                    .map(|p| o[p])
-                    .collect();
-                if !zs.is_empty() {
-                    zs.sort_by(f32::total_cmp);
-                    let near = zs[zs.len() / 10];
-                    for p in 0..n {
-                        if remaining[p] && o[p] > near + params.raw_extent_m as f32 {
-                            o[p] = 0.0;
-                        }
-                    }
-                }
+            if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
+                let any =
+                    add_plausible_raw_readings(ev, params, table.as_ref(), &remaining, &mut o);
                 if !any {
+                    // Nothing to add: a first attempt without readings is the cut one.
                     continue;
                 }
             }
@@ -738,15 +742,15 @@ pub fn reconstruct_object(
                 })
                 .collect();
             let unknown: Vec<bool> = (0..n).map(|p| remaining[p] || candidate[p]).collect();
-            let keep = anchored_unknowns(&unknown, &o, w, h);
-            let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
-            let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
-            let o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
             let policy = if final_try {
                 PoorlyAnchoredPolicy::Report
             } else {
                 PoorlyAnchoredPolicy::SetZero
             };
+            let keep = anchored_unknowns(&unknown, &o, w, h);
+            let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
+            let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
+            let o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
             match solve(ev, params, &o, &mask, policy) {
                 Ok(sol) => {
                     let mut got = 0;
@@ -755,12 +759,12 @@ pub fn reconstruct_object(
                         if remaining[p] && v.is_finite() && v > 0.0 {
                             depth[p] = v;
                             solved[p] = true;
-                            weak[p] = ai > 0;
+                            weak[p] = attempt.is_fallback();
                             remaining[p] = false;
                             got += 1;
                         }
                     }
-                    if got > 0 && ai > 0 {
+                    if got > 0 && attempt.is_fallback() {
                         used.push(attempt.note());
                     }
                 }
@@ -881,15 +885,23 @@ pub const GEOMETRIC_CONTACT_MIN_PX: usize = 10;
 /// How a step's solve is set up (see the attempts in [`reconstruct_object`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Attempt {
+    /// Links cut, the target's own plausible raw readings as observations
+    /// ([`RawReadings::EveryStep`]).
+    RawDepthFirst,
     Cut,
     CutWithRawDepth,
     AllLinks,
 }
 
 impl Attempt {
+    /// A last resort: its pixels are weakly anchored and not used as rim points.
+    fn is_fallback(self) -> bool {
+        matches!(self, Attempt::CutWithRawDepth | Attempt::AllLinks)
+    }
+
     fn note(self) -> &'static str {
         match self {
-            Attempt::Cut => "",
+            Attempt::Cut | Attempt::RawDepthFirst => "",
             Attempt::CutWithRawDepth => {
                 "nothing anchors the region across continuous edges: its raw sensor depth was used as observation"
             }
@@ -898,6 +910,53 @@ impl Attempt {
             }
         }
     }
+}
+
+/// Puts into `o` the remaining target's raw readings that may be the glass itself. Glass stands on the table, in front of it, so a reading at or
+/// behind the table plane along the ray saw the background through the glass; and the
+/// sensor almost never reads glass too near (DESIGN.md, "Details worth knowing"), but
+/// through the glass it may see a far wall that is in front of the (infinite) table plane,
+/// so only observations within the object's plausible depth extent of the nearest tenth
+/// are kept (others on the remaining target are removed from `o`). Pixels that already
+/// have an observation keep it. Returns whether any reading was in front of the table
+/// (before the extent test).
+fn add_plausible_raw_readings(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    table: Option<&Plane>,
+    remaining: &[bool],
+    o: &mut [f32],
+) -> bool {
+    let (w, n) = (ev.mask.width(), remaining.len());
+    let raw = ev.raw_depth.as_slice();
+    let mut any = false;
+    for p in 0..n {
+        if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
+            continue;
+        }
+        let (y, x) = ((p / w) as f64, (p % w) as f64);
+        let in_front = table
+            .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
+            .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
+        if in_front {
+            o[p] = raw[p];
+            any = true;
+        }
+    }
+    let mut zs: Vec<f32> = (0..n)
+        .filter(|&p| remaining[p] && o[p] > 0.0)
+        .map(|p| o[p])
+        .collect();
+    if !zs.is_empty() {
+        zs.sort_by(f32::total_cmp);
+        let far = zs[zs.len() / 10] + params.raw_extent_m as f32;
+        for p in 0..n {
+            if remaining[p] && o[p] > far {
+                o[p] = 0.0;
+            }
+        }
+    }
+    any
 }
 
 /// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed

@@ -30,10 +30,6 @@ pub struct BoundaryEvidence {
     pub labels: LabelMap,
     /// B_p, the tangent term's weight in the depth2depth energy.
     pub weight: Image<f32, 1>,
-    /// Whether the labels are exact (ground truth): then a missing contact edge means the
-    /// object's base is hidden. Predicted labels miss most contact edges
-    /// ([`crate::pipeline::reconstruction_params`] adapts to that).
-    pub exact: bool,
 }
 
 /// Seconds each part of perception took.
@@ -71,6 +67,16 @@ pub struct PerceptionSources {
     pub boundaries: String,
     /// Objects.
     pub objects: String,
+}
+
+impl PerceptionSources {
+    /// Whether every part is ground truth ([`OraclePerception`]): the evidence is exact
+    /// ([`crate::pipeline::reconstruction_params`] adapts to predicted evidence).
+    pub fn all_oracle(&self) -> bool {
+        [&self.normals, &self.boundaries, &self.objects]
+            .iter()
+            .all(|n| n.as_str() == OraclePerception::NAME)
+    }
 }
 
 /// A source of perception. `truth` is the frame's ground truth when it has one; only the

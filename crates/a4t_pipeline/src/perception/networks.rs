@@ -103,7 +103,6 @@ impl Perceive for NetworkPerception {
         Ok(BoundaryEvidence {
             labels: p.labels,
             weight: boundary_weight_from_probabilities(&p_occlusion),
-            exact: false,
         })
     }
 

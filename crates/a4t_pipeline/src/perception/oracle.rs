@@ -65,13 +65,18 @@ impl GroundTruth {
 #[derive(Debug, Clone, Copy, Default)]
 pub struct OraclePerception;
 
+impl OraclePerception {
+    /// Its [`Perceive::name`], which [`super::PerceptionSources`] records per part.
+    pub const NAME: &'static str = "oracle";
+}
+
 fn need<'a, T>(part: Option<&'a T>, what: &'static str) -> Result<&'a T, PipelineError> {
     part.ok_or(PipelineError::MissingTruth { what })
 }
 
 impl Perceive for OraclePerception {
     fn name(&self) -> &str {
-        "oracle"
+        Self::NAME
     }
 
     fn normals(
@@ -91,7 +96,6 @@ impl Perceive for OraclePerception {
         Ok(BoundaryEvidence {
             weight: boundary_weight_from_labels(labels),
             labels: labels.clone(),
-            exact: true,
         })
     }
 
