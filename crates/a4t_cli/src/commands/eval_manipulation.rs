@@ -1,8 +1,9 @@
 //! `a4t eval manipulation`: the layout of the A4T paper's Table III (Jiang et al., RA-L
 //! 2022, Sec. V-C): success of picking, pouring and stacking with proposals computed from
 //! the raw sensor depth, the ClearGrasp-style reconstruction and a4t's, judged by the
-//! geometric criteria of `a4t_manip::eval` against each scene's exact geometry (the paper
-//! used a UR5, 40 attempts per task).
+//! geometric criteria of `a4t_manip::eval` against each scene's exact geometry, and pour
+//! and stack also by the physics check (`a4t_manip::eval::physics`: candies poured, the
+//! held cup released, in rapier3d); the paper used a UR5, 40 attempts per task.
 //!
 //! - `--inputs oracle`: the proposals read the ground truth's instance and affordance maps
 //!   and normals; only the depth differs between the rows.
@@ -20,7 +21,8 @@ use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
 use a4t_eval::table::{Column, Table};
 use a4t_io::dataset::SceneAnnotation;
-use a4t_manip::eval::{CriteriaConfig, SceneScore, TaskScore, Truth, score_frame};
+use a4t_manip::eval::physics::PhysicsConfig;
+use a4t_manip::eval::{CriteriaConfig, SceneScore, TaskScore, Truth, score_frame_with_physics};
 use a4t_manip::{ProposalConfig, SceneInputs, propose};
 use a4t_pipeline::eval::{EvaluatedFrame, evaluate_depth};
 use a4t_pipeline::{OraclePerception, Perceive, PipelineError, frames};
@@ -77,6 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     tracing::info!(scenes = ids.len(), split = ?split, inputs, "evaluating manipulation");
     let config = ProposalConfig::default();
     let criteria = CriteriaConfig::default();
+    let physics = PhysicsConfig::default();
     // The loader keeps each scene's annotation for the visitor (the truth of the criteria).
     let annotations: RefCell<BTreeMap<usize, SceneAnnotation>> = RefCell::default();
     let load = |i: usize| -> Result<_, PipelineError> {
@@ -92,7 +95,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             return Ok(());
         };
         if failure.is_none()
-            && let Err(e) = score_methods(f, &annotation, &config, &criteria, &mut totals)
+            && let Err(e) =
+                score_methods(f, &annotation, (&config, &criteria, &physics), &mut totals)
         {
             failure = Some(e.context(format!("scene {}", ids[f.index])));
         }
@@ -105,7 +109,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return Err(e);
     }
     let title = format!(
-        "Table III layout: manipulation success (geometric criteria) on {} ({:?} split, {} scenes, {inputs} inputs, {})",
+        "Table III layout: manipulation success (geometric criteria; pour and stack also simulated) on {} ({:?} split, {} scenes, {inputs} inputs, {})",
         args.data.display(),
         split,
         ids.len(),
@@ -132,8 +136,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 fn score_methods(
     f: &EvaluatedFrame<'_>,
     annotation: &SceneAnnotation,
-    config: &ProposalConfig,
-    criteria: &CriteriaConfig,
+    (config, criteria, physics): (&ProposalConfig, &CriteriaConfig, &PhysicsConfig),
     totals: &mut [SceneScore],
 ) -> anyhow::Result<()> {
     let Some(true_instances) = f.truth.instances.as_ref() else {
@@ -164,12 +167,13 @@ fn score_methods(
             robot_from_camera: None,
         };
         let proposals = propose(&inputs, config)?;
-        let score = score_frame(
+        let score = score_frame_with_physics(
             &proposals,
             &objects.instances,
             &truth,
             &config.gripper,
             criteria,
+            physics,
         )?;
         total.merge(&score);
     }
@@ -181,20 +185,33 @@ fn row_names() -> impl Iterator<Item = &'static str> {
     METHODS.iter().map(|m| m.name()).chain([REFERENCE_ROW])
 }
 
-/// Methods × {picking, pouring, stacking} × {success %, attempts}.
+/// Methods × {picking, pouring, stacking, pouring and stacking simulated} × {success %,
+/// attempts}.
 fn table_iii(title: &str, totals: &[SceneScore]) -> anyhow::Result<Table> {
     let mut table = Table::new(
         title,
         "method",
-        &["picking", "pouring", "stacking"],
+        &[
+            "picking",
+            "pouring",
+            "stacking",
+            "pouring, physics",
+            "stacking, physics",
+        ],
         vec![Column::new("success %", 1), Column::new("attempts", 0)],
     );
     for (name, s) in row_names().zip(totals) {
         let cells = |t: &TaskScore| [t.rate_percent(), Some(t.attempts as f64)];
-        let values = [&s.pick, &s.pour, &s.stack]
-            .into_iter()
-            .flat_map(cells)
-            .collect();
+        let values = [
+            &s.pick,
+            &s.pour,
+            &s.stack,
+            &s.pour_physics,
+            &s.stack_physics,
+        ]
+        .into_iter()
+        .flat_map(cells)
+        .collect();
         table.push_row(name, values)?;
     }
     Ok(table)
@@ -215,8 +232,10 @@ fn print_reasons(totals: &[SceneScore]) {
             ("picking", &s.pick),
             ("pouring", &s.pour),
             ("stacking", &s.stack),
+            ("pouring, physics", &s.pour_physics),
+            ("stacking, physics", &s.stack_physics),
         ] {
-            println!("{name:<18} {task:<9} failures: {}", line(&t.failures));
+            println!("{name:<18} {task:<17} failures: {}", line(&t.failures));
         }
     }
     if let Some(s) = totals.first() {
@@ -250,10 +269,21 @@ mod tests {
                 REFERENCE_ROW
             ]
         );
-        // picking (rate, attempts), pouring (rate, attempts), stacking (rate, attempts)
+        // picking, pouring, stacking, then pouring and stacking simulated: (rate, attempts)
         assert_eq!(
             table.rows[2].values,
-            vec![None, Some(0.0), Some(75.0), Some(4.0), None, Some(0.0)]
+            vec![
+                None,
+                Some(0.0),
+                Some(75.0),
+                Some(4.0),
+                None,
+                Some(0.0),
+                None,
+                Some(0.0),
+                None,
+                Some(0.0)
+            ]
         );
     }
 }

@@ -6,15 +6,19 @@
 //! - [`score`]: which attempts a scene poses, which perceived instance answers which true
 //!   object, and the per-task counts ([`score_frame`]).
 //!
-//! The physics check (rapier3d: candies poured into the true mesh, the held cup released
-//! into the target) is not implemented; the geometric criteria are the measure.
+//! - [`physics`] (feature `physics`): the pour and stack proposals acted out in rapier3d
+//!   against the exact containers (candies poured, the held cup released).
 
 pub mod criteria;
+#[cfg(feature = "physics")]
+pub mod physics;
 pub mod score;
 pub mod solid;
 
 pub use criteria::{
     CriteriaConfig, PickCheck, PourCheck, StackCheck, check_pick, check_pour, check_stack,
 };
+#[cfg(feature = "physics")]
+pub use score::score_frame_with_physics;
 pub use score::{SceneScore, TaskScore, Truth, match_instances, score_frame};
 pub use solid::{Section, TrueContainer};

@@ -78,7 +78,8 @@ impl TaskScore {
     }
 }
 
-/// The three tasks' scores.
+/// The three tasks' scores by the geometric criteria, and pour and stack by the physics
+/// check (empty unless it ran: [`score_frame_with_physics`]).
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct SceneScore {
     /// Picking.
@@ -87,6 +88,10 @@ pub struct SceneScore {
     pub pour: TaskScore,
     /// Stacking.
     pub stack: TaskScore,
+    /// Pouring, candies simulated.
+    pub pour_physics: TaskScore,
+    /// Stacking, the held cup simulated.
+    pub stack_physics: TaskScore,
 }
 
 impl SceneScore {
@@ -95,8 +100,17 @@ impl SceneScore {
         self.pick.merge(&other.pick);
         self.pour.merge(&other.pour);
         self.stack.merge(&other.stack);
+        self.pour_physics.merge(&other.pour_physics);
+        self.stack_physics.merge(&other.stack_physics);
     }
 }
+
+/// The physics check's knobs when it is built, else nothing can be asked of it.
+#[cfg(feature = "physics")]
+type Physics = super::physics::PhysicsConfig;
+#[cfg(not(feature = "physics"))]
+#[derive(Debug)]
+enum Physics {}
 
 /// What is true about the frame.
 #[derive(Debug, Clone, Copy)]
@@ -131,13 +145,48 @@ pub fn match_instances(perceived: &LabelMap, truth: &LabelMap, objects: usize) -
         .collect()
 }
 
-/// Scores one frame's proposals (computed on `perceived_instances`) against the truth.
+/// Scores one frame's proposals (computed on `perceived_instances`) against the truth by
+/// the geometric criteria.
 pub fn score_frame(
     proposals: &FrameProposals,
     perceived_instances: &LabelMap,
     truth: &Truth<'_>,
     gripper: &GripperConfig,
     criteria: &CriteriaConfig,
+) -> Result<SceneScore, ManipError> {
+    score(
+        proposals,
+        perceived_instances,
+        truth,
+        gripper,
+        criteria,
+        None,
+    )
+}
+
+/// [`score_frame`], and the same pour and stack attempts acted out by the physics check
+/// ([`super::physics`]) into [`SceneScore::pour_physics`] and
+/// [`SceneScore::stack_physics`].
+#[cfg(feature = "physics")]
+pub fn score_frame_with_physics(
+    proposals: &FrameProposals,
+    perceived_instances: &LabelMap,
+    truth: &Truth<'_>,
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+    physics: &super::physics::PhysicsConfig,
+) -> Result<SceneScore, ManipError> {
+    let p = Some(physics);
+    score(proposals, perceived_instances, truth, gripper, criteria, p)
+}
+
+fn score(
+    proposals: &FrameProposals,
+    perceived_instances: &LabelMap,
+    truth: &Truth<'_>,
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+    physics: Option<&Physics>,
 ) -> Result<SceneScore, ManipError> {
     if perceived_instances.size() != truth.instances.size() {
         return Err(ManipError::InputSize {
@@ -161,10 +210,22 @@ pub fn score_frame(
             Err(why) => score.pick.skip(why),
         }
         match pour_is_posed(ann) {
-            Ok(()) => score
-                .pour
-                .record(judge_pour(proposals, matches[k], solid, criteria)),
-            Err(why) => score.pour.skip(why),
+            Ok(()) => {
+                score
+                    .pour
+                    .record(judge_pour(proposals, matches[k], solid, criteria));
+                if let Some(cfg) = physics {
+                    score
+                        .pour_physics
+                        .record(simulate_pour(proposals, matches[k], solid, cfg));
+                }
+            }
+            Err(why) => {
+                score.pour.skip(why);
+                if physics.is_some() {
+                    score.pour_physics.skip(why);
+                }
+            }
         }
     }
     for (h, held) in annotations.iter().zip(&solids).enumerate() {
@@ -173,14 +234,24 @@ pub fn score_frame(
                 continue;
             }
             match stack_is_posed(held, target, gripper, criteria) {
-                Ok(()) => score.stack.record(judge_stack(
-                    proposals,
-                    (matches[h], matches[t]),
-                    (held.1, target.1),
-                    gripper,
-                    criteria,
-                )),
-                Err(why) => score.stack.skip(why),
+                Ok(()) => {
+                    let pair = (matches[h], matches[t]);
+                    let solids = (held.1, target.1);
+                    score
+                        .stack
+                        .record(judge_stack(proposals, pair, solids, gripper, criteria));
+                    if let Some(cfg) = physics {
+                        score.stack_physics.record(simulate_stack(
+                            proposals, pair, solids, gripper, criteria, cfg,
+                        ));
+                    }
+                }
+                Err(why) => {
+                    score.stack.skip(why);
+                    if physics.is_some() {
+                        score.stack_physics.skip(why);
+                    }
+                }
             }
         }
     }
@@ -295,26 +366,29 @@ fn judge_pour(
     solid: &TrueContainer,
     criteria: &CriteriaConfig,
 ) -> Result<(), String> {
-    let id = matched.ok_or("no_match")?;
-    let object = proposals.object(id).ok_or("no_match")?;
-    let pour = match object.pour.reason() {
-        Some(r) => return Err(format!("no_proposal:{}", r.kind())),
-        None => object.pour.proposed().ok_or("no_proposal")?,
-    };
-    let check = check_pour(&pour.pose.camera, solid, &criteria.pour);
+    let pose = pour_pose(proposals, matched)?;
+    let check = check_pour(pose, solid, &criteria.pour);
     check
         .success()
         .then_some(())
         .ok_or_else(|| failure_names(&check.failures, PourFailure::name))
 }
 
-fn judge_stack(
+/// The pour proposal answering `solid`, or why there is none.
+fn pour_pose(proposals: &FrameProposals, matched: Option<u8>) -> Result<&a4t_core::Pose, String> {
+    let id = matched.ok_or("no_match")?;
+    let object = proposals.object(id).ok_or("no_match")?;
+    match object.pour.reason() {
+        Some(r) => Err(format!("no_proposal:{}", r.kind())),
+        None => Ok(&object.pour.proposed().ok_or("no_proposal")?.pose.camera),
+    }
+}
+
+/// The stack's (held grasp, release) poses for the pair, or why there are none.
+fn stack_poses(
     proposals: &FrameProposals,
     matched: (Option<u8>, Option<u8>),
-    solids: (&TrueContainer, &TrueContainer),
-    gripper: &GripperConfig,
-    criteria: &CriteriaConfig,
-) -> Result<(), String> {
+) -> Result<(&a4t_core::Pose, &a4t_core::Pose), String> {
     let (Some(h), Some(t)) = matched else {
         return Err("no_match".into());
     };
@@ -330,14 +404,77 @@ fn judge_stack(
         .object(h)
         .and_then(|o| o.support_grasp.proposed())
         .ok_or("no_proposal:held_not_graspable")?;
-    let check = check_stack(
-        &grasp.pose.camera,
-        &place.pose.camera,
-        solids.0,
-        solids.1,
-        gripper,
-        criteria,
-    );
+    Ok((&grasp.pose.camera, &place.pose.camera))
+}
+
+#[cfg(feature = "physics")]
+fn simulate_pour(
+    proposals: &FrameProposals,
+    matched: Option<u8>,
+    solid: &TrueContainer,
+    cfg: &Physics,
+) -> Result<(), String> {
+    let pose = pour_pose(proposals, matched)?;
+    let sim =
+        super::physics::simulate_pour(pose, solid, cfg).map_err(|e| format!("physics:{e}"))?;
+    sim.success
+        .then_some(())
+        .ok_or_else(|| "candies_outside".to_string())
+}
+
+#[cfg(not(feature = "physics"))]
+fn simulate_pour(
+    _: &FrameProposals,
+    _: Option<u8>,
+    _: &TrueContainer,
+    cfg: &Physics,
+) -> Result<(), String> {
+    match *cfg {}
+}
+
+/// The held cup must first be grasped: the pick criterion judges that (a physics grasp
+/// is optional in the issue and not simulated), then the release is simulated.
+#[cfg(feature = "physics")]
+fn simulate_stack(
+    proposals: &FrameProposals,
+    matched: (Option<u8>, Option<u8>),
+    (held, target): (&TrueContainer, &TrueContainer),
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+    cfg: &Physics,
+) -> Result<(), String> {
+    let (grasp, release) = stack_poses(proposals, matched)?;
+    if !check_pick(grasp, held, gripper, &criteria.pick).success() {
+        return Err(StackFailure::HeldGraspFails.name().into());
+    }
+    let sim = super::physics::simulate_stack(grasp, release, held, target, cfg)
+        .map_err(|e| format!("physics:{e}"))?;
+    sim.success
+        .then_some(())
+        .ok_or_else(|| "not_nested".to_string())
+}
+
+#[cfg(not(feature = "physics"))]
+fn simulate_stack(
+    _: &FrameProposals,
+    _: (Option<u8>, Option<u8>),
+    _: (&TrueContainer, &TrueContainer),
+    _: &GripperConfig,
+    _: &CriteriaConfig,
+    cfg: &Physics,
+) -> Result<(), String> {
+    match *cfg {}
+}
+
+fn judge_stack(
+    proposals: &FrameProposals,
+    matched: (Option<u8>, Option<u8>),
+    solids: (&TrueContainer, &TrueContainer),
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Result<(), String> {
+    let (grasp, release) = stack_poses(proposals, matched)?;
+    let check = check_stack(grasp, release, solids.0, solids.1, gripper, criteria);
     check
         .success()
         .then_some(())

@@ -8,7 +8,7 @@ use crate::ManipError;
 use crate::transform::{inverse, rotate};
 use a4t_core::Pose;
 use a4t_core::pose::{normalize, sub};
-use a4t_io::dataset::{CrossSection, ObjectAnnotation};
+use a4t_io::dataset::{ContainerShape, CrossSection, ObjectAnnotation};
 
 /// One horizontal cross-section.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,6 +60,37 @@ impl Section {
         (self.half_x_m - rho).hypot(self.half_y_m - rho) + rho
     }
 
+    /// The section of `sections` (sorted by height, linear in between) at height `z`,
+    /// clamped to the listed heights; `None` for an empty list.
+    pub fn at(sections: &[CrossSection], z: f64) -> Option<Self> {
+        let i = sections.partition_point(|s| s.z_m <= z);
+        match (
+            i.checked_sub(1).and_then(|j| sections.get(j)),
+            sections.get(i),
+        ) {
+            (Some(a), Some(b)) => Some(Section::lerp(a, b, z)),
+            (Some(a), None) => Some(Section::of(a)),
+            (None, Some(b)) => Some(Section::of(b)),
+            (None, None) => None,
+        }
+    }
+
+    /// The outline point in the unit direction `(ux, uy)` from the axis (the section is
+    /// convex and holds the axis, so the ray meets the outline once): bisection to 0.1 µm.
+    pub fn boundary_point(&self, ux: f64, uy: f64) -> [f64; 2] {
+        let (mut lo, mut hi) = (0.0, self.circumscribed_radius() + 1e-3);
+        while hi - lo > 1e-7 {
+            let mid = 0.5 * (lo + hi);
+            if self.signed_distance(mid * ux, mid * uy) < 0.0 {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        let r = 0.5 * (lo + hi);
+        [r * ux, r * uy]
+    }
+
     fn lerp(a: &CrossSection, b: &CrossSection, z: f64) -> Self {
         let span = b.z_m - a.z_m;
         let s = if span > 0.0 {
@@ -93,6 +124,8 @@ pub struct TrueContainer {
     pub base: Section,
     /// Height below which the outer wall is labelled support, m.
     pub support_band_height_m: f64,
+    /// The generator's exact shape (outer and inner surfaces), for the physics check.
+    pub shape: ContainerShape,
 }
 
 impl TrueContainer {
@@ -119,6 +152,7 @@ impl TrueContainer {
             opening: Section::of(&o.rim.opening),
             base,
             support_band_height_m: o.support_band_height_m,
+            shape: o.shape.clone(),
         })
     }
 
@@ -134,16 +168,7 @@ impl TrueContainer {
 
     /// The outer section at height `z` (clamped to the listed heights).
     pub fn outer_at(&self, z: f64) -> Section {
-        let i = self.outer.partition_point(|s| s.z_m <= z);
-        match (
-            i.checked_sub(1).and_then(|j| self.outer.get(j)),
-            self.outer.get(i),
-        ) {
-            (Some(a), Some(b)) => Section::lerp(a, b, z),
-            (Some(a), None) => Section::of(a),
-            (None, Some(b)) => Section::of(b),
-            (None, None) => self.base,
-        }
+        Section::at(&self.outer, z).unwrap_or(self.base)
     }
 
     /// Signed distance-like value of an object-frame point from the filled outer solid
