@@ -9,7 +9,7 @@
 //!   region's pixels; its normal is averaged over a small window of the same region
 //!   (`normal_window_px`) against per-pixel noise;
 //! - z = −n: a4t's normals point towards the camera, out of the visible surface, so the
-//!   approach points into the object;
+//!   approach points into the object (levelled on the support region, see [`approach`]);
 //! - y is "up" made perpendicular to z ([`crate::vertical`]): y lies in the vertical plane
 //!   through the approach, and the jaws (x) close horizontally across a standing object.
 //!
@@ -50,7 +50,8 @@ pub(crate) fn grasp(
     let t = mean(&points);
     let centre = centre_pixel(ctx, pixels).ok_or(NoProposal::NoNormal { region })?;
     let n = window_normal(ctx, object, region, centre).ok_or(NoProposal::NoNormal { region })?;
-    let z = n.map(|v| -v);
+    let level_up = ctx.vertical.table.map(|_| ctx.vertical.up);
+    let z = approach(n.map(|v| -v), region, level_up);
     let pose = Pose::from_axes(z, ctx.vertical.up, t, CAMERA_FRAME).map_err(|e| {
         NoProposal::Degenerate {
             what: "grasp frame",
@@ -81,6 +82,25 @@ pub(crate) fn grasp(
         opening_needed_m: opening,
         up: ctx.vertical.source,
     })
+}
+
+/// The approach: into the surface (`into`, the negated normal), except on the support
+/// region, where it is levelled (its component along `up` removed). The support band is
+/// the lowest centimetre or two of the wall, and a tapered or flared wall tilts its normal
+/// by 5–15°: an approach along it brings the pre-grasp point, `approach_distance_m` back,
+/// below the table (measured: 4 of the 27 stacking attempts of `a4t eval manipulation
+/// --data /tmp/ds200` refused as hitting the table, with the true depth too). A gripper
+/// takes a cup at its base from the side, level with the table. Only with the table's
+/// `up`: the camera's up (without a table plane) is off by the camera's elevation, and
+/// levelling to it would tilt the approach by as much. Falls back to `into` when it is
+/// nearly vertical.
+fn approach(into: [f64; 3], region: Affordance, up: Option<[f64; 3]>) -> [f64; 3] {
+    let Some(up) = up.filter(|_| region == Affordance::Support) else {
+        return into;
+    };
+    let along_up = dot(into, up);
+    let level: [f64; 3] = std::array::from_fn(|k| into[k] - along_up * up[k]);
+    normalize(level).unwrap_or(into)
 }
 
 /// The region pixel with a valid normal nearest the centroid of the region's pixels.
@@ -178,4 +198,28 @@ fn width_across_jaws(
     let lo = quantile(&mut along, q).unwrap_or(0.0);
     let hi = quantile(&mut along, 1.0 - q).unwrap_or(0.0);
     (hi - lo, 2.0 * lo.abs().max(hi.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_support_approach_is_levelled_and_wrap_grasp_keeps_the_normal() {
+        let up = [0.0, -0.8, -0.6]; // the camera looks down at the table
+        // Into a flared wall: 12° towards up from level.
+        let level = normalize([0.3, 0.6 * 0.8, -0.8 * 0.8]).unwrap();
+        let level = normalize(sub(level, up.map(|u| u * dot(level, up)))).unwrap();
+        let tilt = 12f64.to_radians();
+        let into: [f64; 3] = std::array::from_fn(|k| tilt.cos() * level[k] + tilt.sin() * up[k]);
+        let s = approach(into, Affordance::Support, Some(up));
+        assert!(dot(s, up).abs() < 1e-12, "{s:?}");
+        assert!((dot(s, level) - 1.0).abs() < 1e-12, "{s:?}");
+        assert_eq!(approach(into, Affordance::WrapGrasp, Some(up)), into);
+        // Without the table's up, nothing is levelled.
+        assert_eq!(approach(into, Affordance::Support, None), into);
+        // Straight down: nothing to level, the normal stays.
+        let down = up.map(|u| -u);
+        assert_eq!(approach(down, Affordance::Support, Some(up)), down);
+    }
 }

@@ -104,12 +104,60 @@ pub(crate) fn pour(ctx: &Context<'_>, object: &ObjectPixels) -> Result<Pour, NoP
         })
         .collect();
     let opening_width_m = 2.0 * quantile(&mut radii, 0.5).unwrap_or(0.0);
+    let rim_centre_m = rim_centre(&inliers, t, pose.axis(0), pose.axis(1));
     Ok(Pour {
         pose: ctx.both_frames(pose)?,
+        rim_centre_m,
         rim_points: PointSummary::of(&points).ok_or_else(|| degenerate("no points".into()))?,
         rim_inliers: inliers.len(),
         rim_plane: plane,
         opening_width_m,
         up: ctx.vertical.source,
     })
+}
+
+/// The centre of the rim: the middle of the rim points' extent along the two in-plane axes
+/// `a` and `b` (the pour frame's x and y: across and along the line of sight), each
+/// between its 2 % and 98 % quantiles against stray points. The mean (the pour point) is
+/// pulled towards the near rim, which covers more pixels than the far one (measured: most
+/// of the held axes that missed the target's clearance in `a4t eval manipulation --data
+/// /tmp/ds200` with the true depth); the extent's middle does not depend on how densely the
+/// rim is sampled.
+fn rim_centre(points: &[[f64; 3]], t: [f64; 3], a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let mid = |axis: [f64; 3]| {
+        let mut s: Vec<f64> = points.iter().map(|p| dot(sub(*p, t), axis)).collect();
+        let lo = quantile(&mut s, 0.02).unwrap_or(0.0);
+        let hi = quantile(&mut s, 0.98).unwrap_or(0.0);
+        0.5 * (lo + hi)
+    };
+    let (ma, mb) = (mid(a), mid(b));
+    std::array::from_fn(|k| t[k] + ma * a[k] + mb * b[k])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_rim_centre_is_the_middle_of_the_extent_however_the_rim_is_sampled() {
+        // A 4 cm rim about (0.1, 0.2, 0.7) in the plane spanned by a and b, sampled 10x
+        // more densely on its near half (b < 0) than on its far half.
+        let (c, r) = ([0.1, 0.2, 0.7], 0.04);
+        let (a, b) = ([1.0, 0.0, 0.0], [0.0, 0.6, 0.8]);
+        let mut points = Vec::new();
+        for i in 0..400 {
+            let phi = std::f64::consts::TAU * i as f64 / 400.0;
+            let (ca, sb) = (phi.cos(), phi.sin());
+            if sb > 0.0 && i % 10 != 0 {
+                continue;
+            }
+            points.push(std::array::from_fn(|k| c[k] + r * (ca * a[k] + sb * b[k])));
+        }
+        let t = mean(&points);
+        let bias = norm(sub(t, c));
+        assert!(bias > 0.01, "the mean should lean to the near rim: {bias}");
+        let centre = rim_centre(&points, t, a, b);
+        let err = norm(sub(centre, c));
+        assert!(err < 0.002, "rim centre off by {err} m");
+    }
 }

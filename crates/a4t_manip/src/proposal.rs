@@ -100,6 +100,9 @@ pub struct Grasp {
 pub struct Pour {
     /// The gripper pose; its translation is the mean of the rim points (plane inliers).
     pub pose: GripperPose,
+    /// The opening's centre in the rim plane (the middle of the rim's extent; camera
+    /// frame, m): where a stacked cup's axis goes.
+    pub rim_centre_m: [f64; 3],
     /// The rim points the plane was fitted to.
     pub rim_points: PointSummary,
     /// How many of them are inliers of the rim plane.

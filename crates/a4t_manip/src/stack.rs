@@ -9,10 +9,11 @@
 //!
 //! The release pose keeps the held grasp's orientation (the cup is carried upright, the
 //! gripper only translates) and moves the gripper so that
-//! - the held cup's axis passes through the target's rim centre (its pour point T). The
-//!   axis is estimated by the held cup's own rim centre when it has a pour pose (the
-//!   grasp centre, a mean of visible wall points, lies in front of the axis); else the
-//!   grasp centre is taken to be on it ([`AxisEstimate`]);
+//! - the held cup's axis passes through the target's rim centre (`Pour::rim_centre_m`,
+//!   the middle of the rim's extent, not the pour point T: the mean leans to the near
+//!   rim). The axis is estimated by the held cup's own rim centre when it has a pour pose
+//!   (the grasp centre, a mean of visible wall points, lies in front of the axis); else
+//!   the grasp centre is taken to be on it ([`AxisEstimate`]);
 //! - the held cup's base is `release_gap_m` above the target's rim: the grasp's height
 //!   above the held base is its height above the table when the table is known, else
 //!   above the held instance's lowest points.
@@ -42,7 +43,7 @@ pub(crate) fn place(
     let g = grasp.pose.camera.translation_m;
     let (axis, held_axis) = match held_props.pour.proposed() {
         Some(own) => {
-            let r = own.pose.camera.translation_m;
+            let r = own.rim_centre_m;
             (
                 sub(r, scale(up, dot(sub(r, g), up))),
                 AxisEstimate::RimCentre,
@@ -63,7 +64,7 @@ pub(crate) fn place(
             (ctx.vertical.level(g) - low).max(0.0)
         }
     };
-    let rim_centre = opening.pose.camera.translation_m;
+    let rim_centre = opening.rim_centre_m;
     let lift = grasp_above_base_m + ctx.config.release_gap_m;
     let t = add(add(rim_centre, sub(g, axis)), scale(up, lift));
     let camera = Pose::try_new(grasp.pose.camera.rotation, t, &grasp.pose.camera.frame_id)

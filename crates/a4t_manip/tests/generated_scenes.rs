@@ -39,6 +39,16 @@ fn score(
     with_table: bool,
     robot: Option<&Pose>,
 ) -> SceneScore {
+    score_with(samples, depth, with_table, robot, false)
+}
+
+fn score_with(
+    samples: &[SceneSample],
+    depth: Depth,
+    with_table: bool,
+    robot: Option<&Pose>,
+    physics: bool,
+) -> SceneScore {
     let config = ProposalConfig::default();
     let mut total = SceneScore::default();
     for s in samples {
@@ -65,14 +75,12 @@ fn score(
             annotation: &s.annotation,
             instances: &s.instances,
         };
-        let sc = score_frame(
-            &proposals,
-            &s.instances,
-            &truth,
-            &config.gripper,
-            &CriteriaConfig::default(),
-        )
-        .unwrap();
+        let criteria = CriteriaConfig::default();
+        let sc = if physics {
+            physics_score(&proposals, &s.instances, &truth, &config, &criteria)
+        } else {
+            score_frame(&proposals, &s.instances, &truth, &config.gripper, &criteria).unwrap()
+        };
         total.merge(&sc);
     }
     total
@@ -110,7 +118,8 @@ fn test_ground_truth_proposals_mostly_succeed_and_raw_depth_does_not() {
     assert!(truth.pick.attempts >= 10 && truth.pour.attempts >= 20 && truth.stack.attempts >= 10);
     assert!(truth.pick.rate_percent().unwrap() >= 80.0);
     assert!(truth.pour.rate_percent().unwrap() >= 90.0);
-    assert!(truth.stack.rate_percent().unwrap() >= 50.0);
+    // Measured 95 % (50 % before the levelled support approach and the rim centre).
+    assert!(truth.stack.rate_percent().unwrap() >= 80.0);
     // The same scenes without the table plane (vertical = the camera's up): still mostly
     // right for pour (the rim plane needs no table).
     let no_table = score(&samples, Depth::Truth, false, None);
@@ -122,4 +131,58 @@ fn test_ground_truth_proposals_mostly_succeed_and_raw_depth_does_not() {
     print("raw depth", &raw);
     assert_eq!(raw.pour.attempts, truth.pour.attempts);
     assert!(raw.pour.rate_percent().unwrap() + 30.0 <= truth.pour.rate_percent().unwrap());
+}
+
+#[cfg(feature = "physics")]
+fn physics_score(
+    proposals: &a4t_manip::FrameProposals,
+    instances: &a4t_core::LabelMap,
+    truth: &Truth<'_>,
+    config: &ProposalConfig,
+    criteria: &CriteriaConfig,
+) -> SceneScore {
+    use a4t_manip::eval::physics::PhysicsConfig;
+    let physics = PhysicsConfig::default();
+    a4t_manip::eval::score_frame_with_physics(
+        proposals,
+        instances,
+        truth,
+        &config.gripper,
+        criteria,
+        &physics,
+    )
+    .unwrap()
+}
+
+#[cfg(not(feature = "physics"))]
+fn physics_score(
+    _: &a4t_manip::FrameProposals,
+    _: &a4t_core::LabelMap,
+    _: &Truth<'_>,
+    _: &ProposalConfig,
+    _: &CriteriaConfig,
+) -> SceneScore {
+    unreachable!("the physics check is not built")
+}
+
+/// The physics check on the same attempts: ground-truth pours land the candies in the
+/// true container, and the counts are those of the geometric criteria.
+#[cfg(feature = "physics")]
+#[test]
+fn test_ground_truth_pours_land_the_candies_inside_in_the_physics_check() {
+    let samples = scenes(12);
+    let truth = score_with(&samples, Depth::Truth, true, None, true);
+    print("ground truth, physics", &truth);
+    eprintln!(
+        "physics: pour {:?} % of {}, stack {:?} % of {}",
+        truth.pour_physics.rate_percent(),
+        truth.pour_physics.attempts,
+        truth.stack_physics.rate_percent(),
+        truth.stack_physics.attempts
+    );
+    assert_eq!(truth.pour_physics.attempts, truth.pour.attempts);
+    assert_eq!(truth.stack_physics.attempts, truth.stack.attempts);
+    assert!(truth.pour_physics.rate_percent().unwrap() >= 90.0);
+    // Measured 95 %.
+    assert!(truth.stack_physics.rate_percent().unwrap() >= 80.0);
 }
