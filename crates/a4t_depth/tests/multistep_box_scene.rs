@@ -438,3 +438,37 @@ fn test_raw_readings_every_step_rescue_wrong_normals() {
         "object RMSE {raw} m with readings in every step"
     );
 }
+
+#[test]
+fn test_readings_behind_their_neighbours_are_dropped() {
+    use a4t_depth::multistep::{RawLocalFilter, RawReadings};
+    let mut s = box_scene(160, 120, 300.0);
+    s.normals = predicted_like_normals(&s);
+    // Every third glass pixel reads the true surface; every third further one reads 6 cm
+    // behind it (the background through the glass, nearer than the table).
+    for (p, r) in s.raw.as_mut_slice().iter_mut().enumerate() {
+        if s.instances.as_slice()[p] != 0 {
+            match p % 3 {
+                0 => *r = s.gt.as_slice()[p],
+                1 => *r = s.gt.as_slice()[p] + 0.06,
+                _ => {}
+            }
+        }
+    }
+    let with = |raw_local: RawLocalFilter| MultistepParams {
+        raw_readings: Some(RawReadings::EveryStep),
+        raw_local,
+        ..MultistepParams::default()
+    };
+    let kept_all = RawLocalFilter {
+        tolerance_m: f64::INFINITY,
+        ..RawLocalFilter::default()
+    };
+    let all = reconstruct_scene(&s.evidence(), &with(kept_all)).unwrap();
+    let filtered = reconstruct_scene(&s.evidence(), &with(RawLocalFilter::default())).unwrap();
+    let (all, filtered) = (s.rmse(&all.depth, 0), s.rmse(&filtered.depth, 0));
+    eprintln!("readings behind kept: {all:.4} m; dropped: {filtered:.4} m");
+    assert!(all > 0.02, "the readings behind should hurt: {all}");
+    // Measured: 0.037 → 0.026 m (the rest: the corrupted normals between readings).
+    assert!(filtered < 0.8 * all, "dropped {filtered} vs kept {all}");
+}

@@ -315,6 +315,9 @@ pub struct MultistepParams {
     /// `a4t_pipeline` picks by the evidence: [`RawReadings::EveryStep`] when any input is
     /// predicted).
     pub raw_readings: Option<RawReadings>,
+    /// With [`RawReadings::EveryStep`]: which readings are dropped as seen through the
+    /// glass.
+    pub raw_local: RawLocalFilter,
 }
 
 /// When the raw sensor readings on an object's own pixels are observations.
@@ -327,16 +330,17 @@ pub struct MultistepParams {
 /// solved from them alone drifts. Measured with `a4t eval depth --inputs predicted`
 /// (README): `EveryStep` takes the all-predicted RMSE from 0.062 to 0.043 m (contain 0.059
 /// → 0.041) on the 20 test scenes of seed 1, 0.066 → 0.036 on seed 2, and 0.061 → 0.051
-/// on the real frames; with every input exact it costs (0.010 → 0.033: the true normals
-/// are better than the readings), so it is not the default.
+/// on the real frames; with [`RawLocalFilter`] 0.034 (contain 0.035) and 0.027. With
+/// every input exact it costs (0.010 → 0.033: the true normals are better than the
+/// readings), so it is not the default.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum RawReadings {
     /// Only when nothing else anchors a step's target (the second attempt, after links
     /// across occlusion boundaries are cut).
     LastResort,
-    /// As observations in every step's first attempt, with the same filter (DeepCompletion
-    /// keeps all raw depth; this keeps the plausible part of it inside the multi-step
-    /// structure).
+    /// As observations in every step's first attempt, with the same filter and
+    /// [`RawLocalFilter`] (DeepCompletion keeps all raw depth; this keeps the plausible
+    /// part of it inside the multi-step structure).
     EveryStep,
 }
 
@@ -368,6 +372,7 @@ impl Default for MultistepParams {
             geometric_contact_tol_m: None,
             plausibility: None,
             raw_readings: None,
+            raw_local: RawLocalFilter::default(),
         }
     }
 }
@@ -721,8 +726,18 @@ pub fn reconstruct_object(
                 }
             }
             if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
+                let before: Vec<f32> = o.clone();
                 let any =
                     add_plausible_raw_readings(ev, params, table.as_ref(), &remaining, &mut o);
+                if attempt == Attempt::RawDepthFirst {
+                    let fx = ev.intrinsics.fx;
+                    drop_readings_behind_their_neighbours(
+                        &before,
+                        &mut o,
+                        (w, h, fx),
+                        &params.raw_local,
+                    );
+                }
                 if !any {
                     // Nothing to add: a first attempt without readings is the cut one.
                     continue;
@@ -957,6 +972,71 @@ fn add_plausible_raw_readings(
         }
     }
     any
+}
+
+/// Where [`RawReadings::EveryStep`] drops a raw reading that lies behind the readings
+/// around it: the sensor almost never reads glass too near, so among the readings of a
+/// neighbourhood the nearest ones are the glass and one well behind them saw through it
+/// (the table or the background between the object's silhouette edges, which the table
+/// test and the extent test of the last-resort filter keep when they are near enough).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawLocalFilter {
+    /// Half side of the square window at the reading's depth, m (its pixels: this × fx /
+    /// depth, at least 1).
+    pub window_m: f64,
+    /// The window's "near" depth is this quantile of its readings (0.1: the nearest tenth,
+    /// not the nearest one, against noise).
+    pub quantile: f64,
+    /// A reading more than this behind its window's near depth is dropped, m.
+    pub tolerance_m: f64,
+}
+
+impl Default for RawLocalFilter {
+    /// Measured with `a4t eval depth --inputs predicted` (README): 0.043 → 0.034 m on the
+    /// 20 test scenes of seed 1 (contain 0.041 → 0.035), 0.036 → 0.027 on seed 2; windows
+    /// of 3–10 px (0.5–1.2 cm), quantiles 0.05–0.25 and tolerances of 1.5–5 cm all gave
+    /// 0.034–0.037 on seed 1. A metric window, not a pixel one, so that a low-resolution
+    /// frame's window does not span a whole region (a 15 px window on a 160x120 box scene
+    /// dropped the true readings of the inside with the rest).
+    fn default() -> Self {
+        Self {
+            window_m: 0.008,
+            quantile: 0.1,
+            tolerance_m: 0.03,
+        }
+    }
+}
+
+/// Applies [`RawLocalFilter`] to the readings that `o` has and `before` had not.
+fn drop_readings_behind_their_neighbours(
+    before: &[f32],
+    o: &mut [f32],
+    (w, h, fx): (usize, usize, f64),
+    f: &RawLocalFilter,
+) {
+    let added = |o: &[f32], p: usize| before[p] <= 0.0 && o[p] > 0.0;
+    let mut window = Vec::new();
+    let mut dropped = Vec::new();
+    for p in (0..w * h).filter(|&p| added(o, p)) {
+        let r = ((f.window_m * fx / o[p] as f64).round() as usize).clamp(1, w.max(h));
+        let (py, px) = (p / w, p % w);
+        window.clear();
+        for y in py.saturating_sub(r)..=(py + r).min(h - 1) {
+            for x in px.saturating_sub(r)..=(px + r).min(w - 1) {
+                if added(o, y * w + x) {
+                    window.push(o[y * w + x]);
+                }
+            }
+        }
+        let k = ((window.len() - 1) as f64 * f.quantile) as usize;
+        let (_, near, _) = window.select_nth_unstable_by(k, f32::total_cmp);
+        if (o[p] - *near) as f64 > f.tolerance_m {
+            dropped.push(p);
+        }
+    }
+    for p in dropped {
+        o[p] = 0.0;
+    }
 }
 
 /// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed
