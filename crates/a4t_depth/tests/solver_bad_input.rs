@@ -485,3 +485,60 @@ fn test_normals_npy_layouts_agree() {
     let e = a4t_depth::solver::dropin::read_cleargrasp_normals(&a).unwrap_err();
     assert!(e.to_string().contains("shape"), "{e}");
 }
+
+/// Issue: `-xres 100000 -yres 100000` took GBs and aborted; 20000² with small normals
+/// resampled the depth (2.35 GB) before the size mismatch was found. Now the output size is
+/// capped and the other inputs are checked before the depth is resampled.
+#[test]
+fn test_depth2depth_huge_resolution_is_refused_before_allocating() {
+    use a4t_depth::solver::dropin::run_depth2depth;
+    let dir = tempfile::tempdir().unwrap();
+    let (input, output, normals) = (
+        dir.path().join("in.png"),
+        dir.path().join("out.png"),
+        dir.path().join("n.npy"),
+    );
+    a4t_io::png::write_u16(&input, &Image::<u16, 1>::filled(ImageSize::new(8, 6), 2000)).unwrap();
+    let arr = a4t_io::npy::NpyArray {
+        shape: vec![3, 6, 8],
+        data: vec![0.0; 3 * 6 * 8],
+    };
+    a4t_io::npy::write_f32(&normals, &arr).unwrap();
+    let run = |xres: &str, yres: &str, with_normals: bool| {
+        let mut argv = vec![
+            input.to_str().unwrap().to_string(),
+            output.to_str().unwrap().to_string(),
+        ];
+        for (k, v) in [
+            ("-xres", xres),
+            ("-yres", yres),
+            ("-fx", "6"),
+            ("-fy", "6"),
+            ("-inertia_weight", "1000"),
+        ] {
+            argv.extend([k.to_string(), v.to_string()]);
+        }
+        if with_normals {
+            argv.extend([
+                "-input_normals".into(),
+                normals.to_str().unwrap().to_string(),
+            ]);
+        }
+        let args = Depth2DepthArgs::parse(&argv).unwrap();
+        let t = std::time::Instant::now();
+        let e = run_depth2depth(&args, a4t_depth::solver::SolveStrategy::DECOMPOSED)
+            .unwrap_err()
+            .to_string();
+        (e, t.elapsed().as_secs_f64())
+    };
+    let (e, s) = run("100000", "100000", false);
+    assert!(
+        e.contains("-xres 100000 -yres 100000") && e.contains("8192x8192"),
+        "{e}"
+    );
+    assert!(s < 1.0, "{s} s");
+    let (e, s) = run("8000", "8000", true);
+    assert!(e.contains("normals are") && e.contains("8000x8000"), "{e}");
+    assert!(s < 1.0, "{s} s");
+    assert!(!output.exists());
+}

@@ -13,18 +13,52 @@ fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(format!(".{name}.tmp{}", std::process::id()))
 }
 
-/// Calls `fill` with a temporary file beside `path`, then renames it onto `path`.
-/// On any error the temporary file is removed and `path` is left as it was.
+/// Where an output given as `path` is written. The rule: a symlink is written through (the
+/// file it points to is replaced, the link stays, as `>` in a shell does), up to 40 links
+/// deep; an existing path that is not a regular file (a directory, a device such as
+/// `/dev/stdout`, a FIFO, a socket) is refused, never replaced by a file.
+fn output_target(path: &Path) -> Result<PathBuf, IoError> {
+    let mut target = path.to_path_buf();
+    for _ in 0..40 {
+        let meta = match std::fs::symlink_metadata(&target) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(target),
+            Err(e) => return Err(IoError::io(path, e)),
+        };
+        if meta.file_type().is_symlink() {
+            let link = std::fs::read_link(&target).map_err(|e| IoError::io(path, e))?;
+            target = match target.parent() {
+                Some(dir) if link.is_relative() => dir.join(link),
+                _ => link,
+            };
+            continue;
+        }
+        if !meta.is_file() {
+            return Err(IoError::content(
+                path,
+                "exists and is not a regular file (a directory, device, FIFO or socket); a4t \
+                 writes outputs only to regular files or through symlinks to them",
+            ));
+        }
+        return Ok(target);
+    }
+    Err(IoError::content(path, "more than 40 symlinks deep"))
+}
+
+/// Calls `fill` with a temporary file beside `path` (beside the file it links to, for a
+/// symlink), then renames it onto that file. On any error the temporary file is removed
+/// and `path` is left as it was. See [`output_target`] for symlinks and special files.
 pub fn write_atomic(
     path: &Path,
     fill: impl FnOnce(&Path) -> Result<(), IoError>,
 ) -> Result<(), IoError> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+    let target = output_target(path)?;
+    if let Some(dir) = target.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
     }
-    let tmp = temp_path(path);
+    let tmp = temp_path(&target);
     let result =
-        fill(&tmp).and_then(|()| std::fs::rename(&tmp, path).map_err(|e| IoError::io(path, e)));
+        fill(&tmp).and_then(|()| std::fs::rename(&tmp, &target).map_err(|e| IoError::io(path, e)));
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }

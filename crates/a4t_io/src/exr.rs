@@ -17,9 +17,36 @@ use std::path::Path;
 /// The first layer of a file, all channels, as flat samples.
 type FlatLayer = Layer<AnyChannels<FlatSamples>>;
 
+/// The most pixels a layer may claim (8192 x 8192, 4.5x a 4K frame): the decoder
+/// allocates what the header's data window says before it reads a sample, so a file of a
+/// few hundred bytes claiming 100000 x 100000 would ask for 40 GB and abort the process.
+pub const MAX_EXR_PIXELS: usize = 1 << 26;
+
+/// Refuses a file whose header claims a layer larger than [`MAX_EXR_PIXELS`] (or more than
+/// 16 channels), before anything is decoded.
+fn check_claimed_size(path: &Path, bytes: &[u8]) -> Result<(), IoError> {
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(bytes), false)
+        .map_err(|e| IoError::decode(path, format!("corrupt or truncated OpenEXR header ({e})")))?;
+    for header in &meta.headers {
+        let (w, h) = (header.layer_size.0, header.layer_size.1);
+        let channels = header.channels.list.len();
+        let pixels = w.saturating_mul(h);
+        if pixels > MAX_EXR_PIXELS || channels > 16 {
+            return Err(IoError::content(
+                path,
+                format!(
+                    "the header claims a {w}x{h} layer with {channels} channels; a4t reads at                      most {MAX_EXR_PIXELS} pixels (8192x8192) and 16 channels"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Reads and decodes the first valid layer of `path`.
 fn read_layer(path: &Path) -> Result<FlatLayer, IoError> {
     let bytes = std::fs::read(path).map_err(|e| IoError::io(path, e))?;
+    check_claimed_size(path, &bytes)?;
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()

@@ -302,3 +302,82 @@ fn test_outline_ids_out_of_range() {
     let s = ds.clone().with_intrinsics(k).load("000000000").unwrap();
     assert_eq!(s.intrinsics.unwrap().fx, 5.0);
 }
+
+/// A file of a few hundred bytes whose header claims 100000 x 100000 pixels: the decoder
+/// would allocate 40 GB and abort the process (issue: every EXR reader did); it must be
+/// refused from the header, naming the claim and the limit.
+#[test]
+fn test_exr_claiming_a_huge_data_window_is_refused_before_decoding() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bomb.exr");
+    exr::write_depth(&p, &DepthMap::filled(ImageSize::new(2, 2), 0.5)).unwrap();
+    let mut bytes = std::fs::read(&p).unwrap();
+    // The dataWindow attribute: name, type "box2i", size 16, then xMin yMin xMax yMax.
+    let key = b"dataWindow\0box2i\0";
+    let at = bytes
+        .windows(key.len())
+        .position(|w| w == key)
+        .expect("dataWindow attribute")
+        + key.len()
+        + 4;
+    for (k, v) in [0i32, 0, 99_999, 99_999].iter().enumerate() {
+        bytes[at + 4 * k..at + 4 * k + 4].copy_from_slice(&v.to_le_bytes());
+    }
+    assert!(bytes.len() < 1000, "{} bytes", bytes.len());
+    std::fs::write(&p, &bytes).unwrap();
+    for e in [
+        exr::read_depth(&p).unwrap_err().to_string(),
+        exr::read_rgb_f32(&p).unwrap_err().to_string(),
+    ] {
+        assert_mentions(&e, &["bomb.exr", "100000x100000", "8192x8192"]);
+    }
+}
+
+/// Issue: outputs were renamed over the given path, so a symlink became a regular file and a
+/// device given as output was replaced. The rule (`a4t_io::atomic`): write through
+/// symlinks, refuse anything that is not a regular file.
+#[cfg(unix)]
+#[test]
+fn test_outputs_write_through_symlinks_and_refuse_special_files() {
+    use a4t_io::atomic::write_bytes;
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("real").join("target.json");
+    std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+    std::fs::write(&target, b"old").unwrap();
+    let link = dir.path().join("out.json");
+    std::os::unix::fs::symlink("real/target.json", &link).unwrap();
+    write_bytes(&link, b"new").unwrap();
+    assert!(
+        std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink()
+    );
+    assert_eq!(std::fs::read(&target).unwrap(), b"new");
+    // A dangling link creates its target.
+    let dangling = dir.path().join("dangling.json");
+    std::os::unix::fs::symlink("made.json", &dangling).unwrap();
+    write_bytes(&dangling, b"made").unwrap();
+    assert_eq!(
+        std::fs::read(dir.path().join("made.json")).unwrap(),
+        b"made"
+    );
+    // A directory and a socket are refused and left alone.
+    let sub = dir.path().join("sub");
+    std::fs::create_dir(&sub).unwrap();
+    let sock = dir.path().join("sock");
+    let _listener = std::os::unix::net::UnixListener::bind(&sock).unwrap();
+    for p in [&sub, &sock] {
+        let e = write_bytes(p, b"x").unwrap_err().to_string();
+        assert_mentions(&e, &[&p.display().to_string(), "not a regular file"]);
+    }
+    assert!(sub.is_dir());
+    assert!(!std::fs::symlink_metadata(&sock).unwrap().is_file());
+    // Nothing temporary is left behind.
+    let stray: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(stray.is_empty(), "{stray:?}");
+}

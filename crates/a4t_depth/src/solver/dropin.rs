@@ -253,6 +253,10 @@ pub fn read_cleargrasp_normals(path: &Path) -> Result<NormalMap, DepthError> {
 /// Nearest resampling exactly as depth2depth's `ResampleImage`: source index
 /// `(int)(i · src/dst + 0.5)`, clamped (its rows are bottom-up; the same formula on
 /// bottom-up rows is applied here to top-down rows through the flip).
+/// The largest output the drop-in solves (8192 x 8192): beyond it the sparse factorisation
+/// alone would exhaust any workstation's memory.
+pub const MAX_DROPIN_PIXELS: usize = 1 << 26;
+
 fn resample_like_depth2depth(src: &Image<u16, 1>, dst: ImageSize) -> Image<u16, 1> {
     let (sw, sh) = (src.width(), src.height());
     if (sw, sh) == (dst.width, dst.height) {
@@ -298,9 +302,13 @@ pub fn run_depth2depth(
     if w == 0 || h == 0 {
         return Err(arg_err("empty image"));
     }
+    if w.checked_mul(h).is_none_or(|n| n > MAX_DROPIN_PIXELS) {
+        return Err(arg_err(format!(
+            "-xres {w} -yres {h} is more than {MAX_DROPIN_PIXELS} pixels (8192x8192); the solve \
+             would need hundreds of GB"
+        )));
+    }
     let size = ImageSize::new(w, h);
-    let raw = resample_like_depth2depth(&raw, size);
-    let depth: DepthMap = raw.map(|v| [(v[0] as f64 / args.png_depth_scale) as f32]);
     let cx = if args.cx == 0.0 {
         0.5 * w as f64
     } else {
@@ -340,6 +348,10 @@ pub fn run_depth2depth(
         }
         None => None,
     };
+    // Resampled only now that the other inputs are known to match: a wrong -xres/-yres
+    // fails on the size check above instead of after allocating the resampled depth.
+    let raw = resample_like_depth2depth(&raw, size);
+    let depth: DepthMap = raw.map(|v| [(v[0] as f64 / args.png_depth_scale) as f32]);
     let input = CompletionInput {
         intrinsics: &k,
         observed_depth: &depth,
