@@ -13,6 +13,14 @@
 //! The forward pass returns the four stage outputs C2–C5 ([`ResNetFeatures`]) rather than an
 //! opaque module, so DeepLabv3+ and the detector can tap them; the classifier is optional.
 
+/// The widest ResNet this crate builds: C5 then has 8 × 512 = 4096 channels (ResNet-18
+/// has width 64).
+pub const MAX_WIDTH: i64 = 512;
+/// The most residual blocks per stage (ResNet-152 has 36).
+pub const MAX_STAGE_BLOCKS: usize = 64;
+/// The most input channels.
+pub const MAX_IN_CHANNELS: i64 = 64;
+
 use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::{self, Module, ModuleT};
@@ -135,7 +143,8 @@ impl ResNetConfig {
         })
     }
 
-    /// Checks the values that cannot build a network.
+    /// Checks the values that cannot build a network, or would ask libtorch for more
+    /// memory than any machine has.
     pub fn validate(&self) -> Result<()> {
         let invalid = |field: &str, reason: String| {
             Err(NetsError::InvalidConfig {
@@ -149,13 +158,27 @@ impl ResNetConfig {
                 format!("{:?} has an empty stage", self.stage_blocks),
             );
         }
-        if self.width < 1 {
-            return invalid("width", format!("{} must be at least 1", self.width));
+        // Upper bounds: libtorch aborts on an allocation it cannot make, so a config (or a
+        // checkpoint's embedded one) asking for an absurd network must fail here.
+        if let Some(&b) = self.stage_blocks.iter().find(|&&b| b > MAX_STAGE_BLOCKS) {
+            return invalid(
+                "stage_blocks",
+                format!("{b} blocks in a stage; at most {MAX_STAGE_BLOCKS}"),
+            );
         }
-        if self.in_channels < 1 {
+        if !(1..=MAX_WIDTH).contains(&self.width) {
+            return invalid(
+                "width",
+                format!("{} must be between 1 and {MAX_WIDTH}", self.width),
+            );
+        }
+        if !(1..=MAX_IN_CHANNELS).contains(&self.in_channels) {
             return invalid(
                 "in_channels",
-                format!("{} must be at least 1", self.in_channels),
+                format!(
+                    "{} must be between 1 and {MAX_IN_CHANNELS}",
+                    self.in_channels
+                ),
             );
         }
         if let Some(n) = self.num_classes.filter(|&n| n < 1) {
@@ -435,6 +458,39 @@ impl ResNet {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Issue: an unbounded width (from a TOML or a checkpoint's embedded config) reached
+    /// libtorch, whose failed allocation panicked; it must be a config error.
+    #[test]
+    fn test_absurd_sizes_are_config_errors() {
+        for (c, field) in [
+            (
+                ResNetConfig {
+                    width: 100_000,
+                    ..ResNetConfig::resnet18()
+                },
+                "resnet.width",
+            ),
+            (
+                ResNetConfig {
+                    stage_blocks: [2, 2, 100_000, 2],
+                    ..ResNetConfig::resnet18()
+                },
+                "resnet.stage_blocks",
+            ),
+            (
+                ResNetConfig {
+                    in_channels: 1 << 20,
+                    ..ResNetConfig::resnet18()
+                },
+                "resnet.in_channels",
+            ),
+        ] {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{e}");
+        }
+        assert!(ResNetConfig::resnet50().validate().is_ok());
+    }
     use std::collections::{BTreeMap, HashMap};
     use tch::{Device, Kind};
 

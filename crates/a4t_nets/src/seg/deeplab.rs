@@ -20,6 +20,9 @@ use serde::{Deserialize, Serialize};
 use tch::Tensor;
 use tch::nn::{self, Module, ModuleT};
 
+/// The most channels of any head layer (libtorch aborts on an allocation it cannot make).
+pub const MAX_CHANNELS: i64 = 4096;
+
 use crate::backbone::{ResNet, ResNetConfig};
 use crate::error::{NetsError, Result};
 use crate::layers::{ConvBnRelu, ConvSpec, conv2d};
@@ -90,10 +93,13 @@ impl DeepLabConfig {
                 reason,
             })
         };
-        if self.aspp_rates.is_empty() || self.aspp_rates.iter().any(|&r| r < 1) {
+        if self.aspp_rates.is_empty() || self.aspp_rates.iter().any(|&r| !(1..=256).contains(&r)) {
             return invalid(
                 "aspp_rates",
-                format!("{:?} must be non-empty and positive", self.aspp_rates),
+                format!(
+                    "{:?} must be non-empty and between 1 and 256",
+                    self.aspp_rates
+                ),
             );
         }
         for (field, v) in [
@@ -101,8 +107,8 @@ impl DeepLabConfig {
             ("low_level_channels", self.low_level_channels),
             ("decoder_channels", self.decoder_channels),
         ] {
-            if v < 1 {
-                return invalid(field, format!("{v} must be at least 1"));
+            if !(1..=MAX_CHANNELS).contains(&v) {
+                return invalid(field, format!("{v} must be between 1 and {MAX_CHANNELS}"));
             }
         }
         if !(0.0..1.0).contains(&self.aspp_dropout) {

@@ -25,6 +25,10 @@
 
 use std::path::Path;
 
+/// The largest network input side (4096: a 4K frame), so that a config cannot ask libtorch
+/// for activations no machine holds.
+pub const MAX_INPUT_SIDE: usize = 4096;
+
 use serde::{Deserialize, Serialize};
 
 use crate::det::{AffordanceMode, AffordanceNetConfig, DetectionScore, MaskFeatures};
@@ -408,7 +412,8 @@ impl TrainConfig {
             })
     }
 
-    /// Checks every value; the error names the key.
+    /// Checks every value, with upper bounds where libtorch would otherwise abort on an
+    /// allocation; the error names the key.
     pub fn validate(&self, source_name: &str) -> TrainResult<()> {
         let bad = |key: &str, reason: String| {
             Err(TrainError::ConfigValue {
@@ -427,10 +432,10 @@ impl TrainConfig {
             );
         }
         let [w, h] = self.model.input_size;
-        if w < 16 || h < 16 {
+        if !(16..=MAX_INPUT_SIDE).contains(&w) || !(16..=MAX_INPUT_SIDE).contains(&h) {
             return bad(
                 "model.input_size",
-                format!("is [{w}, {h}]; width and height must be at least 16"),
+                format!("is [{w}, {h}]; width and height must be between 16 and {MAX_INPUT_SIDE}"),
             );
         }
         match self.task {
@@ -634,6 +639,12 @@ pub(crate) mod tests {
         assert!(lr.contains("`optim.lr`"), "{lr}");
         let size = err(&MINIMAL.replace("[64, 48]", "[8, 48]"));
         assert!(size.contains("`model.input_size`"), "{size}");
+        // Issue: an unbounded size reached libtorch, whose failed allocation panicked.
+        let huge = err(&MINIMAL.replace("[64, 48]", "[100000, 100000]"));
+        assert!(
+            huge.contains("`model.input_size`") && huge.contains("4096"),
+            "{huge}"
+        );
         let version = err(&MINIMAL.replace("version = 1", "version = 2"));
         assert!(version.contains("`version`"), "{version}");
         let loss = err(&format!(
