@@ -4,7 +4,9 @@
 //! A4T [Jiang, Cao, Do, Luo, RA-L 2022, Sec. III-D]: "T = mean of the wrap-grasp points;
 //! the z-axis parallel to the surface normal at the centre pixel of the wrap-grasp region,
 //! the y-axis in the same vertical plane". Here:
-//! - T is the mean of the region's 3D points (pixels with valid depth, off the table);
+//! - T is the mean of the region's 3D points (pixels with valid depth, off the table), for
+//!   pick moved across the jaws to the middle of the object's extent there
+//!   ([`centre_across_jaws`]);
 //! - the centre pixel is the region pixel with a valid normal nearest the centroid of the
 //!   region's pixels; its normal is averaged over a small window of the same region
 //!   (`normal_window_px`) against per-pixel noise;
@@ -58,7 +60,16 @@ pub(crate) fn grasp(
             detail: format!("approach parallel to up: {e}"),
         }
     })?;
-    let (width, opening) = width_across_jaws(ctx, object, &points, &pose);
+    let (width, opening, pose) = if region == Affordance::WrapGrasp {
+        centre_across_jaws(ctx, object, &points, pose)
+    } else {
+        // The support band is the lowest centimetre or two: its extent there mixes in the
+        // contact with the table and the reconstruction's base, and centring on it made 5
+        // of the 27 held grasps of `a4t eval manipulation --data /tmp/ds200` (a4t depth)
+        // fail the pick criterion; the grasp stays at the mean.
+        let (lo, hi) = extent_across_jaws(ctx, object, &points, &pose);
+        (hi - lo, 2.0 * lo.abs().max(hi.abs()), pose)
+    };
     let stroke = ctx.config.gripper.stroke_m;
     if opening + ctx.config.jaw_clearance_m > stroke {
         return Err(NoProposal::TooWide {
@@ -162,14 +173,34 @@ fn object_point(ctx: &Context<'_>, i: usize) -> Option<[f64; 3]> {
     }
 }
 
-/// The object's width across the jaws (x) and the jaw opening it needs with the jaws
-/// centred on the pose: quantiles of the instance's outer points (contain pixels see the
+/// The pose moved across the jaws (along x) to the middle of the object's extent there,
+/// with the object's width and the opening it then needs: a two-finger gripper closes
+/// symmetrically about its centre, so a centre off the object's middle (the mean of the
+/// visible region's points, with part of the region occluded or out of the mask) asks for
+/// twice the offset more opening and pushes the object sideways as the jaws close.
+/// Measured on `a4t eval manipulation --data /tmp/ds200 --inputs oracle`: picking with
+/// a4t's depth 73 → 85 %, with the true depth 85 → 96 %.
+fn centre_across_jaws(
+    ctx: &Context<'_>,
+    object: &ObjectPixels,
+    region_points: &[[f64; 3]],
+    pose: Pose,
+) -> (f64, f64, Pose) {
+    let (lo, hi) = extent_across_jaws(ctx, object, region_points, &pose);
+    let mid = 0.5 * (lo + hi);
+    let x = pose.axis(0);
+    let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + mid * x[k]);
+    let centred = Pose::try_new(pose.rotation, t, &pose.frame_id).unwrap_or(pose);
+    (hi - lo, hi - lo, centred)
+}
+
+/// The object's extent across the jaws (x) relative to the pose, `(lo, hi)`: quantiles of the instance's outer points (contain pixels see the
 /// inside and never reach the extent) along x within a slab of `width_slab_m` around the
 /// pose's height and within a stroke of the pose along the approach (farther points are
 /// the background a mask spilled onto), or the region's own points if the slab is nearly
 /// empty. Seen from the front, the silhouette shows the widest extent across the line of
 /// sight, so the visible points measure it.
-fn width_across_jaws(
+fn extent_across_jaws(
     ctx: &Context<'_>,
     object: &ObjectPixels,
     region_points: &[[f64; 3]],
@@ -197,7 +228,7 @@ fn width_across_jaws(
     let q = ctx.config.width_quantile;
     let lo = quantile(&mut along, q).unwrap_or(0.0);
     let hi = quantile(&mut along, 1.0 - q).unwrap_or(0.0);
-    (hi - lo, 2.0 * lo.abs().max(hi.abs()))
+    (lo, hi)
 }
 
 #[cfg(test)]

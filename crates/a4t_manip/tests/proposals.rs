@@ -345,3 +345,53 @@ fn test_a_mask_spilling_onto_the_table_is_ignored() {
     let width = |p: &FrameProposals| p.objects[0].pick.proposed().map(|g| g.width_across_jaws_m);
     assert!(width(&loose).is_none_or(|w| w > a.width_across_jaws_m + 0.005));
 }
+
+/// The pick centres its jaws on the object's extent across them: with the left 40 % of
+/// the wrap-grasp region unlabelled (occluded, or missed by a predicted map) the jaws still
+/// open symmetrically about the grasp centre, just as wide as the object there (without
+/// centring the opening is twice the farther side), and the grasp passes the pick criterion
+/// against the true cup.
+#[test]
+fn test_pick_centres_the_jaws_on_a_partly_labelled_wall() {
+    let mut scene = one_cup(0.035);
+    let cup = scene.cylinders[0];
+    let (w, h) = (scene.affordance.width(), scene.affordance.height());
+    let wrap = Affordance::WrapGrasp.id();
+    let cols: Vec<usize> = (0..w * h)
+        .filter(|&i| scene.affordance.as_slice()[i] == wrap)
+        .map(|i| i % w)
+        .collect();
+    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let cut = x0 + (x1 - x0) * 2 / 5;
+    for y in 0..h {
+        for x in x0..cut {
+            if scene.affordance.get(y, x) == wrap {
+                scene.affordance.set(y, x, 0);
+            }
+        }
+    }
+    let p = run(&scene, &scene.depth, true, None);
+    let grasp = p.objects[0].pick.proposed().expect("a pick");
+    assert!(
+        (grasp.opening_needed_m - grasp.width_across_jaws_m).abs() < 1e-9,
+        "opening {} vs width {}",
+        grasp.opening_needed_m,
+        grasp.width_across_jaws_m
+    );
+    assert!(
+        grasp.width_across_jaws_m < 2.0 * cup.radius + 0.004,
+        "width {} for a {} m cup",
+        grasp.width_across_jaws_m,
+        2.0 * cup.radius
+    );
+    let truth =
+        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
+            .unwrap();
+    let check = check_pick(
+        &grasp.pose.camera,
+        &truth,
+        &ProposalConfig::default().gripper,
+        &CriteriaConfig::default().pick,
+    );
+    assert!(check.success(), "{check:?}");
+}
