@@ -726,10 +726,11 @@ pub fn reconstruct_object(
                 }
             }
             if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
-                let before: Vec<f32> = o.clone();
+                // The observations before the readings, to tell which ones were added.
+                let before = (attempt == Attempt::RawDepthFirst).then(|| o.clone());
                 let any =
                     add_plausible_raw_readings(ev, params, table.as_ref(), &remaining, &mut o);
-                if attempt == Attempt::RawDepthFirst {
+                if let Some(before) = before {
                     let fx = ev.intrinsics.fx;
                     drop_readings_behind_their_neighbours(
                         &before,

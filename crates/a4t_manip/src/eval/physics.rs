@@ -234,13 +234,13 @@ pub fn container_shape(shape: &ContainerShape, segments: usize) -> Result<Shared
     Ok(SharedShape::compound(pieces))
 }
 
-/// Whether an object-frame point lies inside the container's cavity.
-fn in_cavity(solid: &TrueContainer, inner: &[CrossSection], p: [f64; 3], slack: f64) -> bool {
-    let floor = solid.shape.base_thickness_m;
-    if p[2] < floor - slack || p[2] > solid.height_m + slack {
+/// Whether an object-frame point lies inside the container's cavity (between the inner
+/// floor and the rim, inside the inner wall).
+fn in_cavity(solid: &TrueContainer, p: [f64; 3]) -> bool {
+    if p[2] < solid.shape.base_thickness_m || p[2] > solid.height_m {
         return false;
     }
-    Section::at(inner, p[2]).is_some_and(|s| s.signed_distance(p[0], p[1]) < slack)
+    Section::at(&solid.shape.inner, p[2]).is_some_and(|s| s.signed_distance(p[0], p[1]) < 0.0)
 }
 
 fn world_with_target(
@@ -298,12 +298,11 @@ pub fn simulate_pour(
         }
         world.step();
     }
-    let inner = sorted(&target.shape.inner);
     let inside = candies
         .iter()
         .filter(|&&h| {
             let p = world.bodies[h].translation();
-            in_cavity(target, &inner, [p.x as f64, p.y as f64, p.z as f64], 0.0)
+            in_cavity(target, [p.x as f64, p.y as f64, p.z as f64])
         })
         .count();
     Ok(PourSimulation {

@@ -214,6 +214,7 @@ fn score(
                 score
                     .pour
                     .record(judge_pour(proposals, matches[k], solid, criteria));
+                #[cfg(feature = "physics")]
                 if let Some(cfg) = physics {
                     score
                         .pour_physics
@@ -240,6 +241,7 @@ fn score(
                     score
                         .stack
                         .record(judge_stack(proposals, pair, solids, gripper, criteria));
+                    #[cfg(feature = "physics")]
                     if let Some(cfg) = physics {
                         score.stack_physics.record(simulate_stack(
                             proposals, pair, solids, gripper, criteria, cfg,
@@ -422,16 +424,6 @@ fn simulate_pour(
         .ok_or_else(|| "candies_outside".to_string())
 }
 
-#[cfg(not(feature = "physics"))]
-fn simulate_pour(
-    _: &FrameProposals,
-    _: Option<u8>,
-    _: &TrueContainer,
-    cfg: &Physics,
-) -> Result<(), String> {
-    match *cfg {}
-}
-
 /// The held cup must first be grasped: the pick criterion judges that (a physics grasp
 /// is optional in the issue and not simulated), then the release is simulated.
 #[cfg(feature = "physics")]
@@ -452,18 +444,6 @@ fn simulate_stack(
     sim.success
         .then_some(())
         .ok_or_else(|| "not_nested".to_string())
-}
-
-#[cfg(not(feature = "physics"))]
-fn simulate_stack(
-    _: &FrameProposals,
-    _: (Option<u8>, Option<u8>),
-    _: (&TrueContainer, &TrueContainer),
-    _: &GripperConfig,
-    _: &CriteriaConfig,
-    cfg: &Physics,
-) -> Result<(), String> {
-    match *cfg {}
 }
 
 fn judge_stack(

@@ -115,7 +115,6 @@ pub struct TrueContainer {
     /// `camera_from_object`.
     pub camera_from_object: Pose,
     object_from_camera: Pose,
-    outer: Vec<CrossSection>,
     /// Outer base bottom to rim top, m.
     pub height_m: f64,
     /// The opening (inner edge of the rim).
@@ -124,7 +123,8 @@ pub struct TrueContainer {
     pub base: Section,
     /// Height below which the outer wall is labelled support, m.
     pub support_band_height_m: f64,
-    /// The generator's exact shape (outer and inner surfaces), for the physics check.
+    /// The generator's exact shape (outer and inner surfaces), its sections sorted by
+    /// height.
     pub shape: ContainerShape,
 }
 
@@ -133,26 +133,28 @@ impl TrueContainer {
     pub fn from_annotation(o: &ObjectAnnotation) -> Result<Self, ManipError> {
         let camera_from_object = Pose::from_record(&o.camera_from_object)?;
         let object_from_camera = inverse(&camera_from_object, "object")?;
-        let mut outer = o.shape.outer.clone();
-        outer.sort_by(|a, b| a.z_m.total_cmp(&b.z_m));
-        let base = outer
-            .first()
-            .map(Section::of)
-            .ok_or_else(|| ManipError::InvalidConfig {
-                key: "annotation.objects[].shape.outer",
-                value: "[]".into(),
-                reason: "a container needs at least one outer section",
-            })?;
+        let mut shape = o.shape.clone();
+        shape.outer.sort_by(|a, b| a.z_m.total_cmp(&b.z_m));
+        shape.inner.sort_by(|a, b| a.z_m.total_cmp(&b.z_m));
+        let base =
+            shape
+                .outer
+                .first()
+                .map(Section::of)
+                .ok_or_else(|| ManipError::InvalidConfig {
+                    key: "annotation.objects[].shape.outer",
+                    value: "[]".into(),
+                    reason: "a container needs at least one outer section",
+                })?;
         Ok(Self {
             instance_id: o.instance_id,
             camera_from_object,
             object_from_camera,
-            outer,
             height_m: o.shape.height_m,
             opening: Section::of(&o.rim.opening),
             base,
             support_band_height_m: o.support_band_height_m,
-            shape: o.shape.clone(),
+            shape,
         })
     }
 
@@ -168,7 +170,7 @@ impl TrueContainer {
 
     /// The outer section at height `z` (clamped to the listed heights).
     pub fn outer_at(&self, z: f64) -> Section {
-        Section::at(&self.outer, z).unwrap_or(self.base)
+        Section::at(&self.shape.outer, z).unwrap_or(self.base)
     }
 
     /// Signed distance-like value of an object-frame point from the filled outer solid
@@ -225,7 +227,7 @@ impl TrueContainer {
 
     /// The heights at which the outer sections are listed (the solid is linear between).
     pub fn section_heights(&self) -> impl Iterator<Item = f64> + '_ {
-        self.outer.iter().map(|s| s.z_m)
+        self.shape.outer.iter().map(|s| s.z_m)
     }
 
     /// The object-frame position of the base centre in the camera frame.
