@@ -22,6 +22,8 @@ LAYERS = {
     "a4t_manip": 3,
     "a4t_pipeline": 4,
     "a4t_cli": 9,
+    # The lean drop-in executable: must never reach libtorch (not in TORCH_ALLOWED).
+    "a4t_depth2depth": 9,
 }
 TORCH = {"tch", "torch-sys"}
 # a4t_pipeline: only through its `nets` feature (CI builds it without, LIBTORCH=/nonexistent).

@@ -455,9 +455,13 @@ fn test_depth2depth_argv_parses_cleargrasp_call_and_rejects_others() {
         let e = Depth2DepthArgs::parse(bad).unwrap_err();
         assert!(matches!(e, DepthError::Arguments { .. }), "{bad:?}: {e}");
     }
+    // A missing HDF5 file names itself; an unknown extension lists the formats read.
     let e = a4t_depth::solver::dropin::read_cleargrasp_normals(std::path::Path::new("n.h5"))
         .unwrap_err();
-    assert!(e.to_string().contains("HDF5"), "{e}");
+    assert!(e.to_string().contains("n.h5"), "{e}");
+    let e = a4t_depth::solver::dropin::read_cleargrasp_normals(std::path::Path::new("n.tif"))
+        .unwrap_err();
+    assert!(e.to_string().contains(".h5, .npy or .exr"), "{e}");
 }
 
 /// ClearGrasp writes its normals as (3, H, W) (its h5 layout); .npy of either layout reads

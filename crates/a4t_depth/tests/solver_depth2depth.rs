@@ -94,10 +94,23 @@ struct Compared {
     mask_exact_frac: f64,
     ours_gt: [f64; 6],
     theirs_gt: [f64; 6],
+    /// The drop-in's output PNG.
+    output: Image<u16, 1>,
 }
 
 /// Runs the drop-in path on one fixture and compares with depth2depth's PNG.
 fn run_fixture(name: &str, weighting: &str, strategy: SolveStrategy) -> Compared {
+    let normals = fixture(name).dir.join("normals-cleargrasp-convention.npy");
+    run_fixture_with_normals(name, weighting, strategy, &normals)
+}
+
+/// [`run_fixture`] with the normals from another file (the same array in another format).
+fn run_fixture_with_normals(
+    name: &str,
+    weighting: &str,
+    strategy: SolveStrategy,
+    normals: &Path,
+) -> Compared {
     let f = fixture(name);
     let tmp = tempfile::tempdir().expect("tempdir");
     let weight_png = if weighting == "w1000" {
@@ -130,10 +143,7 @@ fn run_fixture(name: &str, weighting: &str, strategy: SolveStrategy) -> Compared
         "-tangent_weight".into(),
         "1".into(),
         "-input_normals".into(),
-        f.dir
-            .join("normals-cleargrasp-convention.npy")
-            .display()
-            .to_string(),
+        normals.display().to_string(),
         "-input_tangent_weight".into(),
         weight_png.display().to_string(),
     ]
@@ -168,6 +178,7 @@ fn run_fixture(name: &str, weighting: &str, strategy: SolveStrategy) -> Compared
         mask_exact_frac: exact as f64 / masked as f64,
         ours_gt: depth_metrics(&dec(&ours), &gt, &eval),
         theirs_gt: depth_metrics(&dec(&theirs), &gt, &eval),
+        output: ours,
     }
 }
 
@@ -295,4 +306,18 @@ fn test_native_api_and_strategies_agree() {
         }
     }
     assert!(exact as f64 >= 0.999 * m as f64, "{exact} of {m}");
+}
+
+/// ClearGrasp's own normals file (HDF5 written by h5py as `api/depth_completion_api.py`
+/// writes it; `scripts/make_hdf5_fixtures.py`) gives exactly the output of the same array
+/// as `.npy`, and so depth2depth's.
+#[test]
+fn test_cleargrasp_hdf5_normals_give_the_npy_output() {
+    let name = "000000080_256x144";
+    let h5 = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../a4t_io/tests/fixtures/hdf5/cleargrasp_normals_000000080_256x144.h5");
+    let from_h5 = run_fixture_with_normals(name, "wgtbound", SolveStrategy::DECOMPOSED, &h5);
+    let from_npy = run_fixture(name, "wgtbound", SolveStrategy::DECOMPOSED);
+    assert_eq!(from_h5.output, from_npy.output);
+    assert_eq!(from_h5.mask_exact_frac, from_npy.mask_exact_frac);
 }

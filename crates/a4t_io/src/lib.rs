@@ -7,6 +7,8 @@
 //! - [`png`]: 8-bit RGB and label PNGs (JPEG read too), 16-bit depth PNGs with a depth scale.
 //! - [`exr`]: OpenEXR float depth (`Y`, else ClearGrasp's `R`) and 3-channel float images
 //!   (normals); half or float samples in, deterministic float32 ZIP files out.
+//! - [`hdf5`]: float and integer datasets of HDF5 files as h5py writes them (ClearGrasp's
+//!   normals for depth2depth), pure Rust.
 //! - [`npy`]: NumPy `.npy` float32 arrays (depth2depth fixtures, ClearGrasp normals).
 //! - [`ply`]: PLY point clouds with optional colours and normals (binary LE out; binary LE
 //!   and ASCII in).
@@ -24,6 +26,7 @@ pub mod cleargrasp;
 pub mod dataset;
 pub mod error;
 pub mod exr;
+pub mod hdf5;
 pub mod intrinsics;
 pub mod npy;
 pub mod ply;

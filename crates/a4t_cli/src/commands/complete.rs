@@ -140,19 +140,14 @@ fn run_depth2depth(m: Depth2depthMode) -> anyhow::Result<()> {
     };
     let info = dropin::run_depth2depth(&args, strategy)?;
     if args.verbose {
-        println!(
-            "Solved for depth image\n  Time = {:.3} seconds\n  # Variables = {}\n  Poorly anchored pixels = {}",
-            info.timings.total_s, info.unknowns, info.anchoring.poorly_anchored_pixels
-        );
+        println!("{}", dropin::verbose_report(&info));
     }
     if m.exit_zero {
         return Ok(());
     }
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    // depth2depth exits through exit(-1) after writing (its error-plot step "fails" when no
-    // -true_depth is given) and ClearGrasp checks for 255.
-    std::process::exit(255);
+    std::process::exit(dropin::SUCCESS_EXIT_STATUS.into());
 }
 
 fn ext(p: &Path) -> String {

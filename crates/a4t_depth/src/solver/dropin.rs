@@ -7,10 +7,10 @@
 //! -input_tangent_weight w.png` and treats exit status 255 as success (depth2depth ends
 //! with `exit(-1)` when no error plot is requested, which is always the case there).
 //!
-//! Differences, all reported as errors rather than guessed: normals must be `.npy`
-//! (float32/64, `(H, W, 3)` or `(3, H, W)`) or `.exr` (R, G, B) in ClearGrasp's
-//! convention (x right, y up, z towards the camera) — HDF5 would need the C library;
-//! flags that ClearGrasp never passes and that change the energy (`-normal_weight > 0`,
+//! Normals are read from ClearGrasp's own HDF5 file (dataset `/result`, `(3, H, W)`, read in
+//! pure Rust by [`a4t_io::hdf5`]), `.npy` (float32/64, `(H, W, 3)` or `(3, H, W)`) or `.exr`
+//! (R, G, B), all in ClearGrasp's convention (x right, y up, z towards the camera).
+//! Differences, all reported as errors rather than guessed: flags that ClearGrasp never passes and that change the energy (`-normal_weight > 0`,
 //! `-input_duv`, …) are refused. The depth bounds (`-minimum_depth`, `-maximum_depth`) are
 //! accepted and ignored, as depth2depth's linear solve ignores them (DESIGN.md).
 
@@ -44,7 +44,7 @@ pub struct Depth2DepthArgs {
     pub smoothness_weight: f64,
     /// `-tangent_weight` (default 1).
     pub tangent_weight: f64,
-    /// `-input_normals`: `.npy` or `.exr`, ClearGrasp convention.
+    /// `-input_normals`: `.h5` (dataset `/result`), `.npy` or `.exr`, ClearGrasp convention.
     pub input_normals: Option<PathBuf>,
     /// `-input_tangent_weight`: uint16 PNG, weight × 1000.
     pub input_tangent_weight: Option<PathBuf>,
@@ -206,47 +206,50 @@ pub fn quantize(depth_m: &[f64], size: ImageSize, scale: f64) -> Image<u16, 1> {
     Image::try_new(size, data).unwrap_or_else(|_| Image::filled(size, 0))
 }
 
-/// Reads normals in ClearGrasp's convention from `.npy` (`(H, W, 3)` or `(3, H, W)`) or
-/// `.exr`, as stored (no conversion).
+/// The dataset ClearGrasp writes its normals to (`api/depth_completion_api.py`).
+pub const CLEARGRASP_NORMALS_DATASET: &str = "/result";
+
+/// Reads normals in ClearGrasp's convention from HDF5 (`/result`, as ClearGrasp writes them),
+/// `.npy` (`(H, W, 3)` or `(3, H, W)`) or `.exr`, as stored (no conversion).
 pub fn read_cleargrasp_normals(path: &Path) -> Result<NormalMap, DepthError> {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase())
         .unwrap_or_default();
     match ext.as_str() {
-        "npy" => {
-            let arr = a4t_io::npy::read_f32(path)?;
-            let bad = || {
-                a4t_io::IoError::content(
-                    path,
-                    format!(
-                        "normals must have shape (H, W, 3) or (3, H, W), found {:?}",
-                        arr.shape
-                    ),
-                )
-            };
-            match *arr.shape.as_slice() {
-                [h, w, 3] => Ok(NormalMap::try_new(ImageSize::new(w, h), arr.data.clone())
-                    .map_err(|_| bad())?),
-                [3, h, w] => {
-                    let plane = w * h;
-                    let data = (0..plane)
-                        .flat_map(|p| [arr.data[p], arr.data[plane + p], arr.data[2 * plane + p]])
-                        .collect();
-                    Ok(NormalMap::try_new(ImageSize::new(w, h), data).map_err(|_| bad())?)
-                }
-                _ => Err(bad().into()),
-            }
-        }
+        "npy" => normals_from_array(path, a4t_io::npy::read_f32(path)?),
+        "h5" | "hdf5" => normals_from_array(
+            path,
+            a4t_io::hdf5::read_f32(path, CLEARGRASP_NORMALS_DATASET)?,
+        ),
         "exr" => Ok(a4t_io::exr::read_rgb_f32(path)?),
-        "h5" | "hdf5" => Err(arg_err(format!(
-            "{}: HDF5 normals are not supported (no HDF5 C library); save the same array with numpy.save as .npy (H, W, 3), or as EXR",
-            path.display()
-        ))),
         _ => Err(arg_err(format!(
-            "{}: normals must be .npy or .exr",
+            "{}: normals must be .h5, .npy or .exr",
             path.display()
         ))),
+    }
+}
+
+/// A normal map from an `(H, W, 3)` or `(3, H, W)` array.
+fn normals_from_array(path: &Path, arr: a4t_io::npy::NpyArray) -> Result<NormalMap, DepthError> {
+    let bad = |shape: &[usize]| {
+        a4t_io::IoError::content(
+            path,
+            format!("normals must have shape (H, W, 3) or (3, H, W), found {shape:?}"),
+        )
+    };
+    match *arr.shape.as_slice() {
+        [h, w, 3] => {
+            Ok(NormalMap::try_new(ImageSize::new(w, h), arr.data).map_err(|_| bad(&[h, w, 3]))?)
+        }
+        [3, h, w] => {
+            let plane = w * h;
+            let data = (0..plane)
+                .flat_map(|p| [arr.data[p], arr.data[plane + p], arr.data[2 * plane + p]])
+                .collect();
+            Ok(NormalMap::try_new(ImageSize::new(w, h), data).map_err(|_| bad(&[3, h, w]))?)
+        }
+        _ => Err(bad(&arr.shape).into()),
     }
 }
 
@@ -270,6 +273,18 @@ fn resample_like_depth2depth(src: &Image<u16, 1>, dst: ImageSize) -> Image<u16, 
         let jy = ((j as f64 * ys + 0.5) as usize).min(sh - 1);
         [src.get(sh - 1 - jy, ix)]
     })
+}
+
+/// depth2depth's exit status after a successful run: it ends with `exit(-1)` when no error
+/// plot is requested (no `-true_depth`), and ClearGrasp checks for 255.
+pub const SUCCESS_EXIT_STATUS: u8 = 255;
+
+/// What depth2depth prints with `-v` after the solve.
+pub fn verbose_report(info: &CompletionInfo) -> String {
+    format!(
+        "Solved for depth image\n  Time = {:.3} seconds\n  # Variables = {}\n  Poorly anchored pixels = {}",
+        info.timings.total_s, info.unknowns, info.anchoring.poorly_anchored_pixels
+    )
 }
 
 /// Runs depth2depth's job: reads its inputs, completes, writes its output PNG atomically.
