@@ -17,7 +17,14 @@
 //! DIR/scenes/000042/boundary.png     uint8: 0 none, 1 occlusion boundary, 2 contact edge
 //! DIR/scenes/000042/annotation.json  SceneAnnotation: exact geometry
 //! DIR/scenes/000042/preview.png      RGB | raw | GT depth / affordance | normals | boundary
+//! DIR/shards/0003-of-0016.json       only while a sharded run is not merged: ShardRecord
 //! ```
+//!
+//! `manifest.json` is written last and removed first: a folder without it is incomplete
+//! (being written, killed, or shards not yet merged), and [`Dataset::open`] refuses it.
+//! Sharded generation (`a4t synth --shard K/N`) writes scene `i` when `i mod N = K` and a
+//! [`ShardRecord`]; [`merge_shards`] checks that the N records agree and cover every scene,
+//! then writes the manifest an unsharded run writes, byte for byte.
 //!
 //! Normals are stored in a4t's OpenCV convention, not ClearGrasp's (see
 //! `a4t_core::normals` to convert). All annotation geometry is in metres; poses are
@@ -38,6 +45,8 @@ pub const FORMAT_VERSION: u32 = 1;
 pub const MANIFEST_FILE: &str = "manifest.json";
 /// Folder holding one sub-folder per scene.
 pub const SCENES_DIR: &str = "scenes";
+/// Folder of the shard records of a sharded run not yet merged.
+pub const SHARDS_DIR: &str = "shards";
 
 /// File names inside a scene folder (fixed by the format, recorded in the manifest too).
 pub mod files {
@@ -332,6 +341,17 @@ impl Dataset {
     /// split ids within `0..scene_count`).
     pub fn open(dir: &Path) -> Result<Dataset, IoError> {
         let path = dir.join(MANIFEST_FILE);
+        if !path.exists() && dir.join(SCENES_DIR).is_dir() {
+            let why = if dir.join(SHARDS_DIR).is_dir() {
+                format!(
+                    "the dataset is incomplete: shards were written but not merged (run `a4t synth --out {} --merge-shards`)",
+                    dir.display()
+                )
+            } else {
+                "the dataset is incomplete (no manifest: its generation is running, was killed or failed); generate it again".to_string()
+            };
+            return Err(IoError::content(&path, why));
+        }
         let manifest: Manifest = atomic::read_json(&path)?;
         if manifest.format != FORMAT_NAME {
             return Err(IoError::content(
@@ -515,6 +535,173 @@ pub fn write_scene(
 /// Writes `manifest.json` into `root` (atomically; write it last, after every scene).
 pub fn write_manifest(root: &Path, manifest: &Manifest) -> Result<(), IoError> {
     atomic::write_json(&root.join(MANIFEST_FILE), manifest)
+}
+
+/// Removes `root/manifest.json` if present, before anything of a new run is written, so that
+/// a killed run never leaves an old manifest describing new files.
+pub fn remove_manifest(root: &Path) -> Result<(), IoError> {
+    let path = root.join(MANIFEST_FILE);
+    match std::fs::remove_file(&path) {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+        Err(e) => Err(IoError::io(path, e)),
+    }
+}
+
+/// One part of a run split over machines: scene `i` belongs to shard `i mod count`.
+/// Strided rather than contiguous, so shards take equal time whatever the scene mix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    /// This shard, `0..count`.
+    pub index: u32,
+    /// Number of shards.
+    pub count: u32,
+}
+
+impl Shard {
+    /// The whole run as one shard.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `K/N` (0 ≤ K < N), as `--shard` takes it.
+    pub fn parse(text: &str) -> Result<Shard, String> {
+        let bad = || format!("--shard {text:?}: expected K/N with 0 <= K < N, e.g. 3/16");
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let (index, count) = (
+            k.trim().parse::<u32>().map_err(|_| bad())?,
+            n.trim().parse::<u32>().map_err(|_| bad())?,
+        );
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// Whether item `i` (a scene id, or a position in a list) belongs to this shard.
+    pub fn contains(self, i: u32) -> bool {
+        i % self.count == self.index
+    }
+
+    /// The items of `0..n` in this shard, ascending.
+    pub fn ids(self, n: u32) -> impl Iterator<Item = u32> {
+        (self.index..n).step_by(self.count as usize)
+    }
+
+    /// File name of this shard's record, e.g. `0003-of-0016.json`.
+    pub fn file_name(self) -> String {
+        format!("{:04}-of-{:04}.json", self.index, self.count)
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// `shards/K-of-N.json`: what one shard of `a4t synth` wrote, and the manifest of the whole
+/// run (identical in every shard of one run).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ShardRecord {
+    /// Which shard.
+    pub shard: Shard,
+    /// The scenes it wrote, ascending.
+    pub scenes: Vec<SceneId>,
+    /// The manifest of the whole dataset.
+    pub manifest: Manifest,
+}
+
+/// Writes `root/shards/<shard>.json`.
+pub fn write_shard_record(root: &Path, record: &ShardRecord) -> Result<(), IoError> {
+    let dir = root.join(SHARDS_DIR);
+    std::fs::create_dir_all(&dir).map_err(|e| IoError::io(&dir, e))?;
+    atomic::write_json(&dir.join(record.shard.file_name()), record)
+}
+
+/// Merges the shards of `root` (all written into it, or copied there): checks that the
+/// records are one run (same shard count, the same manifest), that they cover every scene
+/// exactly once and that every scene folder holds all its files; then writes the manifest
+/// and removes `shards/`. Returns the manifest.
+pub fn merge_shards(root: &Path) -> Result<Manifest, IoError> {
+    let dir = root.join(SHARDS_DIR);
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(&dir)
+        .map_err(|e| IoError::io(&dir, e))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    paths.sort();
+    let Some(first) = paths.first() else {
+        return Err(IoError::content(&dir, "no shard records to merge"));
+    };
+    let first: ShardRecord = atomic::read_json(first)?;
+    let count = first.shard.count;
+    let mut seen = vec![false; count as usize];
+    let mut covered = vec![false; first.manifest.scene_count as usize];
+    for path in &paths {
+        let rec: ShardRecord = atomic::read_json(path)?;
+        if rec.shard.count != count || rec.manifest != first.manifest {
+            return Err(IoError::content(
+                path,
+                format!(
+                    "shard {} is not of the same run as shard {} (shard count, seed, scene count or configuration differ)",
+                    rec.shard, first.shard
+                ),
+            ));
+        }
+        if std::mem::replace(&mut seen[rec.shard.index as usize], true) {
+            return Err(IoError::content(path, format!("shard {} twice", rec.shard)));
+        }
+        let expected: Vec<SceneId> = rec
+            .shard
+            .ids(rec.manifest.scene_count)
+            .map(SceneId)
+            .collect();
+        if rec.scenes != expected {
+            return Err(IoError::content(
+                path,
+                format!("shard {} lists other scenes than it owns", rec.shard),
+            ));
+        }
+        for id in &rec.scenes {
+            covered[id.0 as usize] = true;
+        }
+    }
+    if let Some(missing) = seen.iter().position(|s| !s) {
+        return Err(IoError::content(
+            &dir,
+            format!("shard {missing}/{count} has not been written (or not copied here)"),
+        ));
+    }
+    if let Some(i) = covered.iter().position(|c| !c) {
+        return Err(IoError::content(
+            &dir,
+            format!("no shard wrote scene {i:06}"),
+        ));
+    }
+    for i in 0..first.manifest.scene_count {
+        let scene = scene_dir(root, SceneId(i));
+        for name in [
+            files::RGB,
+            files::RAW_DEPTH,
+            files::GT_DEPTH,
+            files::NORMALS,
+            files::INSTANCES,
+            files::AFFORDANCE,
+            files::BOUNDARY,
+            files::ANNOTATION,
+        ] {
+            if !scene.join(name).is_file() {
+                return Err(IoError::content(
+                    scene.join(name),
+                    "missing: the shard that owns this scene did not finish",
+                ));
+            }
+        }
+    }
+    write_manifest(root, &first.manifest)?;
+    std::fs::remove_dir_all(&dir).map_err(|e| IoError::io(&dir, e))?;
+    Ok(first.manifest)
 }
 
 /// The 7:2:1 split of `0..n` used by the generator: ids are shuffled with a

@@ -40,4 +40,10 @@ pub enum PipelineError {
         /// The output's size.
         actual: a4t_core::ImageSize,
     },
+    /// Frame scores (of a shard being merged) do not fit the evaluation.
+    #[error("frame scores do not fit the evaluation: {reason}")]
+    Scores {
+        /// What does not fit.
+        reason: String,
+    },
 }

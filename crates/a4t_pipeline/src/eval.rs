@@ -13,7 +13,7 @@ use crate::pipeline::{MethodsOutput, reconstruct_methods};
 use a4t_core::RgbdFrame;
 use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
-use a4t_eval::depth::DepthAccumulator;
+use a4t_eval::depth::{DepthAccumulator, DepthMetrics, DepthRegion};
 use a4t_eval::table::Table;
 use rayon::prelude::*;
 
@@ -49,6 +49,24 @@ pub struct DepthEvaluation {
     pub frames: usize,
     /// Objects that fell back to the one-step solve (a4t only).
     pub fallbacks: usize,
+    /// Every frame's scores, in the order added (what the accumulators hold, per frame).
+    pub per_frame: Vec<FrameScores>,
+}
+
+/// One frame's scores: per method (row order) the metrics of each region
+/// ([`DepthRegion::ALL`] order; `None` where the frame has no pixel of it), its seconds,
+/// its perception time and fallbacks. Kept so that evaluations of disjoint shards of a split
+/// merge into exactly the table of one run ([`DepthEvaluation::from_frames`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FrameScores {
+    /// Per method, per region.
+    pub metrics: Vec<[Option<DepthMetrics>; 4]>,
+    /// Reconstruction seconds per method.
+    pub seconds: Vec<f64>,
+    /// Perception seconds.
+    pub perception: PerceptionTimings,
+    /// Objects that fell back to the one-step solve.
+    pub fallbacks: usize,
 }
 
 impl DepthEvaluation {
@@ -61,7 +79,45 @@ impl DepthEvaluation {
             perception: PerceptionTimings::default(),
             frames: 0,
             fallbacks: 0,
+            per_frame: Vec::new(),
         }
+    }
+
+    /// The evaluation whose frames scored `frames`, in this order: the same accumulators,
+    /// hence the same table, as evaluating those frames in one run.
+    pub fn from_frames(methods: &[Method], frames: &[FrameScores]) -> Result<Self, PipelineError> {
+        let mut eval = Self::new(methods);
+        for f in frames {
+            eval.push_frame(f.clone())?;
+        }
+        Ok(eval)
+    }
+
+    fn push_frame(&mut self, f: FrameScores) -> Result<(), PipelineError> {
+        if f.metrics.len() != self.methods.len() || f.seconds.len() != self.methods.len() {
+            return Err(PipelineError::Scores {
+                reason: format!(
+                    "frame scores of {} methods for an evaluation of {}",
+                    f.metrics.len(),
+                    self.methods.len()
+                ),
+            });
+        }
+        for (i, regions) in f.metrics.iter().enumerate() {
+            for (region, m) in DepthRegion::ALL.iter().zip(regions) {
+                if let Some(m) = m {
+                    self.accumulators[i].add(*region, *m);
+                }
+            }
+            self.seconds[i] += f.seconds[i];
+        }
+        self.fallbacks += f.fallbacks;
+        self.perception.normals_s += f.perception.normals_s;
+        self.perception.boundaries_s += f.perception.boundaries_s;
+        self.perception.objects_s += f.perception.objects_s;
+        self.frames += 1;
+        self.per_frame.push(f);
+        Ok(())
     }
 
     /// Scores one frame's reconstructions against its ground truth.
@@ -81,16 +137,23 @@ impl DepthEvaluation {
             .ok_or(PipelineError::MissingTruth {
                 what: "object mask",
             })?;
-        for (i, r) in output.reconstructions.iter().enumerate() {
-            self.accumulators[i].add_image(&r.reconstruction.depth, &gt, &labels)?;
-            self.seconds[i] += r.seconds;
-            self.fallbacks += r.reconstruction.fallbacks.len();
+        let mut frame = FrameScores {
+            metrics: Vec::with_capacity(output.reconstructions.len()),
+            seconds: Vec::with_capacity(output.reconstructions.len()),
+            perception: perception.timings,
+            fallbacks: 0,
+        };
+        for r in &output.reconstructions {
+            let mut regions = [None; 4];
+            for (slot, region) in regions.iter_mut().zip(DepthRegion::ALL) {
+                *slot =
+                    DepthMetrics::compute_region(&r.reconstruction.depth, &gt, &labels, region)?;
+            }
+            frame.metrics.push(regions);
+            frame.seconds.push(r.seconds);
+            frame.fallbacks += r.reconstruction.fallbacks.len();
         }
-        self.perception.normals_s += perception.timings.normals_s;
-        self.perception.boundaries_s += perception.timings.boundaries_s;
-        self.perception.objects_s += perception.timings.objects_s;
-        self.frames += 1;
-        Ok(())
+        self.push_frame(frame)
     }
 
     /// The Table II layout with one row per method.

@@ -12,7 +12,7 @@ use a4t_core::labels::Affordance;
 use a4t_core::{ImageSize, RgbImage};
 use a4t_io::dataset::{
     self, FORMAT_NAME, FORMAT_VERSION, LightAnnotation, Manifest, ObjectAnnotation, Plane,
-    RimAnnotation, SceneAnnotation, SceneId, SceneSample,
+    RimAnnotation, SceneAnnotation, SceneId, SceneSample, Shard, ShardRecord,
 };
 use rayon::prelude::*;
 use std::path::Path;
@@ -217,17 +217,33 @@ fn annotate(
 pub struct DatasetInfo {
     /// The manifest written.
     pub manifest: Manifest,
-    /// Per-scene stage times, by scene id.
+    /// Per-scene stage times, in the order of the scene ids generated.
     pub times: Vec<StageTimes>,
 }
 
 /// Generates `scenes` scenes into `out` (in parallel; each file written atomically, the
-/// manifest last), calling `progress` after each scene. Byte-identical for equal inputs.
+/// manifest removed first and written last), calling `progress` after each scene.
+/// Byte-identical for equal inputs.
 pub fn generate_dataset(
     out: &Path,
     cfg: &SynthConfig,
     seed: u64,
     scenes: u32,
+    progress: &(dyn Fn() + Sync),
+) -> Result<DatasetInfo, SynthError> {
+    generate_shard(out, cfg, seed, scenes, Shard::ALL, progress)
+}
+
+/// [`generate_dataset`] for one shard of the run: the scenes `i` with `i mod N = K`, and
+/// instead of the manifest a shard record (`shards/K-of-N.json`) that
+/// [`a4t_io::dataset::merge_shards`] turns into the manifest once every shard is done. The
+/// scenes and the merged manifest are byte-identical to those of one unsharded run.
+pub fn generate_shard(
+    out: &Path,
+    cfg: &SynthConfig,
+    seed: u64,
+    scenes: u32,
+    shard: Shard,
     progress: &(dyn Fn() + Sync),
 ) -> Result<DatasetInfo, SynthError> {
     if scenes == 0 {
@@ -237,9 +253,11 @@ pub fn generate_dataset(
         });
     }
     cfg.validate("configuration")?;
-    let times = (0..scenes)
-        .into_par_iter()
-        .map(|i| {
+    dataset::remove_manifest(out)?;
+    let ids: Vec<u32> = shard.ids(scenes).collect();
+    let times = ids
+        .par_iter()
+        .map(|&i| {
             let g = generate_scene(cfg, seed, i);
             let t0 = Instant::now();
             dataset::write_scene(
@@ -269,6 +287,17 @@ pub fn generate_dataset(
         config: serde_json::to_value(cfg).unwrap_or(serde_json::Value::Null),
         split: dataset::split_7_2_1(scenes, seed),
     };
-    dataset::write_manifest(out, &manifest)?;
+    if shard == Shard::ALL {
+        dataset::write_manifest(out, &manifest)?;
+    } else {
+        dataset::write_shard_record(
+            out,
+            &ShardRecord {
+                shard,
+                scenes: ids.iter().map(|&i| SceneId(i)).collect(),
+                manifest: manifest.clone(),
+            },
+        )?;
+    }
     Ok(DatasetInfo { manifest, times })
 }

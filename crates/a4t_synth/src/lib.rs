@@ -64,4 +64,4 @@ pub mod stats;
 
 pub use config::SynthConfig;
 pub use error::SynthError;
-pub use generate::{GeneratedScene, generate_dataset, generate_scene};
+pub use generate::{GeneratedScene, generate_dataset, generate_scene, generate_shard};

@@ -5,7 +5,7 @@ use a4t_core::labels::{Affordance, Boundary};
 use a4t_core::pose::PoseRecord;
 use a4t_io::dataset::{CrossSection, Dataset, ObjectAnnotation, SceneAnnotation, SceneId, Split};
 use a4t_synth::stats::sensor_stats;
-use a4t_synth::{SynthConfig, generate_dataset, generate_scene};
+use a4t_synth::{SynthConfig, generate_dataset, generate_scene, generate_shard};
 use std::path::Path;
 
 fn small_config(w: usize, h: usize) -> SynthConfig {
@@ -339,6 +339,97 @@ fn test_same_seed_gives_byte_identical_files() {
             .clone()
     };
     assert_ne!(rgb(&fa), rgb(&fc), "another seed gives another scene");
+}
+
+/// Issue #14: 4 shards, generated in any order into one folder and merged, are
+/// byte-identical to one run; until merged, or with a shard missing or from another run,
+/// the folder is refused by name.
+#[test]
+fn test_four_shards_merged_equal_one_run() {
+    use a4t_io::dataset::{Dataset, Shard, merge_shards};
+    let cfg = small_config(96, 54);
+    let (one, sharded) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    generate_dataset(one.path(), &cfg, 42, 7, &|| {}).unwrap();
+    for k in [2, 0, 3] {
+        generate_shard(
+            sharded.path(),
+            &cfg,
+            42,
+            7,
+            Shard { index: k, count: 4 },
+            &|| {},
+        )
+        .unwrap();
+    }
+    let e = Dataset::open(sharded.path()).unwrap_err().to_string();
+    assert!(e.contains("not merged"), "{e}");
+    let e = merge_shards(sharded.path()).unwrap_err().to_string();
+    assert!(e.contains("shard 1/4 has not been written"), "{e}");
+    // A shard of another run (another seed) is not merged with these.
+    let other = tempfile::tempdir().unwrap();
+    generate_shard(
+        other.path(),
+        &cfg,
+        43,
+        7,
+        Shard { index: 1, count: 4 },
+        &|| {},
+    )
+    .unwrap();
+    let stray = other.path().join("shards/0001-of-0004.json");
+    std::fs::copy(&stray, sharded.path().join("shards/0001-of-0004.json")).unwrap();
+    let e = merge_shards(sharded.path()).unwrap_err().to_string();
+    assert!(e.contains("not of the same run"), "{e}");
+    generate_shard(
+        sharded.path(),
+        &cfg,
+        42,
+        7,
+        Shard { index: 1, count: 4 },
+        &|| {},
+    )
+    .unwrap();
+    let manifest = merge_shards(sharded.path()).unwrap();
+    assert_eq!(manifest.scene_count, 7);
+    assert_eq!(files_of(one.path()), files_of(sharded.path()));
+    assert_eq!(
+        Shard::parse("3/16"),
+        Ok(Shard {
+            index: 3,
+            count: 16
+        })
+    );
+    for bad in ["4/4", "1", "a/2", "0/0"] {
+        assert!(Shard::parse(bad).is_err(), "{bad}");
+    }
+}
+
+/// Issue #13 item 6: a run into an existing dataset removes its manifest before writing, so
+/// a run killed half-way leaves a folder that readers refuse, not an old manifest over new
+/// scenes.
+#[test]
+fn test_a_rerun_removes_the_old_manifest_first() {
+    use a4t_io::dataset::Dataset;
+    let cfg = small_config(96, 54);
+    let dir = tempfile::tempdir().unwrap();
+    generate_dataset(dir.path(), &cfg, 1, 3, &|| {}).unwrap();
+    assert!(Dataset::open(dir.path()).is_ok());
+    // A rerun killed while it writes scenes has done this as its first write.
+    a4t_io::dataset::remove_manifest(dir.path()).unwrap();
+    let e = Dataset::open(dir.path()).unwrap_err().to_string();
+    assert!(e.contains("incomplete"), "{e}");
+    // generate_shard removes it itself: a shard run leaves no manifest behind.
+    generate_dataset(dir.path(), &cfg, 1, 3, &|| {}).unwrap();
+    generate_shard(
+        dir.path(),
+        &cfg,
+        2,
+        3,
+        a4t_io::dataset::Shard { index: 0, count: 2 },
+        &|| {},
+    )
+    .unwrap();
+    assert!(!dir.path().join("manifest.json").exists());
 }
 
 #[test]

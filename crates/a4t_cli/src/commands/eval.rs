@@ -16,6 +16,8 @@ pub enum EvalCommand {
     Normals(super::eval_nets::Args),
     /// A trained boundary network: per-class IoU.
     Boundaries(super::eval_nets::Args),
+    /// Merge the scores of sharded `a4t eval depth --shard K/N` runs into their tables.
+    Merge(super::eval_depth::MergeArgs),
 }
 
 /// Dispatches an eval subcommand.
@@ -26,5 +28,6 @@ pub fn run(cmd: EvalCommand) -> anyhow::Result<()> {
         EvalCommand::Affordance(a) => super::eval_affordance::run(a),
         EvalCommand::Normals(a) => super::eval_nets::run(super::eval_nets::Which::Normals, a),
         EvalCommand::Boundaries(a) => super::eval_nets::run(super::eval_nets::Which::Boundaries, a),
+        EvalCommand::Merge(a) => super::eval_depth::run_merge(a),
     }
 }

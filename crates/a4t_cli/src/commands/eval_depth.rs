@@ -25,8 +25,8 @@ use a4t_depth::multistep::{MultistepParams, RawReadings, panel};
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
 use a4t_io::cleargrasp::ClearGraspDataset;
-use a4t_io::dataset::{Dataset, SceneId, Split};
-use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, evaluate_depth};
+use a4t_io::dataset::{Dataset, SceneId, Shard, Split};
+use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, FrameScores, evaluate_depth};
 use a4t_pipeline::{MixedPerception, OraclePerception, Perceive, PipelineError, frames};
 use anyhow::{Context, bail};
 use std::path::{Path, PathBuf};
@@ -166,7 +166,32 @@ pub struct Args {
     /// Ablation: leave the frame's remaining holes at 0.
     #[arg(long)]
     no_hole_fill: bool,
+    /// Evaluate only shard K of N of the split's scenes (those at positions p with
+    /// p mod N = K), e.g. one task of a Slurm job array; writes the shard's scores into
+    /// --out, and `a4t eval merge --out DIR` then writes exactly the tables of one run.
+    #[arg(long, value_parser = Shard::parse, requires = "out", conflicts_with = "cleargrasp")]
+    shard: Option<Shard>,
 }
+
+/// `<stem>.shard-KKKK-of-NNNN.json`: one shard's per-frame scores of an `a4t eval depth`
+/// table, merged by `a4t eval merge`.
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthShardScores {
+    /// Which shard.
+    pub shard: Shard,
+    /// The table's title (that of the whole run).
+    pub title: String,
+    /// Scenes of the whole run.
+    pub total: usize,
+    /// The methods, in row order.
+    pub methods: Vec<Method>,
+    /// (position in the run's scene list, scene id, scores), ascending.
+    pub frames: Vec<(usize, SceneId, FrameScores)>,
+}
+
+/// Suffix of a shard's scores file.
+const SHARD_SUFFIX: &str = ".shard-";
 
 /// Runs `a4t eval depth`.
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -245,24 +270,155 @@ fn eval_synthetic(
     stem: &str,
 ) -> anyhow::Result<()> {
     let (ds, split, ids) = open_split(dir, args.split, args.limit)?;
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    // Positions in the split's list that this shard evaluates (all without --shard).
+    let positions: Vec<usize> = (0..ids.len())
+        .filter(|&p| shard.contains(p as u32))
+        .collect();
     let panel_dir = args.out.as_ref().map(|o| o.join("panels").join(stem));
-    tracing::info!(scenes = ids.len(), split = ?split, inputs, "evaluating depth reconstruction");
-    let load = |i: usize| -> Result<_, PipelineError> { frames::scene_frame(&ds.load(ids[i])?) };
+    tracing::info!(scenes = positions.len(), split = ?split, inputs, %shard, "evaluating depth reconstruction");
+    let load = |i: usize| -> Result<_, PipelineError> {
+        frames::scene_frame(&ds.load(ids[positions[i]])?)
+    };
     let visit = |f: &EvaluatedFrame<'_>| -> Result<(), PipelineError> {
-        if let Some(pd) = panel_dir.as_ref().filter(|_| f.index < args.panels) {
-            write_scene_panels(pd, ids[f.index], f)?;
+        let position = positions[f.index];
+        if let Some(pd) = panel_dir.as_ref().filter(|_| position < args.panels) {
+            write_scene_panels(pd, ids[position], f)?;
         }
         Ok(())
     };
-    let eval = evaluate_depth(ids.len(), load, perception, &Method::ALL, params, visit)
-        .with_context(|| format!("evaluating {}", dir.display()))?;
+    let eval = evaluate_depth(
+        positions.len(),
+        load,
+        perception,
+        &Method::ALL,
+        params,
+        visit,
+    )
+    .with_context(|| format!("evaluating {}", dir.display()))?;
     let title = format!(
         "Table II layout: depth reconstruction on {} ({:?} split, {} scenes, {inputs} inputs)",
         dir.display(),
         split,
-        eval.frames
+        ids.len()
     );
+    if shard != Shard::ALL {
+        let out = args.out.as_deref().context("--shard needs --out")?;
+        let scores = DepthShardScores {
+            shard,
+            title,
+            total: ids.len(),
+            methods: eval.methods.clone(),
+            frames: positions
+                .iter()
+                .zip(&eval.per_frame)
+                .map(|(&p, f)| (p, ids[p], f.clone()))
+                .collect(),
+        };
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        let name = format!(
+            "{stem}{SHARD_SUFFIX}{:04}-of-{:04}.json",
+            shard.index, shard.count
+        );
+        a4t_io::atomic::write_json(&out.join(&name), &scores)?;
+        println!(
+            "shard {shard}: {} of {} scenes scored into {}; when all {} are done: a4t eval merge --out {}",
+            positions.len(),
+            ids.len(),
+            out.join(&name).display(),
+            shard.count,
+            out.display()
+        );
+        return Ok(());
+    }
     print_evaluation(&eval, &title, args.out.as_deref(), stem)
+}
+
+/// `a4t eval merge`: the tables of sharded `a4t eval depth` runs.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The folder the shards wrote their scores into (their --out).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Merges every table's shard scores in `--out`: checks that the shards are one run and
+/// cover every scene once, prints and writes `<stem>.json/.md` exactly as one unsharded run
+/// would, and removes the shard files.
+pub fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
+    let mut by_stem: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
+    for entry in
+        std::fs::read_dir(&args.out).with_context(|| format!("reading {}", args.out.display()))?
+    {
+        let path = entry?.path();
+        let name = path
+            .file_name()
+            .unwrap_or_default()
+            .to_string_lossy()
+            .to_string();
+        if let Some((stem, _)) = name.split_once(SHARD_SUFFIX)
+            && name.ends_with(".json")
+        {
+            by_stem.entry(stem.to_string()).or_default().push(path);
+        }
+    }
+    if by_stem.is_empty() {
+        bail!(
+            "{}: no shard scores (<table>{SHARD_SUFFIX}K-of-N.json) to merge",
+            args.out.display()
+        );
+    }
+    for (stem, mut paths) in by_stem {
+        paths.sort();
+        let shards: Vec<DepthShardScores> = paths
+            .iter()
+            .map(|p| a4t_io::atomic::read_json(p))
+            .collect::<Result<_, _>>()?;
+        let first = &shards[0];
+        let mut frames: Vec<&(usize, SceneId, FrameScores)> = Vec::new();
+        let mut seen = vec![false; first.shard.count as usize];
+        for (s, p) in shards.iter().zip(&paths) {
+            if s.shard.count != first.shard.count
+                || s.title != first.title
+                || s.total != first.total
+                || s.methods != first.methods
+            {
+                bail!(
+                    "{}: shard {} is not of the same run as shard {} (table, scenes or shard count differ)",
+                    p.display(),
+                    s.shard,
+                    first.shard
+                );
+            }
+            if std::mem::replace(&mut seen[s.shard.index as usize], true) {
+                bail!("{}: shard {} twice", p.display(), s.shard);
+            }
+            frames.extend(&s.frames);
+        }
+        if let Some(k) = seen.iter().position(|s| !s) {
+            bail!(
+                "{}: shard {k}/{} of {stem} has not been written (or not copied here)",
+                args.out.display(),
+                first.shard.count
+            );
+        }
+        frames.sort_by_key(|f| f.0);
+        let positions: Vec<usize> = frames.iter().map(|f| f.0).collect();
+        if positions != (0..first.total).collect::<Vec<_>>() {
+            bail!(
+                "{}: the shards of {stem} do not cover the run's {} scenes exactly once",
+                args.out.display(),
+                first.total
+            );
+        }
+        let scores: Vec<FrameScores> = frames.iter().map(|f| f.2.clone()).collect();
+        let eval = DepthEvaluation::from_frames(&first.methods, &scores)?;
+        print_evaluation(&eval, &first.title, Some(&args.out), &stem)?;
+        for p in &paths {
+            std::fs::remove_file(p).with_context(|| format!("removing {}", p.display()))?;
+        }
+    }
+    Ok(())
 }
 
 /// Prints the table and the seconds per frame; writes `<stem>.json/.md` into `out`.

@@ -1,7 +1,8 @@
 //! `a4t synth`: generate a synthetic dataset (a4t_synth), or with `--stats` measure the
 //! sensor model's statistics on transparent objects next to real D435 frames.
 
-use a4t_synth::{SynthConfig, generate_dataset};
+use a4t_io::dataset::Shard;
+use a4t_synth::{SynthConfig, generate_shard};
 use anyhow::{Context, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -35,6 +36,15 @@ pub struct Args {
     /// gt-depth-m.npy, mask.png), e.g. ../shared/data/depth2depth-reference.
     #[arg(long, requires = "stats")]
     real: Option<PathBuf>,
+    /// Generate only shard K of N (scenes i with i mod N = K), e.g. one task of a Slurm job
+    /// array; every shard writes into the same --out (or copy the folders together), then
+    /// `--merge-shards` writes the manifest. The result is byte-identical to one run.
+    #[arg(long, value_parser = Shard::parse, conflicts_with = "stats")]
+    shard: Option<Shard>,
+    /// Check that every shard of a sharded run in --out is complete and of one run, and
+    /// write the dataset's manifest (nothing is generated).
+    #[arg(long, conflicts_with_all = ["stats", "shard"])]
+    merge_shards: bool,
 }
 
 /// Loads the configuration and applies the command-line overrides.
@@ -67,15 +77,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         return print_stats(&cfg, args.seed, args.scenes, args.real.as_deref());
     }
     let out = args.out.context("--out is required")?;
+    if args.merge_shards {
+        let m = a4t_io::dataset::merge_shards(&out)?;
+        tracing::info!(
+            "merged: {} scenes (seed {}) in {}; manifest written",
+            m.scene_count,
+            m.seed,
+            out.display()
+        );
+        return Ok(());
+    }
+    let shard = args.shard.unwrap_or(Shard::ALL);
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let pb = ProgressBar::new(args.scenes as u64);
+    let pb = ProgressBar::new(shard.ids(args.scenes).count() as u64);
     pb.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} scenes  {elapsed} (eta {eta})")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     let t0 = std::time::Instant::now();
-    let info = generate_dataset(&out, &cfg, args.seed, args.scenes, &|| pb.inc(1))?;
+    let info = generate_shard(&out, &cfg, args.seed, args.scenes, shard, &|| pb.inc(1))?;
     pb.finish_and_clear();
+    if shard != Shard::ALL {
+        tracing::info!(
+            "shard {shard}: {} of {} scenes in {:.1} s into {}; run --merge-shards when all {} are done",
+            info.times.len(),
+            args.scenes,
+            t0.elapsed().as_secs_f64(),
+            out.display(),
+            shard.count
+        );
+        return Ok(());
+    }
     let s = &info.manifest.split;
     tracing::info!(
         "{} scenes ({}x{}) in {:.1} s into {} (train {}, val {}, test {})",

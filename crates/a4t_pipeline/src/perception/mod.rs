@@ -33,7 +33,7 @@ pub struct BoundaryEvidence {
 }
 
 /// Seconds each part of perception took.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PerceptionTimings {
     /// Normals.
     pub normals_s: f64,
