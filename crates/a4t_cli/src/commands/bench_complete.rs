@@ -127,6 +127,119 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!(
         "targets: 640x360 <= 0.25 s; 1280x720 <= 1.5 s and <= 500 MB peak (depth2depth: 5.4 s, 36.6 s / 3.9 GB)"
     );
+    process_table(&exe, &args.data, args.repeats)
+}
+
+/// depth2depth's published time per frame at 640x360 (ClearGrasp's fixtures, DESIGN.md).
+const DEPTH2DEPTH_640X360_S: f64 = 5.4;
+
+/// The drop-in as ClearGrasp runs it, a new process per frame: the lean `depth2depth`
+/// executable (built beside this one by `cargo build --release -p a4t_depth2depth`) and
+/// `a4t complete depth2depth`; median wall time of `repeats` runs, start-up and I/O included.
+fn process_table(exe: &Path, data: &Path, repeats: usize) -> anyhow::Result<()> {
+    let lean = exe.with_file_name("depth2depth");
+    let mut runners: Vec<(String, Vec<String>)> = Vec::new();
+    if lean.is_file() {
+        runners.push((
+            "depth2depth (lean)".into(),
+            vec![lean.display().to_string()],
+        ));
+    }
+    runners.push((
+        "a4t complete depth2depth".into(),
+        vec![
+            exe.display().to_string(),
+            "complete".into(),
+            "depth2depth".into(),
+        ],
+    ));
+    println!();
+    println!(
+        "{:<28} {:<20} {:>9} {:>9} {:>14}",
+        "per process (ClearGrasp)", "frame", "median_s", "min_s", "vs depth2depth"
+    );
+    let tmp = std::env::temp_dir().join(format!("a4t-bench-process-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    for frame in ["000000080_640x360", "000000123_640x360"] {
+        let dir = data.join("depth2depth-reference").join(frame);
+        let argv: Vec<String> = [
+            dir.join("input-depth.png").display().to_string(),
+            tmp.join("out.png").display().to_string(),
+        ]
+        .into_iter()
+        .chain(
+            [
+                "-xres",
+                "640",
+                "-yres",
+                "360",
+                "-fx",
+                "462.5",
+                "-fy",
+                "462.5",
+                "-cx",
+                "320",
+                "-cy",
+                "180",
+                "-inertia_weight",
+                "1000",
+                "-smoothness_weight",
+                "0.001",
+                "-tangent_weight",
+                "1",
+            ]
+            .map(String::from),
+        )
+        .chain([
+            "-input_normals".into(),
+            dir.join("normals-cleargrasp-convention.npy")
+                .display()
+                .to_string(),
+            "-input_tangent_weight".into(),
+            dir.join("weight-gtbound.png").display().to_string(),
+        ])
+        .collect();
+        for (name, prefix) in &runners {
+            let mut times = Vec::with_capacity(repeats);
+            for _ in 0..repeats.max(1) {
+                let t0 = Instant::now();
+                let out = std::process::Command::new(&prefix[0])
+                    .args(&prefix[1..])
+                    .arg("--exit-zero")
+                    .args(&argv)
+                    .env("A4T_LOG", "error")
+                    .output()
+                    .with_context(|| format!("running {}", prefix[0]))?;
+                times.push(t0.elapsed().as_secs_f64());
+                if !out.status.success() {
+                    bail!(
+                        "{name} on {frame}: {}",
+                        String::from_utf8_lossy(&out.stderr).trim()
+                    );
+                }
+            }
+            times.sort_by(f64::total_cmp);
+            let median = times[times.len() / 2];
+            println!(
+                "{:<28} {:<20} {:>9.3} {:>9.3} {:>13.1}x",
+                name,
+                frame,
+                median,
+                times[0],
+                DEPTH2DEPTH_640X360_S / median
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+    if !lean.is_file() {
+        println!(
+            "(the lean depth2depth executable is not built beside {}: cargo build --release -p a4t_depth2depth)",
+            exe.display()
+        );
+    }
+    println!(
+        "per process: wall time of one run as ClearGrasp starts it (start-up, reading, solve, writing); vs depth2depth = {DEPTH2DEPTH_640X360_S} s / median"
+    );
     Ok(())
 }
 
