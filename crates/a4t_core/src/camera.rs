@@ -22,6 +22,15 @@ pub struct Intrinsics {
     pub cy: f64,
 }
 
+/// A number as a person writes it: `1e300`, not three hundred digits.
+fn short(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e7).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 impl Intrinsics {
     /// Validated intrinsics: focal lengths finite and positive, principal point finite,
     /// size non-zero.
@@ -47,14 +56,39 @@ impl Intrinsics {
                 self.width, self.height
             ));
         }
+        // A pinhole camera's field of view is 2·atan(side / 2f): focal lengths from 0.01 to
+        // 1000 image sides span 0.06° to 178°, every lens there is; beyond, the numbers are
+        // a unit mistake and the solver's system is singular or meaningless.
+        let side = self.width.max(self.height) as f64;
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} = {v} must be finite and > 0"));
             }
+            if !(0.01 * side..=1000.0 * side).contains(&v) {
+                return bad(format!(
+                    "{name} = {} px is not a camera's focal length for a {}x{} image (expected {} to {} px)",
+                    short(v),
+                    self.width,
+                    self.height,
+                    0.01 * side,
+                    1000.0 * side
+                ));
+            }
         }
-        for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
+        for (name, v, len) in [
+            ("cx", self.cx, self.width as f64),
+            ("cy", self.cy, self.height as f64),
+        ] {
             if !v.is_finite() {
                 return bad(format!("{name} = {v} must be finite"));
+            }
+            if !(-len..=2.0 * len).contains(&v) {
+                return bad(format!(
+                    "{name} = {} px puts the principal point far outside the {}x{} image",
+                    short(v),
+                    self.width,
+                    self.height
+                ));
             }
         }
         Ok(())

@@ -516,8 +516,8 @@ fn test_depth2depth_huge_resolution_is_refused_before_allocating() {
         for (k, v) in [
             ("-xres", xres),
             ("-yres", yres),
-            ("-fx", "6"),
-            ("-fy", "6"),
+            ("-fx", "6000"),
+            ("-fy", "6000"),
             ("-inertia_weight", "1000"),
         ] {
             argv.extend([k.to_string(), v.to_string()]);
@@ -545,4 +545,97 @@ fn test_depth2depth_huge_resolution_is_refused_before_allocating() {
     assert!(e.contains("normals are") && e.contains("8000x8000"), "{e}");
     assert!(s < 1.0, "{s} s");
     assert!(!output.exists());
+}
+
+/// Issue #13 items 4 and 8: normals of length 1e10 took > 20 s and 1e30 m depths were used;
+/// now non-unit normals are rescaled (same depth as unit ones, counted), readings beyond
+/// 1000 m are ignored (counted), and weights out of [1e-6, 1e6] are refused by name.
+#[test]
+fn test_extreme_normals_depths_and_weights_are_tamed_or_refused() {
+    let (n, truth) = plane();
+    let unit = NormalMap::filled(size(), 0.0).map(|_| n);
+    let huge = unit.map(|p| [p[0] * 1e10, p[1] * 1e10, p[2] * 1e10]);
+    let mask = hole(8, 22, 10, 30);
+    let obs = with_hole(&truth, &mask);
+    let k = camera();
+    let params = CompletionParams::CLEARGRASP;
+    let (a, ia) = complete_depth(&input(&k, &obs, &unit, None), &params).unwrap();
+    let t0 = std::time::Instant::now();
+    let (b, ib) = complete_depth(&input(&k, &obs, &huge, None), &params).unwrap();
+    assert!(t0.elapsed().as_secs_f64() < 5.0);
+    assert!(
+        max_err(&a, &b, &mask) < 1e-5,
+        "rescaled normals give the unit result"
+    );
+    assert_eq!((ia.rescaled_normals, ib.rescaled_normals), (0, W * H));
+
+    // A reading of 1e30 m is no observation: the hole is solved as without it.
+    let mut garbage = obs.clone();
+    garbage.as_mut_slice()[3] = 1e30;
+    let (c, ic) = complete_depth(&input(&k, &garbage, &unit, None), &params).unwrap();
+    assert_eq!(ic.ignored_depth_pixels, 1);
+    assert!(
+        c.as_slice().iter().all(|v| *v < 10.0),
+        "no 1e30 m in the output"
+    );
+
+    for (name, p) in [
+        (
+            "tangent_weight",
+            CompletionParams {
+                tangent_weight: 1e10,
+                ..params
+            },
+        ),
+        (
+            "data_weight",
+            CompletionParams {
+                data_weight: 1e-300,
+                ..params
+            },
+        ),
+        (
+            "smoothness_weight",
+            CompletionParams {
+                smoothness_weight: 1e9,
+                ..params
+            },
+        ),
+    ] {
+        let e = complete_depth(&input(&k, &obs, &unit, None), &p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(name) && e.contains("1e6"), "{e}");
+    }
+}
+
+/// Issue #13 items 7 and 8: `-fx 1e300` gave "singular system … not determined by any term"
+/// and `-fx 1e-300` was accepted; `-fx 0` said "invalid intrinsics: invalid intrinsics".
+#[test]
+fn test_implausible_focal_lengths_name_the_camera_flags() {
+    for fx in ["1e300", "1e-300", "0"] {
+        let argv = [
+            "in.png",
+            "out.png",
+            "-fx",
+            fx,
+            "-fy",
+            "185",
+            "-inertia_weight",
+            "1000",
+        ];
+        let args = Depth2DepthArgs::parse(&argv).unwrap();
+        let e = a4t_depth::solver::dropin::intrinsics_from_depth2depth(
+            ImageSize::new(256, 144),
+            args.fx,
+            args.fy,
+            128.0,
+            72.0,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("-fx"), "{fx}: {e}");
+        assert_eq!(e.matches("intrinsics").count(), 0, "{fx}: {e}");
+        assert!(e.len() < 200, "{fx}: {e}");
+    }
 }

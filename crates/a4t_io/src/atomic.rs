@@ -57,12 +57,33 @@ pub fn write_atomic(
         std::fs::create_dir_all(dir).map_err(|e| IoError::io(dir, e))?;
     }
     let tmp = temp_path(&target);
-    let result =
-        fill(&tmp).and_then(|()| std::fs::rename(&tmp, &target).map_err(|e| IoError::io(path, e)));
+    let result = fill(&tmp)
+        .map_err(|e| as_write_error(e, path))
+        .and_then(|()| {
+            std::fs::rename(&tmp, &target).map_err(|e| IoError::Write {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            })
+        });
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// An error of the writer of the temporary file, as an error about the output the user
+/// named (issue #13: "`.out.png.tmp123`: cannot decode: No space left on device").
+fn as_write_error(e: IoError, path: &Path) -> IoError {
+    let reason = match e {
+        IoError::Io { source, .. } => source.to_string(),
+        IoError::Decode { reason, .. }
+        | IoError::Content { reason, .. }
+        | IoError::Write { reason, .. } => reason,
+    };
+    IoError::Write {
+        path: path.to_path_buf(),
+        reason,
+    }
 }
 
 /// Writes `bytes` to `path` atomically.
@@ -84,4 +105,28 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<(), IoE
 pub fn read_json<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, IoError> {
     let text = std::fs::read_to_string(path).map_err(|e| IoError::io(path, e))?;
     serde_json::from_str(&text).map_err(|e| IoError::decode(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Issue #13 item 7: a failing writer's error named the temporary file and said "cannot
+    /// decode"; now it names the output the user gave and says "cannot write", and neither
+    /// the output nor the temporary file is left behind.
+    #[test]
+    fn write_errors_name_the_given_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("out.png");
+        let e = write_atomic(&out, |tmp| {
+            std::fs::write(tmp, b"half").unwrap();
+            Err(IoError::decode(tmp, "No space left on device"))
+        })
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with(&out.display().to_string()), "{e}");
+        assert!(e.contains("cannot write: No space left on device"), "{e}");
+        assert!(!e.contains(".out.png.tmp") && !e.contains("decode"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+    }
 }

@@ -462,20 +462,40 @@ impl Dataset {
         let p = dir.join(files::NORMALS);
         let normals = exr::read_rgb_f32(&p)?;
         check(&p, normals.size())?;
+        let objects = |a: &SceneAnnotation| a.objects.len();
+        let p = dir.join(files::ANNOTATION);
+        let annotation: SceneAnnotation = atomic::read_json(&p)?;
+        // The largest label each map may hold: its classes, or the annotated objects.
+        let max_label = |name: &str| match name {
+            files::AFFORDANCE => 3,
+            files::BOUNDARY => 2,
+            _ => objects(&annotation).min(255),
+        };
         let mut labels = [files::INSTANCES, files::AFFORDANCE, files::BOUNDARY]
             .into_iter()
             .map(|name| {
                 let p = dir.join(name);
                 let l = png::read_labels(&p)?;
                 check(&p, l.size())?;
+                let max = max_label(name);
+                if let Some(i) = l.as_slice().iter().position(|&v| v as usize > max) {
+                    let w = l.width();
+                    return Err(IoError::content(
+                        &p,
+                        format!(
+                            "label {} at pixel (y={}, x={}); this map holds 0 to {max}",
+                            l.as_slice()[i],
+                            i / w,
+                            i % w
+                        ),
+                    ));
+                }
                 Ok(l)
             })
             .collect::<Result<Vec<_>, IoError>>()?;
         let boundary = labels.pop().expect("three label maps");
         let affordance = labels.pop().expect("three label maps");
         let instances = labels.pop().expect("three label maps");
-        let p = dir.join(files::ANNOTATION);
-        let annotation: SceneAnnotation = atomic::read_json(&p)?;
         if annotation.scene_id != id {
             return Err(IoError::content(
                 &p,
@@ -546,6 +566,27 @@ pub fn remove_manifest(root: &Path) -> Result<(), IoError> {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
         Err(e) => Err(IoError::io(path, e)),
     }
+}
+
+/// Removes what a killed writer left in scene `id`'s folder: temporary files
+/// (`.<name>.tmp<pid>`, see [`atomic`]) that no later run would overwrite.
+pub fn remove_stray_temporaries(root: &Path, id: SceneId) -> Result<(), IoError> {
+    let dir = scene_dir(root, id);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(()); // not written yet
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let is_temp = name.starts_with('.')
+            && name
+                .rsplit_once(".tmp")
+                .is_some_and(|(_, pid)| !pid.is_empty() && pid.bytes().all(|b| b.is_ascii_digit()));
+        if is_temp {
+            let path = entry.path();
+            std::fs::remove_file(&path).map_err(|e| IoError::io(path, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// One part of a run split over machines: scene `i` belongs to shard `i mod count`.

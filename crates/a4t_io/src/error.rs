@@ -21,6 +21,15 @@ pub enum IoError {
         /// What the decoder said.
         reason: String,
     },
+    /// The output could not be written (disk full, permission, an encoder's error); names
+    /// the path the user gave, never the temporary file.
+    #[error("{path}: cannot write: {reason}")]
+    Write {
+        /// The output file as given.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
     /// The file decodes but does not hold what was expected (bit depth, channels, size, values).
     #[error("{path}: {reason}")]
     Content {

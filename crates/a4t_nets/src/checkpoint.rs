@@ -227,6 +227,12 @@ impl Checkpoint {
                     actual: format!("{:?}", src.kind()),
                 });
             }
+            if !all_finite(src) {
+                return Err(NetsError::NonFiniteTensor {
+                    path: self.path.clone(),
+                    name: name.clone(),
+                });
+            }
         }
         let unused: Vec<String> = self
             .tensors
@@ -259,6 +265,15 @@ impl Checkpoint {
 
 /// Floating-point variables accept any floating-point tensor (f16/bf16/f64 weights convert);
 /// integer buffers (`num_batches_tracked`) need integers.
+/// Whether a tensor has no NaN or infinite element (integer tensors always).
+pub(crate) fn all_finite(t: &Tensor) -> bool {
+    let float = matches!(
+        t.kind(),
+        Kind::Half | Kind::BFloat16 | Kind::Float | Kind::Double
+    );
+    !float || t.numel() == 0 || t.isfinite().all().int64_value(&[]) != 0
+}
+
 fn same_kind_family(a: Kind, b: Kind) -> bool {
     let float = |k| matches!(k, Kind::Half | Kind::BFloat16 | Kind::Float | Kind::Double);
     a == b || (float(a) && float(b))

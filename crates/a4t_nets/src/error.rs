@@ -63,6 +63,17 @@ pub enum NetsError {
         /// The element type found.
         actual: String,
     },
+    /// A checkpoint tensor holds NaN or infinite values (a diverged training saved it, or the
+    /// file is corrupt): loading it would make every prediction NaN.
+    #[error(
+        "checkpoint {path}: tensor `{name}` holds NaN or infinite values (a diverged training or a corrupt file)"
+    )]
+    NonFiniteTensor {
+        /// The checkpoint file.
+        path: String,
+        /// The tensor's name.
+        name: String,
+    },
     /// A checkpoint holds tensors the network does not have (strict loading only).
     #[error("checkpoint {path}: {count} unexpected tensor(s), first `{first}`")]
     UnexpectedTensors {

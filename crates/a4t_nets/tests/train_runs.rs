@@ -282,3 +282,54 @@ fn test_affordance_training_runs_and_validates_with_fw() {
     let csv = std::fs::read_to_string(run.join(files::METRICS_CSV)).unwrap();
     assert_eq!(csv.lines().count(), 4);
 }
+
+/// Issue #13 item 7: `lr = 1e30` used to exit 0 with a NaN `best.safetensors`, and a NaN
+/// checkpoint loaded silently (`eval normals` printed 90°). Now the diverged run fails before
+/// saving, and NaN weights are refused on load and on resume, by tensor name.
+#[test]
+fn test_diverged_training_saves_nothing_and_nan_checkpoints_are_refused() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train/ci-normals.toml");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("lr = 0.005", "lr = 1e30")
+        .replace("epochs = 4", "epochs = 1");
+    let cfg = TrainConfig::from_toml(&text, "diverging").unwrap();
+    let (train, val) = load_caches(&cfg, &data, true, false).unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = NormalsTask::new(&cfg, Device::Cpu).unwrap();
+    let mut trainer = Trainer::new(task, cfg.clone(), train, val, &run).unwrap();
+    let err = trainer.run().unwrap_err().to_string();
+    assert!(err.contains("diverged"), "{err}");
+    assert!(!run.join(files::BEST).exists(), "no NaN best checkpoint");
+    assert!(!run.join(files::LAST).exists(), "no NaN last checkpoint");
+
+    // A checkpoint whose weights hold a NaN (written directly, as a corrupt file would be).
+    let task = NormalsTask::new(&config("ci-normals.toml"), Device::Cpu).unwrap();
+    let vs = task.var_store();
+    let mut vars: Vec<_> = vs.variables().into_iter().collect();
+    vars.sort_by(|a, b| a.0.cmp(&b.0));
+    let (name, var) = &vars[0];
+    tch::no_grad(|| {
+        let _ = var.shallow_clone().fill_(f64::NAN);
+    });
+    let nan = tmp.path().join("nan.safetensors");
+    a4t_nets::checkpoint::save_checkpoint(
+        vs,
+        &config("ci-normals.toml"),
+        &[(a4t_nets::train::trainer::META_TASK, "normals".into())],
+        &nan,
+    )
+    .unwrap();
+    let err = NormalsPredictor::load(&nan, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("nan.safetensors") && err.contains(name.as_str()) && err.contains("NaN"),
+        "{err}"
+    );
+}

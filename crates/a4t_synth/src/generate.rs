@@ -258,6 +258,7 @@ pub fn generate_shard(
     let times = ids
         .par_iter()
         .map(|&i| {
+            dataset::remove_stray_temporaries(out, SceneId(i))?;
             let g = generate_scene(cfg, seed, i);
             let t0 = Instant::now();
             dataset::write_scene(

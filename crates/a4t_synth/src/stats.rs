@@ -187,7 +187,15 @@ pub fn report(
         ("interior missing %", |s| 100.0 * s.interior_missing, ""),
         (
             "edge / interior missing",
-            |s| s.edge_missing / s.interior_missing.max(1e-9),
+            // Undefined (NaN, left out) where nothing inside an object is missing: dividing
+            // by a clamp printed ratios of 3e8 (issue #13).
+            |s| {
+                if s.interior_missing > 0.0 {
+                    s.edge_missing / s.interior_missing
+                } else {
+                    f64::NAN
+                }
+            },
             "≈ 0.5",
         ),
         ("opaque missing %", |s| 100.0 * s.opaque_missing, "2–27"),
@@ -202,17 +210,28 @@ pub fn report(
     }
     let _ = writeln!(out);
     for (name, f, quoted) in fields {
-        let v: Vec<f64> = synth.iter().map(f).collect();
+        let v: Vec<f64> = synth.iter().map(f).filter(|x| x.is_finite()).collect();
         let (lo, hi) = v
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
                 (a.min(x), b.max(x))
             });
         let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let cell = format!("{lo:.1}–{hi:.1} ({mean:.1})");
+        let cell = if v.is_empty() {
+            "—".to_string()
+        } else if v.len() < synth.len() {
+            format!("{lo:.1}–{hi:.1} ({mean:.1}; {} scenes)", v.len())
+        } else {
+            format!("{lo:.1}–{hi:.1} ({mean:.1})")
+        };
         let _ = write!(out, "{name:<28} {cell:>22} {quoted:>14}");
         for (_, s) in &real_rows {
-            let _ = write!(out, " {:>18.2}", f(s));
+            let x = f(s);
+            if x.is_finite() {
+                let _ = write!(out, " {x:>18.2}");
+            } else {
+                let _ = write!(out, " {:>18}", "—");
+            }
         }
         let _ = writeln!(out);
     }

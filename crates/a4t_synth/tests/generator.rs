@@ -418,6 +418,11 @@ fn test_a_rerun_removes_the_old_manifest_first() {
     a4t_io::dataset::remove_manifest(dir.path()).unwrap();
     let e = Dataset::open(dir.path()).unwrap_err().to_string();
     assert!(e.contains("incomplete"), "{e}");
+    // A killed writer's temporary file in a scene folder is removed by the next run.
+    let stray = dir.path().join("scenes/000001/.rgb.png.tmp4242");
+    std::fs::write(&stray, b"half a png").unwrap();
+    generate_dataset(dir.path(), &cfg, 1, 3, &|| {}).unwrap();
+    assert!(!stray.exists());
     // generate_shard removes it itself: a shard run leaves no manifest behind.
     generate_dataset(dir.path(), &cfg, 1, 3, &|| {}).unwrap();
     generate_shard(
@@ -528,5 +533,26 @@ fn test_sensor_statistics_are_in_the_real_d435_ranges() {
     assert!(
         (0.3..=0.8).contains(&ratio),
         "edge/interior missing {ratio}"
+    );
+}
+
+/// Issue #13 item 8: a label map holding a class that does not exist (affordance 200) was
+/// read without a word; now the reader names the file, the label and the pixel.
+#[test]
+fn test_labels_out_of_range_are_refused_by_the_reader() {
+    use a4t_io::dataset::{Dataset, SceneId};
+    let cfg = small_config(96, 54);
+    let dir = tempfile::tempdir().unwrap();
+    generate_dataset(dir.path(), &cfg, 3, 1, &|| {}).unwrap();
+    let ds = Dataset::open(dir.path()).unwrap();
+    let scene = ds.load(SceneId(0)).unwrap();
+    let path = ds.scene_dir(SceneId(0)).join("affordance.png");
+    let mut bad = scene.affordance.clone();
+    bad.as_mut_slice()[96 * 2 + 5] = 200;
+    a4t_io::png::write_labels(&path, &bad).unwrap();
+    let e = ds.load(SceneId(0)).unwrap_err().to_string();
+    assert!(
+        e.contains("affordance.png") && e.contains("label 200") && e.contains("(y=2, x=5)"),
+        "{e}"
     );
 }

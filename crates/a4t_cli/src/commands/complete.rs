@@ -91,7 +91,9 @@ struct NativeMode {
     /// Convention of the normals file.
     #[arg(long, value_enum, default_value = "a4t")]
     normals_convention: Convention,
-    /// Intrinsics JSON ({width, height, fx, fy, cx, cy}, OpenCV meaning: cy from the top).
+    /// Intrinsics: ClearGrasp's camera_intrinsics.yaml, Open3D JSON or a4t JSON ({width,
+    /// height, fx, fy, cx, cy}, OpenCV meaning: cy from the top); scaled to the depth when
+    /// only the resolution differs.
     #[arg(long)]
     intrinsics: PathBuf,
     /// Boundary weight B: 16-bit PNG ×1000 (ClearGrasp's occlusion weight) or .npy floats.
@@ -176,7 +178,11 @@ fn run_native(m: NativeMode) -> anyhow::Result<()> {
         Convention::A4t => raw_normals,
         Convention::Cleargrasp => dropin::normals_from_cleargrasp(&raw_normals),
     };
-    let k: Intrinsics = a4t_io::atomic::read_json(&m.intrinsics)?;
+    // Any format a4t_io reads (ClearGrasp's camera_intrinsics.yaml, Open3D, a4t JSON),
+    // scaled to the depth when only the resolution differs.
+    let k: Intrinsics = a4t_io::intrinsics::load_intrinsics(&m.intrinsics)?;
+    let k = a4t_pipeline::frames::fit_intrinsics(&k, depth.size())
+        .map_err(|r| a4t_io::IoError::content(&m.intrinsics, r))?;
     let weight: Option<Image<f32, 1>> = match &m.boundary_weight {
         None => None,
         Some(p) => Some(match ext(p).as_str() {

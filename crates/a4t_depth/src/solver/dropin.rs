@@ -184,9 +184,13 @@ pub fn intrinsics_from_depth2depth(
     cy: f64,
 ) -> Result<Intrinsics, DepthError> {
     Intrinsics::try_new(size, fx, fy, cx, size.height as f64 - 1.0 - cy).map_err(|e| {
-        DepthError::InvalidIntrinsics {
-            reason: e.to_string(),
-        }
+        let reason = match e {
+            a4t_core::CoreError::InvalidIntrinsics { reason } => reason,
+            other => other.to_string(),
+        };
+        arg_err(format!(
+            "the camera flags (-fx -fy -cx -cy, -xres -yres) do not describe a camera: {reason}"
+        ))
     })
 }
 

@@ -120,10 +120,13 @@ pub struct CompletionInfo {
     pub factor_nonzeros: usize,
     /// Pixels with an observation.
     pub observed_pixels: usize,
-    /// Depth inputs that were negative or non-finite and were treated as "no observation".
+    /// Depth inputs that were negative, non-finite or beyond 1000 m (`problem::MAX_OBSERVED_DEPTH_M`), treated as "no observation".
     pub ignored_depth_pixels: usize,
     /// Normal inputs with a non-finite component, treated as invalid.
     pub non_finite_normals: usize,
+    /// Normal inputs whose length was not 1, rescaled to unit length (logged).
+    #[serde(default)]
+    pub rescaled_normals: usize,
     /// Pixels that emit tangent terms (normal facing the camera and B ≠ 0).
     pub tangent_pixels: usize,
     /// Schwarz sweeps (decomposed strategy: CG solves of the observed block).
@@ -132,6 +135,10 @@ pub struct CompletionInfo {
     pub last_sweep_change_m: f64,
     /// Conjugate-gradient iterations, all sweeps together.
     pub cg_iterations: usize,
+    /// The iterative part stopped at its iteration or sweep cap before reaching its
+    /// tolerance (logged as a warning).
+    #[serde(default)]
+    pub not_converged: bool,
     /// Solved depths below 0 returned as 0.
     pub clamped_negative: usize,
     /// Regions not anchored by any observation.
@@ -181,9 +188,28 @@ pub fn complete_depth_cached(
         observed_pixels: problem.observed,
         ignored_depth_pixels: problem.ignored_depth,
         non_finite_normals: problem.non_finite_normals,
+        rescaled_normals: problem.rescaled_normals,
         tangent_pixels: problem.tangent_pixels,
         ..Default::default()
     };
+    if problem.ignored_depth > 0 {
+        tracing::warn!(
+            pixels = problem.ignored_depth,
+            "depth completion: negative, non-finite or deeper than {} m depths were ignored (no observation)",
+            problem::MAX_OBSERVED_DEPTH_M
+        );
+    }
+    if problem.rescaled_normals > 0 {
+        tracing::warn!(
+            pixels = problem.rescaled_normals,
+            "depth completion: normals not of unit length were rescaled to unit length"
+        );
+    }
+    if problem.tangent_pixels == 0 && problem.observed < n {
+        tracing::warn!(
+            "depth completion: no usable normal (all missing, non-finite or facing away): the holes are filled by smoothness alone"
+        );
+    }
     info.timings.setup_s = t_start.elapsed().as_secs_f64();
     let no_obs = |unknowns| DepthError::NoObservations {
         width: w,
@@ -386,7 +412,9 @@ fn decomposed_solve(
         // A residual r on this block (every pixel observed) means an error of ≈ r / w_D²,
         // spread over a few pixels: aim 10× below the tolerance.
         let residual_tol = 0.1 * tolerance_m * problem.data_w2;
-        info.cg_iterations += stencil_o.cg(&b, &mut xo, residual_tol, 5000);
+        let iterations = stencil_o.cg(&b, &mut xo, residual_tol, MAX_CG_ITERATIONS);
+        info.cg_iterations += iterations;
+        info.not_converged |= iterations >= MAX_CG_ITERATIONS;
         // Only O's values outside U feed the U solve: if they did not move, U is converged.
         let mut change_outside_u = 0.0f64;
         for (j, &p) in stencil_o.pixels.iter().enumerate() {
@@ -407,8 +435,22 @@ fn decomposed_solve(
         }
         solve_blocks(&blocks, x, par, info);
     }
+    if !blocks.is_empty() && info.last_sweep_change_m >= tolerance_m {
+        info.not_converged = true;
+    }
+    if info.not_converged {
+        tracing::warn!(
+            sweeps = info.sweeps,
+            cg_iterations = info.cg_iterations,
+            last_change_m = info.last_sweep_change_m,
+            "depth completion: the iterative part stopped at its cap before converging; the depth may be off by more than the tolerance ({tolerance_m} m); --full-image solves exactly"
+        );
+    }
     Ok(())
 }
+
+/// Conjugate-gradient iterations per sweep before the solve gives up and says so.
+const MAX_CG_ITERATIONS: usize = 5000;
 
 /// Solves every factored block with the current values of its fixed neighbours, in
 /// parallel, and writes the results into `x`.

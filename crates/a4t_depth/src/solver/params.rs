@@ -95,6 +95,8 @@ impl CompletionParams {
 
     /// Checks that every weight is finite and in range.
     pub fn validate(&self) -> Result<(), DepthError> {
+        const MIN_WEIGHT: f64 = 1e-6;
+        const MAX_WEIGHT: f64 = 1e6;
         let check = |name, value: f64, ok: bool, reason| {
             if ok {
                 Ok(())
@@ -106,21 +108,32 @@ impl CompletionParams {
                 })
             }
         };
+        // The energy depends on the ratios of the weights only; beyond 1e6 between terms
+        // the system is so ill-conditioned that the iterative part of the solve stalls
+        // (issue #13: -tangent_weight 1e10 took 24 s), and no use needs it (ClearGrasp:
+        // 1000, 0.001, 1).
+        let in_range =
+            |w: f64| w.is_finite() && (w == 0.0 || (MIN_WEIGHT..=MAX_WEIGHT).contains(&w));
         let w = self.data_weight;
-        check("data_weight", w, w.is_finite() && w > 0.0, "finite and > 0")?;
+        check(
+            "data_weight",
+            w,
+            in_range(w) && w > 0.0,
+            "in [1e-6, 1e6] (ClearGrasp: 1000)",
+        )?;
         let w = self.smoothness_weight;
         check(
             "smoothness_weight",
             w,
-            w.is_finite() && w >= 0.0,
-            "finite and >= 0",
+            in_range(w),
+            "0 or in [1e-6, 1e6] (ClearGrasp: 0.001)",
         )?;
         let w = self.tangent_weight;
         check(
             "tangent_weight",
             w,
-            w.is_finite() && w >= 0.0,
-            "finite and >= 0",
+            in_range(w),
+            "0 or in [1e-6, 1e6] (ClearGrasp: 1)",
         )?;
         let w = self.anchor_min_weight_sq;
         check(

@@ -35,9 +35,15 @@ pub(crate) struct Problem {
     pub ignored_depth: usize,
     /// Normal inputs with a non-finite component, treated as invalid.
     pub non_finite_normals: usize,
+    /// Normal inputs whose length was not 1 (beyond 1e-3), rescaled to unit length.
+    pub rescaled_normals: usize,
     /// Pixels that emit tangent terms (normal facing the camera and B ≠ 0).
     pub tangent_pixels: usize,
 }
+
+/// Deepest observation kept, metres: no depth camera measures 1 km, so a reading beyond is a
+/// unit mistake or garbage, and it is ignored (counted in `ignored_depth`, logged).
+pub const MAX_OBSERVED_DEPTH_M: f64 = 1000.0;
 
 impl Problem {
     /// Validates `input` and converts it.
@@ -74,7 +80,7 @@ impl Problem {
         let mut obs = Vec::with_capacity(n);
         let mut ignored_depth = 0;
         for &d in input.observed_depth.as_slice() {
-            if d.is_finite() && d > 0.0 {
+            if d.is_finite() && d > 0.0 && (d as f64) <= MAX_OBSERVED_DEPTH_M {
                 obs.push(d as f64);
             } else {
                 if d != 0.0 {
@@ -88,6 +94,7 @@ impl Problem {
         let mut normal = Vec::with_capacity(n);
         let mut tangent = Vec::with_capacity(n);
         let mut non_finite_normals = 0;
+        let mut rescaled_normals = 0;
         let t_fx = params.tangent_weight * k.fx;
         let normals = input.normals.as_slice();
         let weights = input.boundary_weight.map(|b| b.as_slice());
@@ -112,7 +119,15 @@ impl Problem {
             if !finite {
                 non_finite_normals += 1;
             }
-            let nf = [nv[0] as f64, nv[1] as f64, nv[2] as f64];
+            let mut nf = [nv[0] as f64, nv[1] as f64, nv[2] as f64];
+            // The energy weighs each tangent term by |n|² (depth2depth uses the normals as
+            // given): a normal of length 1e10 would outweigh everything and stall the solve,
+            // so non-unit normals are rescaled (zero stays zero: no normal there).
+            let len = (nf[0] * nf[0] + nf[1] * nf[1] + nf[2] * nf[2]).sqrt();
+            if finite && len > 0.0 && (len - 1.0).abs() > 1e-3 {
+                nf = nf.map(|v| v / len);
+                rescaled_normals += 1;
+            }
             // Facing the camera: n_z > 1e-6 in ClearGrasp's convention (z towards the
             // camera), i.e. n_z < −1e-6 in the OpenCV frame. Zero-length (invalid) normals
             // fail this test and emit no terms, as in depth2depth.
@@ -136,6 +151,7 @@ impl Problem {
             observed,
             ignored_depth,
             non_finite_normals,
+            rescaled_normals,
             tangent_pixels,
         })
     }

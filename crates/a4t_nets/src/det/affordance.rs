@@ -68,19 +68,21 @@ impl AffordanceHeadsConfig {
 
     /// Checks the values that cannot build the heads.
     pub fn validate(&self) -> Result<()> {
-        for (field, v) in [
-            ("in_channels", self.in_channels),
-            ("box_pool", self.box_pool),
-            ("mask_pool", self.mask_pool),
-            ("fc_dim", self.fc_dim),
-            ("num_object_classes", self.num_object_classes),
-            ("num_affordances", self.num_affordances),
-            ("mask_channels", self.mask_channels),
+        // Upper bounds far above any real head (the paper: 7, 14, 1024, 256) so that an
+        // absurd config is an error naming the key, not libtorch's failed allocation.
+        for (field, v, max) in [
+            ("in_channels", self.in_channels, 4096),
+            ("box_pool", self.box_pool, 64),
+            ("mask_pool", self.mask_pool, 64),
+            ("fc_dim", self.fc_dim, 16384),
+            ("num_object_classes", self.num_object_classes, 1024),
+            ("num_affordances", self.num_affordances, 64),
+            ("mask_channels", self.mask_channels, 4096),
         ] {
-            if v < 1 {
+            if !(1..=max).contains(&v) {
                 return Err(NetsError::InvalidConfig {
                     field: format!("affordance_heads.{field}"),
-                    reason: format!("{v} must be at least 1"),
+                    reason: format!("{v} must be in 1..={max}"),
                 });
             }
         }

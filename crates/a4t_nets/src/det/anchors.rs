@@ -40,17 +40,23 @@ impl AnchorGenerator {
             ("sizes", &self.sizes),
             ("aspect_ratios", &self.aspect_ratios),
         ] {
-            if v.is_empty() || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
+            if v.is_empty() || v.len() > 32 || v.iter().any(|x| !(x.is_finite() && *x > 0.0)) {
                 return Err(NetsError::InvalidConfig {
                     field: format!("anchors.{field}"),
-                    reason: format!("{v:?} must be non-empty, finite and positive"),
+                    reason: format!("{v:?} must hold 1 to 32 finite, positive values"),
+                });
+            }
+            if field == "sizes" && v.iter().any(|x| *x > 8192.0) {
+                return Err(NetsError::InvalidConfig {
+                    field: format!("anchors.{field}"),
+                    reason: format!("{v:?}: anchors larger than 8192 px"),
                 });
             }
         }
-        if !(self.stride.is_finite() && self.stride > 0.0) {
+        if !(self.stride.is_finite() && self.stride > 0.0 && self.stride <= 1024.0) {
             return Err(NetsError::InvalidConfig {
                 field: "anchors.stride".into(),
-                reason: format!("{} must be positive", self.stride),
+                reason: format!("{} must be in (0, 1024]", self.stride),
             });
         }
         Ok(())

@@ -266,6 +266,7 @@ impl AffordanceNetConfig {
 
     /// Checks the values and combinations that cannot build or train the network.
     pub fn validate(&self) -> Result<()> {
+        const MAX_PER_IMAGE: usize = 100_000;
         let invalid = |field: &str, reason: String| {
             Err(NetsError::InvalidConfig {
                 field: format!("affordance_net.{field}"),
@@ -332,8 +333,9 @@ impl AffordanceNetConfig {
             ("max_detections", self.max_detections),
             ("mask_rois_per_image", self.mask_rois_per_image),
         ] {
-            if v == 0 {
-                return invalid(field, "must be at least 1".into());
+            // detectron2's largest presets use 2000 proposals and 512 RoIs per image.
+            if !(1..=MAX_PER_IMAGE).contains(&v) {
+                return invalid(field, format!("{v} must be in 1..={MAX_PER_IMAGE}"));
             }
         }
         for (field, v) in [
@@ -1012,5 +1014,27 @@ mod tests {
         assert!(c.validate().is_err()); // stride and channels of C3
         let json = r#"{"unknown": 1}"#;
         assert!(serde_json::from_str::<AffordanceNetConfig>(json).is_err());
+    }
+
+    /// Issue #13: absurd sizes in a detector config (or a checkpoint's embedded one) are
+    /// config errors naming the key, before libtorch is asked for the memory.
+    #[test]
+    fn test_absurd_sizes_are_refused_by_key() {
+        let check = |c: AffordanceNetConfig, key: &str| {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(key), "{key}: {e}");
+        };
+        let mut c = AffordanceNetConfig::tiny();
+        c.mask_rois_per_image = 1 << 40;
+        check(c, "mask_rois_per_image");
+        let mut c = AffordanceNetConfig::tiny();
+        c.heads.fc_dim = 1 << 40;
+        check(c, "fc_dim");
+        let mut c = AffordanceNetConfig::tiny();
+        c.heads.mask_pool = 100_000;
+        check(c, "mask_pool");
+        let mut c = AffordanceNetConfig::tiny();
+        c.anchors.sizes = vec![1e9];
+        check(c, "anchors.sizes");
     }
 }

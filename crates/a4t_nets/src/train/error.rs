@@ -43,6 +43,16 @@ pub enum TrainError {
         /// What does not fit.
         reason: String,
     },
+    /// Weights that became NaN or infinite (diverged training): nothing is saved.
+    #[error(
+        "epoch {epoch}: variable `{name}` became NaN or infinite (training diverged; lower optim.lr); no checkpoint written"
+    )]
+    NonFiniteWeights {
+        /// 1-based epoch.
+        epoch: usize,
+        /// The first non-finite variable.
+        name: String,
+    },
     /// A loss that became NaN or infinite (diverged training).
     #[error("epoch {epoch}, step {step}: the loss is {value} (training diverged; lower optim.lr)")]
     NonFiniteLoss {

@@ -233,6 +233,20 @@ impl<T: Task> Trainer<T> {
     }
 
     fn save(&self, path: &Path) -> TrainResult<()> {
+        // A diverged step can leave NaN weights behind a still-finite loss: never save them.
+        let mut vars = self
+            .task
+            .var_store()
+            .variables()
+            .into_iter()
+            .collect::<Vec<_>>();
+        vars.sort_by(|a, b| a.0.cmp(&b.0));
+        if let Some((name, _)) = vars.iter().find(|(_, t)| !crate::checkpoint::all_finite(t)) {
+            return Err(TrainError::NonFiniteWeights {
+                epoch: self.history.len(),
+                name: name.clone(),
+            });
+        }
         let history = serde_json::to_string(&self.history).map_err(|e| TrainError::Checkpoint {
             path: path.to_path_buf(),
             reason: format!("history: {e}"),
