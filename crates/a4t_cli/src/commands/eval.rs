@@ -16,7 +16,8 @@ pub enum EvalCommand {
     Normals(super::eval_nets::Args),
     /// A trained boundary network: per-class IoU.
     Boundaries(super::eval_nets::Args),
-    /// Merge the scores of sharded `a4t eval depth --shard K/N` runs into their tables.
+    /// Merge the scores of sharded `a4t eval depth|manipulation --shard K/N` runs into their
+    /// tables.
     Merge(super::eval_depth::MergeArgs),
 }
 

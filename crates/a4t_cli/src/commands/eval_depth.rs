@@ -334,7 +334,7 @@ fn eval_synthetic(
     print_evaluation(&eval, &title, args.out.as_deref(), stem)
 }
 
-/// `a4t eval merge`: the tables of sharded `a4t eval depth` runs.
+/// `a4t eval merge`: the tables of sharded `a4t eval depth` and `a4t eval manipulation` runs.
 #[derive(clap::Args)]
 pub struct MergeArgs {
     /// The folder the shards wrote their scores into (their --out).
@@ -370,6 +370,13 @@ pub fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
     }
     for (stem, mut paths) in by_stem {
         paths.sort();
+        if stem.starts_with("table_iii") {
+            super::eval_manipulation::merge_shards(&args.out, &stem, &paths)?;
+            for p in &paths {
+                std::fs::remove_file(p).with_context(|| format!("removing {}", p.display()))?;
+            }
+            continue;
+        }
         let shards: Vec<DepthShardScores> = paths
             .iter()
             .map(|p| a4t_io::atomic::read_json(p))

@@ -21,6 +21,7 @@ use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
 use a4t_eval::table::{Column, Table};
 use a4t_io::dataset::SceneAnnotation;
+use a4t_io::dataset::Shard;
 use a4t_manip::eval::physics::PhysicsConfig;
 use a4t_manip::eval::{CriteriaConfig, SceneScore, TaskScore, Truth, score_frame_with_physics};
 use a4t_manip::{ProposalConfig, SceneInputs, propose};
@@ -62,11 +63,37 @@ pub struct Args {
     /// Write the table (JSON, Markdown) and the per-task counts here.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Evaluate only shard K of N of the split's scenes (positions p with p mod N = K);
+    /// writes the shard's counts into --out, and `a4t eval merge --out DIR` then writes
+    /// exactly the tables of one run.
+    #[arg(long, value_parser = Shard::parse, requires = "out")]
+    shard: Option<Shard>,
+}
+
+/// `table_iii_<inputs>.shard-KKKK-of-NNNN.json`: one shard's counts, merged by
+/// `a4t eval merge` (counts add up, so the merge is exact whatever the order).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManipulationShardScores {
+    /// Which shard.
+    pub shard: Shard,
+    /// The table's title (that of the whole run).
+    pub title: String,
+    /// Scenes of the whole run.
+    pub total: usize,
+    /// Positions of this shard's scenes in the run's list.
+    pub positions: Vec<usize>,
+    /// Counts per row (the methods, then the true-depth reference).
+    pub totals: Vec<SceneScore>,
 }
 
 /// Runs `a4t eval manipulation`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (ds, split, ids) = open_split(&args.data, args.split, args.limit)?;
+    let shard = args.shard.unwrap_or(Shard::ALL);
+    let positions: Vec<usize> = (0..ids.len())
+        .filter(|&p| shard.contains(p as u32))
+        .collect();
     let networks = match args.inputs {
         InputsArg::Predicted => Some(load_networks(args.weights.as_deref())?),
         InputsArg::Oracle => None,
@@ -83,7 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // The loader keeps each scene's annotation for the visitor (the truth of the criteria).
     let annotations: RefCell<BTreeMap<usize, SceneAnnotation>> = RefCell::default();
     let load = |i: usize| -> Result<_, PipelineError> {
-        let sample = ds.load(ids[i])?;
+        let sample = ds.load(ids[positions[i]])?;
         let frame = frames::scene_frame(&sample)?;
         annotations.borrow_mut().insert(i, sample.annotation);
         Ok(frame)
@@ -98,12 +125,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             && let Err(e) =
                 score_methods(f, &annotation, (&config, &criteria, &physics), &mut totals)
         {
-            failure = Some(e.context(format!("scene {}", ids[f.index])));
+            failure = Some(e.context(format!("scene {}", ids[positions[f.index]])));
         }
         Ok(())
     };
     let params = MultistepParams::default();
-    evaluate_depth(ids.len(), load, perception, &METHODS, &params, visit)
+    evaluate_depth(positions.len(), load, perception, &METHODS, &params, visit)
         .with_context(|| format!("evaluating {}", args.data.display()))?;
     if let Some(e) = failure {
         return Err(e);
@@ -115,13 +142,44 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ids.len(),
         config.gripper.name
     );
-    let table = table_iii(&title, &totals)?;
+    let stem = format!("table_iii_{inputs}");
+    if shard != Shard::ALL {
+        let out = args.out.as_deref().context("--shard needs --out")?;
+        let name = format!("{stem}.shard-{:04}-of-{:04}.json", shard.index, shard.count);
+        let scores = ManipulationShardScores {
+            shard,
+            title,
+            total: ids.len(),
+            positions,
+            totals,
+        };
+        a4t_io::atomic::write_json(&out.join(&name), &scores)?;
+        println!(
+            "shard {shard}: {} of {} scenes scored into {}; when all {} are done: a4t eval merge --out {}",
+            scores.positions.len(),
+            ids.len(),
+            out.join(&name).display(),
+            shard.count,
+            out.display()
+        );
+        return Ok(());
+    }
+    report(&title, &totals, args.out.as_deref(), &stem)
+}
+
+/// Prints Table III and the failure reasons; writes `<stem>.json/.md/_counts.json` to `out`.
+fn report(
+    title: &str,
+    totals: &[SceneScore],
+    out: Option<&std::path::Path>,
+    stem: &str,
+) -> anyhow::Result<()> {
+    let table = table_iii(title, totals)?;
     println!("{}", table.to_text());
-    print_reasons(&totals);
+    print_reasons(totals);
     println!("{PAPER}");
-    if let Some(out) = &args.out {
-        let stem = format!("table_iii_{inputs}");
-        write_table(&table, out, &stem)?;
+    if let Some(out) = out {
+        write_table(&table, out, stem)?;
         let counts: BTreeMap<&str, &SceneScore> =
             METHODS.iter().map(|m| m.key()).zip(totals.iter()).collect();
         let json = serde_json::to_string_pretty(&counts)?;
@@ -129,6 +187,55 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         tracing::info!(dir = %out.display(), "wrote {stem}.json, .md, _counts.json");
     }
     Ok(())
+}
+
+/// Merges the shard files `paths` of table `stem` in `out` (see `a4t eval merge`).
+pub fn merge_shards(out: &std::path::Path, stem: &str, paths: &[PathBuf]) -> anyhow::Result<()> {
+    let shards: Vec<ManipulationShardScores> = paths
+        .iter()
+        .map(|p| a4t_io::atomic::read_json(p))
+        .collect::<Result<_, _>>()?;
+    let first = &shards[0];
+    let mut seen = vec![false; first.shard.count as usize];
+    let mut positions: Vec<usize> = Vec::new();
+    let mut totals = vec![SceneScore::default(); first.totals.len()];
+    for (s, p) in shards.iter().zip(paths) {
+        if s.shard.count != first.shard.count
+            || s.title != first.title
+            || s.total != first.total
+            || s.totals.len() != first.totals.len()
+        {
+            bail!(
+                "{}: shard {} is not of the same run as shard {}",
+                p.display(),
+                s.shard,
+                first.shard
+            );
+        }
+        if std::mem::replace(&mut seen[s.shard.index as usize], true) {
+            bail!("{}: shard {} twice", p.display(), s.shard);
+        }
+        positions.extend(&s.positions);
+        for (t, x) in totals.iter_mut().zip(&s.totals) {
+            t.merge(x);
+        }
+    }
+    if let Some(k) = seen.iter().position(|s| !s) {
+        bail!(
+            "{}: shard {k}/{} of {stem} has not been written (or not copied here)",
+            out.display(),
+            first.shard.count
+        );
+    }
+    positions.sort_unstable();
+    if positions != (0..first.total).collect::<Vec<_>>() {
+        bail!(
+            "{}: the shards of {stem} do not cover the run's {} scenes exactly once",
+            out.display(),
+            first.total
+        );
+    }
+    report(&first.title, &totals, Some(out), stem)
 }
 
 /// Proposals from each method's depth and the frame's perception, scored against the

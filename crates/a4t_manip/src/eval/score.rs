@@ -35,7 +35,7 @@ use serde::Serialize;
 use std::collections::BTreeMap;
 
 /// Attempts and successes of one task, with the failures counted by reason.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct TaskScore {
     /// Attempts the truth poses.
     pub attempts: usize,
@@ -80,7 +80,7 @@ impl TaskScore {
 
 /// The three tasks' scores by the geometric criteria, and pour and stack by the physics
 /// check (empty unless it ran: [`score_frame_with_physics`]).
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct SceneScore {
     /// Picking.
     pub pick: TaskScore,
