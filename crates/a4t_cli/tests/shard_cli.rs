@@ -1,5 +1,5 @@
-//! `a4t synth --shard K/N` + `--merge-shards` and `a4t eval depth|manipulation --shard K/N`
-//! + `a4t eval merge` through the binary (issue #14 "Scale out"): shards run in any order give exactly
+//! `a4t synth --shard K/N` with `--merge-shards`, and `a4t eval depth|manipulation --shard
+//! K/N` with `a4t eval merge`, through the binary (issue #14 "Scale out"): shards run in any order give exactly
 //! the files of one run; a missing shard is refused by name. Oracle inputs only, so these
 //! run in the build without networks too.
 
