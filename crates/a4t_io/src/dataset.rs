@@ -589,6 +589,27 @@ pub fn remove_stray_temporaries(root: &Path, id: SceneId) -> Result<(), IoError>
     Ok(())
 }
 
+/// Removes the scene folders of `root` whose id is `scene_count` or more (left by an
+/// earlier, larger run into the same folder), so that a rerun leaves exactly its own scenes.
+/// Only folders named as scene ids (six digits) are touched.
+pub fn remove_scenes_beyond(root: &Path, scene_count: u32) -> Result<(), IoError> {
+    let dir = root.join(SCENES_DIR);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let id = (name.len() == 6)
+            .then(|| name.parse::<u32>().ok())
+            .flatten();
+        if id.is_some_and(|i| i >= scene_count) && entry.path().is_dir() {
+            let path = entry.path();
+            std::fs::remove_dir_all(&path).map_err(|e| IoError::io(path, e))?;
+        }
+    }
+    Ok(())
+}
+
 /// One part of a run split over machines: scene `i` belongs to shard `i mod count`.
 /// Strided rather than contiguous, so shards take equal time whatever the scene mix.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -253,7 +253,9 @@ pub fn generate_shard(
         });
     }
     cfg.validate("configuration")?;
+    // A rerun starts clean: no manifest until it is done, no scene of a larger earlier run.
     dataset::remove_manifest(out)?;
+    dataset::remove_scenes_beyond(out, scenes)?;
     let ids: Vec<u32> = shard.ids(scenes).collect();
     let times = ids
         .par_iter()

@@ -185,19 +185,7 @@ pub fn report(
         ),
         ("edge-band (4 px) missing %", |s| 100.0 * s.edge_missing, ""),
         ("interior missing %", |s| 100.0 * s.interior_missing, ""),
-        (
-            "edge / interior missing",
-            // Undefined (NaN, left out) where nothing inside an object is missing: dividing
-            // by a clamp printed ratios of 3e8 (issue #13).
-            |s| {
-                if s.interior_missing > 0.0 {
-                    s.edge_missing / s.interior_missing
-                } else {
-                    f64::NAN
-                }
-            },
-            "≈ 0.5",
-        ),
+        ("edge / interior missing", edge_interior_ratio, "≈ 0.5"),
         ("opaque missing %", |s| 100.0 * s.opaque_missing, "2–27"),
     ];
     let _ = write!(
@@ -238,9 +226,31 @@ pub fn report(
     Ok(out)
 }
 
+/// Edge-band over interior missing rate; undefined (NaN, left out of the summary) where
+/// nothing inside an object is missing: dividing by a clamp printed ratios of 3e8 (issue #13).
+fn edge_interior_ratio(s: &SensorStats) -> f64 {
+    if s.interior_missing > 0.0 {
+        s.edge_missing / s.interior_missing
+    } else {
+        f64::NAN
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn test_edge_interior_ratio_is_undefined_without_interior_misses() {
+        let mut s = SensorStats {
+            edge_missing: 0.3,
+            interior_missing: 0.0,
+            ..Default::default()
+        };
+        assert!(edge_interior_ratio(&s).is_nan());
+        s.interior_missing = 0.6;
+        assert!((edge_interior_ratio(&s) - 0.5).abs() < 1e-12);
+    }
 
     #[test]
     fn test_counts_on_a_tiny_image() {

@@ -418,6 +418,10 @@ fn test_a_rerun_removes_the_old_manifest_first() {
     a4t_io::dataset::remove_manifest(dir.path()).unwrap();
     let e = Dataset::open(dir.path()).unwrap_err().to_string();
     assert!(e.contains("incomplete"), "{e}");
+    // A smaller rerun leaves only its own scenes (scene 2 of the first run goes).
+    generate_dataset(dir.path(), &cfg, 1, 2, &|| {}).unwrap();
+    assert!(!dir.path().join("scenes/000002").exists());
+    assert!(dir.path().join("scenes/000001").exists());
     // A killed writer's temporary file in a scene folder is removed by the next run.
     let stray = dir.path().join("scenes/000001/.rgb.png.tmp4242");
     std::fs::write(&stray, b"half a png").unwrap();
