@@ -22,6 +22,11 @@
 //! ```
 //!
 //! Every other section has defaults (see each type's `Default`).
+//!
+//! A file may start from another: `base = "affordance.toml"` (a path relative to the file)
+//! takes every key of that file, and the keys given here override it, tables merged key by
+//! key (inline tables too), as detectron2's `_BASE_`. So an ablation is its base plus the
+//! lines that change; checkpoints embed the resolved configuration, never the `base` key.
 
 use std::path::Path;
 
@@ -354,14 +359,21 @@ pub struct TrainConfig {
 impl TrainConfig {
     /// Reads and validates a TOML file; errors name the file and the key.
     pub fn load(path: &Path) -> TrainResult<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| TrainError::ConfigFile {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
-        Self::from_toml(&text, &path.display().to_string())
+        let table = load_with_bases(path, &mut Vec::new())?;
+        let source = path.display().to_string();
+        let config: TrainConfig =
+            toml::Value::Table(table)
+                .try_into()
+                .map_err(|e: toml::de::Error| TrainError::ConfigFile {
+                    path: path.to_path_buf(),
+                    reason: e.to_string().trim_end().to_string(),
+                })?;
+        config.validate(&source)?;
+        Ok(config.resolved())
     }
 
-    /// Parses and validates TOML text; `source_name` names it in errors.
+    /// Parses and validates TOML text; `source_name` names it in errors. A `base` key needs
+    /// a file to be relative to: use [`TrainConfig::load`].
     pub fn from_toml(text: &str, source_name: &str) -> TrainResult<Self> {
         let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::ConfigFile {
             path: source_name.into(),
@@ -578,6 +590,54 @@ impl TrainConfig {
     }
 }
 
+/// Bases deeper than this are refused (a real chain has one or two).
+const MAX_BASE_DEPTH: usize = 8;
+
+/// The TOML table of `path` with its `base` chain merged in (the file's own keys win).
+fn load_with_bases(path: &Path, chain: &mut Vec<std::path::PathBuf>) -> TrainResult<toml::Table> {
+    let file_err = |reason: String| TrainError::ConfigFile {
+        path: path.to_path_buf(),
+        reason,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| file_err(e.to_string()))?;
+    let mut table: toml::Table =
+        toml::from_str(&text).map_err(|e| file_err(e.to_string().trim_end().to_string()))?;
+    let Some(base) = table.remove("base") else {
+        return Ok(table);
+    };
+    let Some(base) = base.as_str() else {
+        return Err(file_err(
+            "`base` must be a file name, e.g. base = \"affordance.toml\"".into(),
+        ));
+    };
+    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
+    let key = std::fs::canonicalize(&base_path).unwrap_or(base_path.clone());
+    chain.push(std::fs::canonicalize(path).unwrap_or(path.to_path_buf()));
+    if chain.contains(&key) {
+        return Err(file_err(format!(
+            "`base = \"{base}\"` leads back to this file (a cycle)"
+        )));
+    }
+    if chain.len() > MAX_BASE_DEPTH {
+        return Err(file_err(format!("more than {MAX_BASE_DEPTH} bases deep")));
+    }
+    let mut merged = load_with_bases(&base_path, chain)?;
+    merge_tables(&mut merged, table);
+    Ok(merged)
+}
+
+/// Overrides `base` with `over`, key by key; tables (inline ones too) merge recursively.
+fn merge_tables(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
@@ -692,6 +752,57 @@ pub(crate) mod tests {
         assert_eq!(net.mask_stride(), 8);
         let bad = err(&text.replace("score_threshold = 0.5", "score_threshold = 1.5"));
         assert!(bad.contains("score_threshold"), "{bad}");
+    }
+
+    #[test]
+    fn test_base_files_merge_and_cycles_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let write = |name: &str, text: &str| std::fs::write(dir.path().join(name), text).unwrap();
+        write("base.toml", MINIMAL);
+        write(
+            "child.toml",
+            "base = \"base.toml\"\nseed = 99\n[train]\nepochs = 3\n",
+        );
+        let base = TrainConfig::load(&dir.path().join("base.toml")).unwrap();
+        let child = TrainConfig::load(&dir.path().join("child.toml")).unwrap();
+        assert_eq!(child.seed, 99);
+        assert_eq!(child.train.epochs, 3);
+        // Everything else (the rest of [train] too) comes from the base.
+        assert_eq!(child.train.batch_size, base.train.batch_size);
+        assert_eq!(child.model, base.model);
+        assert_eq!(child.optim, base.optim);
+        write("a.toml", "base = \"b.toml\"\n");
+        write("b.toml", "base = \"a.toml\"\n");
+        let e = TrainConfig::load(&dir.path().join("a.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("cycle"), "{e}");
+        write("orphan.toml", "base = \"missing.toml\"\n");
+        let e = TrainConfig::load(&dir.path().join("orphan.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("missing.toml"), "{e}");
+        write("typo.toml", "base = \"base.toml\"\n[train]\nepochz = 3\n");
+        let e = TrainConfig::load(&dir.path().join("typo.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("epochz"), "{e}");
+    }
+
+    /// The ablation files are their base plus the changed keys (`base = …`, issue #16):
+    /// `affordance-aff_c_loss.toml` is exactly `affordance-no_aff_c.toml` with AFF-C as a loss.
+    #[test]
+    fn test_ablation_config_is_its_base_plus_the_changed_key() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
+        let base = TrainConfig::load(&dir.join("affordance-no_aff_c.toml")).unwrap();
+        let loss = TrainConfig::load(&dir.join("affordance-aff_c_loss.toml")).unwrap();
+        let mut expected = base.clone();
+        let net = base
+            .affordance_net()
+            .unwrap()
+            .with_mode(AffordanceMode::AffCLoss);
+        expected.model.affordance = Some(AffordanceSpec::Custom(Box::new(net)));
+        assert_eq!(loss, expected);
     }
 
     #[test]
