@@ -560,3 +560,47 @@ fn test_labels_out_of_range_are_refused_by_the_reader() {
         "{e}"
     );
 }
+
+/// Issue #13: seeded mutants of the shipped generator config (bit flips, huge numbers,
+/// truncations) load or fail with an error naming the file; none panics.
+#[test]
+fn test_mutated_synth_configs_give_errors_not_panics() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/synth.toml");
+    let original = std::fs::read(&shipped).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("synth.toml");
+    let mut state = 0xA4A4_5EED_0000_0003u64;
+    let mut next = move || {
+        state ^= state >> 12;
+        state ^= state << 25;
+        state ^= state >> 27;
+        state.wrapping_mul(0x2545_F491_4F6C_DD1D) as usize
+    };
+    let mut refused = 0;
+    for m in 0..300 {
+        let mut b = original.clone();
+        match m % 4 {
+            3 => b.truncate(next() % b.len()),
+            2 => {
+                let at = next() % b.len();
+                for x in b.iter_mut().skip(at).take(1 + next() % 6) {
+                    *x = b'9';
+                }
+            }
+            _ => {
+                let at = next() % b.len();
+                b[at] ^= 1 << (next() % 8);
+            }
+        }
+        std::fs::write(&path, &b).unwrap();
+        match std::panic::catch_unwind(|| SynthConfig::load(&path)) {
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => {
+                refused += 1;
+                assert!(e.to_string().contains("synth.toml"), "mutant {m}: {e}");
+            }
+            Err(_) => panic!("mutant {m} of configs/synth.toml panicked"),
+        }
+    }
+    assert!(refused > 0);
+}
