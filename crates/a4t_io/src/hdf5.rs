@@ -426,6 +426,34 @@ impl<'a> File<'a> {
         self.slice(data, size)
     }
 
+    /// The header of a version 1 B-tree node (spec §III.A.1): checks the signature, the
+    /// node type and the depth, skips the sibling addresses, and returns a cursor at the
+    /// first key with the node's level and entry count.
+    fn btree_node(
+        &self,
+        addr: u64,
+        kind: BTreeKind,
+        depth: usize,
+        visits: &mut usize,
+    ) -> R<(Cursor<'a>, u8, usize)> {
+        let what = kind.name();
+        bump(visits)?;
+        if depth > MAX_TREE_DEPTH {
+            return Err(format!("{what} B-tree is deeper than any real file's"));
+        }
+        let mut c = Cursor::new(self.at(addr)?);
+        if c.take(4)? != b"TREE" {
+            return Err(format!("{what} B-tree node without its TREE signature"));
+        }
+        if c.u8()? != kind as u8 {
+            return Err(format!("{what} B-tree node of the wrong type"));
+        }
+        let level = c.u8()?;
+        let entries = c.u16()? as usize;
+        c.skip(2 * self.offset_size)?; // siblings
+        Ok((c, level, entries))
+    }
+
     /// Walks a group's version 1 B-tree (spec §III.A.1, node type 0) down to its symbol
     /// table nodes (spec §III.C).
     fn walk_group_btree(
@@ -436,20 +464,7 @@ impl<'a> File<'a> {
         out: &mut Vec<(String, u64)>,
         visits: &mut usize,
     ) -> R<()> {
-        bump(visits)?;
-        if depth > MAX_TREE_DEPTH {
-            return Err("group B-tree is deeper than any real file's".into());
-        }
-        let mut c = Cursor::new(self.at(addr)?);
-        if c.take(4)? != b"TREE" {
-            return Err("group B-tree node without its TREE signature".into());
-        }
-        if c.u8()? != 0 {
-            return Err("group B-tree node of the wrong type".into());
-        }
-        let level = c.u8()?;
-        let entries = c.u16()? as usize;
-        c.skip(2 * self.offset_size)?; // siblings
+        let (mut c, level, entries) = self.btree_node(addr, BTreeKind::Group, depth, visits)?;
         for _ in 0..entries {
             self.length(&mut c)?; // key
             let child = self.offset(&mut c)?;
@@ -735,20 +750,7 @@ impl<'a> File<'a> {
         out: &mut Vec<(Vec<u64>, u64, u32, u64)>,
         visits: &mut usize,
     ) -> R<()> {
-        bump(visits)?;
-        if depth > MAX_TREE_DEPTH {
-            return Err("chunk B-tree is deeper than any real file's".into());
-        }
-        let mut c = Cursor::new(self.at(addr)?);
-        if c.take(4)? != b"TREE" {
-            return Err("chunk B-tree node without its TREE signature".into());
-        }
-        if c.u8()? != 1 {
-            return Err("chunk B-tree node of the wrong type".into());
-        }
-        let level = c.u8()?;
-        let entries = c.u16()? as usize;
-        c.skip(2 * self.offset_size)?;
+        let (mut c, level, entries) = self.btree_node(addr, BTreeKind::Chunk, depth, visits)?;
         for _ in 0..entries {
             let size = c.u32()? as u64;
             let mask = c.u32()?;
@@ -762,6 +764,24 @@ impl<'a> File<'a> {
             }
         }
         Ok(())
+    }
+}
+
+/// The two kinds of version 1 B-tree node (their type byte).
+#[derive(Clone, Copy)]
+enum BTreeKind {
+    /// Type 0: a group's symbol table nodes.
+    Group = 0,
+    /// Type 1: a dataset's raw data chunks.
+    Chunk = 1,
+}
+
+impl BTreeKind {
+    fn name(self) -> &'static str {
+        match self {
+            BTreeKind::Group => "group",
+            BTreeKind::Chunk => "chunk",
+        }
     }
 }
 

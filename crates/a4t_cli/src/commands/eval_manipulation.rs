@@ -15,7 +15,9 @@
 //! plane from the frame's opaque depth, as `a4t run` has them. A last row uses the true
 //! depth with the same perception: what the proposals can do with perfect depth.
 
-use super::eval_depth::{InputsArg, SplitArg, open_split, write_table};
+use super::eval_depth::{
+    InputsArg, ShardScores, SplitArg, check_shard_set, open_split, write_table,
+};
 use super::perception::load_networks;
 use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
@@ -167,6 +169,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     report(&title, &totals, args.out.as_deref(), &stem)
 }
 
+impl ShardScores for ManipulationShardScores {
+    fn shard(&self) -> Shard {
+        self.shard
+    }
+    fn total(&self) -> usize {
+        self.total
+    }
+    fn positions(&self) -> Vec<usize> {
+        self.positions.clone()
+    }
+    fn same_run(&self, o: &Self) -> bool {
+        self.title == o.title && self.total == o.total && self.totals.len() == o.totals.len()
+    }
+}
+
 /// Prints Table III and the failure reasons; writes `<stem>.json/.md/_counts.json` to `out`.
 fn report(
     title: &str,
@@ -195,45 +212,13 @@ pub fn merge_shards(out: &std::path::Path, stem: &str, paths: &[PathBuf]) -> any
         .iter()
         .map(|p| a4t_io::atomic::read_json(p))
         .collect::<Result<_, _>>()?;
+    check_shard_set(out, stem, paths, &shards)?;
     let first = &shards[0];
-    let mut seen = vec![false; first.shard.count as usize];
-    let mut positions: Vec<usize> = Vec::new();
     let mut totals = vec![SceneScore::default(); first.totals.len()];
-    for (s, p) in shards.iter().zip(paths) {
-        if s.shard.count != first.shard.count
-            || s.title != first.title
-            || s.total != first.total
-            || s.totals.len() != first.totals.len()
-        {
-            bail!(
-                "{}: shard {} is not of the same run as shard {}",
-                p.display(),
-                s.shard,
-                first.shard
-            );
-        }
-        if std::mem::replace(&mut seen[s.shard.index as usize], true) {
-            bail!("{}: shard {} twice", p.display(), s.shard);
-        }
-        positions.extend(&s.positions);
+    for s in &shards {
         for (t, x) in totals.iter_mut().zip(&s.totals) {
             t.merge(x);
         }
-    }
-    if let Some(k) = seen.iter().position(|s| !s) {
-        bail!(
-            "{}: shard {k}/{} of {stem} has not been written (or not copied here)",
-            out.display(),
-            first.shard.count
-        );
-    }
-    positions.sort_unstable();
-    if positions != (0..first.total).collect::<Vec<_>>() {
-        bail!(
-            "{}: the shards of {stem} do not cover the run's {} scenes exactly once",
-            out.display(),
-            first.total
-        );
     }
     report(&first.title, &totals, Some(out), stem)
 }
