@@ -1,4 +1,4 @@
-//! Geometry for a4t: planes and deterministic RANSAC plane fitting.
+//! Geometry for a4t: planes, deterministic RANSAC plane fitting, circle fitting.
 //!
 //! The multi-step reconstruction (DESIGN.md, "Multi-step reconstruction", step 3) fits a
 //! plane to the rim points whose depth is known and intersects the camera rays of the
@@ -12,6 +12,8 @@
 //!   built from the generic [`ransac::run`] with an [`ransac::Estimator`], a
 //!   [`ransac::Sampler`] and a [`ransac::RansacConfig`]; both return an owned
 //!   [`ransac::RansacResult`].
+//! - [`fit_circle_trimmed`]: a round opening's centre and radius from its rim points in
+//!   the rim plane, robust to partial arcs and uneven sampling.
 //!
 //! Everything is `f64`, pure Rust, deterministic for a given seed.
 //!
@@ -33,12 +35,14 @@
 // Index loops mirror the matrix formulas they implement.
 #![allow(clippy::needless_range_loop)]
 
+pub mod circle;
 pub mod eigen;
 pub mod error;
 pub mod plane;
 pub mod ransac;
 pub mod rng;
 
+pub use circle::{Circle, TrimmedCircle, fit_circle, fit_circle_algebraic, fit_circle_trimmed};
 pub use error::GeomError;
 pub use plane::Plane;
 pub use ransac::{RansacConfig, RansacResult, fit_plane_ransac, fit_plane_with_normal_ransac};

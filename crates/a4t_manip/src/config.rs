@@ -51,6 +51,20 @@ pub enum RimPlaneFit {
     TableParallel,
 }
 
+/// Where the pour pose's T lies in the rim plane.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PourPoint {
+    /// The mean of the rim points, the paper's T [A4T, Sec. III-D]: the near rim covers
+    /// more pixels than the far one and a cup in front hides part of it, so the mean
+    /// leans towards the visible near rim, centimetres from the axis.
+    RimMean,
+    /// The rim's centre ([`crate::Pour::rim_centre_m`]: the fitted circle's centre for
+    /// a round rim, else the middle of its extent), the point farthest inside the
+    /// opening.
+    RimCentre,
+}
+
 /// How proposals are computed from a frame ([`crate::propose()`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -68,6 +82,8 @@ pub struct ProposalConfig {
     /// misses the rim on one side (predicted masks on true depth, ds200 test split: 44 %
     /// of pours succeed, 28 % with 0.5), while the inliers alone give T.
     pub min_rim_inlier_fraction: f64,
+    /// Where T of the pour pose lies.
+    pub pour_point: PourPoint,
     /// Which rim plane is fitted when the table plane is known.
     pub rim_plane: RimPlaneFit,
     /// Rim-plane RANSAC (a4t_geom); 5 mm inlier band.
@@ -75,6 +91,21 @@ pub struct ProposalConfig {
     /// With a table plane: the rim plane may tilt at most this far from it, degrees
     /// (the multi-step reconstruction uses the same bound for its rim planes).
     pub max_rim_tilt_deg: f64,
+    /// A rim is taken to be round, and its centre and radius those of the circle fitted
+    /// to its points in the rim plane ([`a4t_geom::fit_circle_trimmed`]), when the kept
+    /// points lie within this fraction of the radius of it (RMS) and span at least a
+    /// 60° arc (chord ≥ radius). A round rim measured through the true depth sits at
+    /// 0.02–0.05 (its points span the wall's thickness); a rounded square, 0.06–0.10 for
+    /// corner radii of 60 % to 0 % of the half side; other rims keep the middle of their
+    /// extent.
+    pub max_rim_circle_rms_ratio: f64,
+    /// Rim points farther than this from the circle (or 3 robust σ, if larger) are
+    /// trimmed before the circle is refitted, metres.
+    pub rim_circle_trim_m: f64,
+    /// The opening's width is twice this quantile of the rim points' distances from the
+    /// rim centre: the radius for a round rim, the inscribed half width for a rectangle
+    /// (the stacking check needs the narrowest way through).
+    pub opening_quantile: f64,
     /// Half size of the window whose normals are averaged at a grasp's centre pixel.
     pub normal_window_px: usize,
     /// Half height of the slab (along the vertical) in which the object's width across
@@ -107,9 +138,13 @@ impl Default for ProposalConfig {
             min_region_points: 10,
             min_rim_points: 12,
             min_rim_inlier_fraction: 0.3,
+            pour_point: PourPoint::RimCentre,
             rim_plane: RimPlaneFit::TableParallel,
             rim_ransac: RansacConfig::default(),
             max_rim_tilt_deg: 30.0,
+            max_rim_circle_rms_ratio: 0.06,
+            rim_circle_trim_m: 0.002,
+            opening_quantile: 0.1,
             normal_window_px: 2,
             width_slab_m: 0.01,
             width_quantile: 0.005,
@@ -133,6 +168,8 @@ impl ProposalConfig {
             ),
             ("width_slab_m", self.width_slab_m),
             ("max_rim_tilt_deg", self.max_rim_tilt_deg),
+            ("max_rim_circle_rms_ratio", self.max_rim_circle_rms_ratio),
+            ("rim_circle_trim_m", self.rim_circle_trim_m),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -153,6 +190,13 @@ impl ProposalConfig {
             return Err(invalid(
                 "min_rim_inlier_fraction",
                 self.min_rim_inlier_fraction,
+                "must be in [0, 1]",
+            ));
+        }
+        if !(0.0..=1.0).contains(&self.opening_quantile) {
+            return Err(invalid(
+                "opening_quantile",
+                self.opening_quantile,
                 "must be in [0, 1]",
             ));
         }

@@ -43,11 +43,11 @@ pub mod stack;
 pub mod transform;
 pub mod vertical;
 
-pub use config::{GripperConfig, ProposalConfig, RimPlaneFit};
+pub use config::{GripperConfig, PourPoint, ProposalConfig, RimPlaneFit};
 pub use error::ManipError;
 pub use proposal::{
     FrameProposals, Grasp, GripperPose, NoProposal, ObjectProposals, Outcome, Placement, Pour,
-    StackProposal, Task,
+    RimShape, StackProposal, Task,
 };
 pub use propose::propose;
 pub use scene::SceneInputs;

@@ -109,10 +109,28 @@ pub struct Pour {
     pub rim_inliers: usize,
     /// The rim plane (camera frame, normal towards the camera).
     pub rim_plane: Plane,
-    /// Twice the median distance of the inliers from the pour point in the rim plane, m.
+    /// How the rim centre was found.
+    pub rim_shape: RimShape,
+    /// Twice the `opening_quantile` of the inliers' distances from the rim centre in the
+    /// rim plane, m.
     pub opening_width_m: f64,
     /// Where "vertical" came from.
     pub up: UpSource,
+}
+
+/// How a rim's centre was found (see [`crate::ProposalConfig::max_rim_circle_rms_ratio`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum RimShape {
+    /// Round: the centre of the circle fitted to the rim points.
+    Round {
+        /// The circle's radius, m.
+        radius_m: f64,
+        /// RMS distance of the kept rim points from it, m.
+        rms_m: f64,
+    },
+    /// Not round, or too short an arc to tell: the middle of the rim points' extent.
+    Extent,
 }
 
 /// How the held cup's axis was estimated for a stack.

@@ -248,7 +248,8 @@ fn score_methods(
         .iter()
         .map(|r| &r.reconstruction.depth)
         .chain([true_depth]);
-    for (depth, total) in depths.zip(totals.iter_mut()) {
+    for ((depth, total), method) in depths.zip(totals.iter_mut()).zip(row_names()) {
+        let _span = tracing::debug_span!("method", name = method, frame = f.index).entered();
         let inputs = SceneInputs {
             depth,
             instances: &objects.instances,

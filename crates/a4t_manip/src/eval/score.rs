@@ -370,6 +370,14 @@ fn judge_pour(
 ) -> Result<(), String> {
     let pose = pour_pose(proposals, matched)?;
     let check = check_pour(pose, solid, &criteria.pour);
+    tracing::debug!(
+        object = solid.instance_id,
+        failures = failure_names(&check.failures, PourFailure::name),
+        offset_from_axis_m = check.offset_from_axis_m,
+        inside_opening_m = check.inside_opening_m,
+        height_above_rim_m = check.height_above_rim_m,
+        "pour attempt"
+    );
     check
         .success()
         .then_some(())
@@ -453,12 +461,75 @@ fn judge_stack(
     gripper: &GripperConfig,
     criteria: &CriteriaConfig,
 ) -> Result<(), String> {
-    let (grasp, release) = stack_poses(proposals, matched)?;
+    let (grasp, release) = stack_poses(proposals, matched).inspect_err(|why| {
+        let refusal = matched
+            .0
+            .zip(matched.1)
+            .and_then(|(h, t)| proposals.stack(h, t))
+            .and_then(|s| s.place.reason().map(ToString::to_string));
+        tracing::debug!(
+            held = solids.0.instance_id,
+            target = solids.1.instance_id,
+            why,
+            refusal,
+            true_held_base_width_m = 2.0 * solids.0.base.circumscribed_radius(),
+            true_target_opening_m = 2.0 * solids.1.opening.inscribed_radius(),
+            "stack attempt without poses"
+        );
+    })?;
     let check = check_stack(grasp, release, solids.0, solids.1, gripper, criteria);
+    trace_stack(proposals, matched, solids, grasp, &check);
     check
         .success()
         .then_some(())
         .ok_or_else(|| failure_names(&check.failures, StackFailure::name))
+}
+
+/// `--log debug`: where a stack's error comes from, each estimate against the truth
+/// (object frames, z up from the base): the target's rim centre (horizontal offset from
+/// its axis, height above its rim), the held cup's axis estimate (the held rim centre's
+/// horizontal offset from the held axis) and the grasp's height above the held base.
+fn trace_stack(
+    proposals: &FrameProposals,
+    (h, t): (Option<u8>, Option<u8>),
+    (held, target): (&TrueContainer, &TrueContainer),
+    grasp: &a4t_core::Pose,
+    check: &super::criteria::StackCheck,
+) {
+    if !tracing::enabled!(tracing::Level::DEBUG) {
+        return;
+    }
+    let pour_of = |id: Option<u8>| {
+        id.and_then(|i| proposals.object(i))
+            .and_then(|o| o.pour.proposed())
+    };
+    let rim = |solid: &TrueContainer, id| {
+        pour_of(id).map(|p| {
+            let c = solid.to_object(p.rim_centre_m);
+            (c[0].hypot(c[1]), c[2] - solid.height_m, p.opening_width_m)
+        })
+    };
+    let placement = h
+        .zip(t)
+        .and_then(|(h, t)| proposals.stack(h, t))
+        .and_then(|s| s.place.proposed());
+    let grasp_in_held = held.to_object(grasp.translation_m);
+    tracing::debug!(
+        held = held.instance_id,
+        target = target.instance_id,
+        failures = failure_names(&check.failures, StackFailure::name),
+        axis_offset_m = check.axis_offset_m,
+        clearance_m = check.clearance_m,
+        base_above_rim_m = check.base_above_rim_m,
+        target_rim = ?rim(target, t),
+        target_true_opening_m = 2.0 * target.opening.inscribed_radius(),
+        held_rim = ?rim(held, h),
+        held_axis = ?placement.map(|p| p.held_axis),
+        grasp_axis_offset_m = grasp_in_held[0].hypot(grasp_in_held[1]),
+        grasp_above_base_m = ?placement.map(|p| p.grasp_above_base_m),
+        true_grasp_above_base_m = grasp_in_held[2],
+        "stack attempt"
+    );
 }
 
 #[cfg(test)]
