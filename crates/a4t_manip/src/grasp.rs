@@ -67,8 +67,17 @@ pub(crate) fn grasp(
         // contact with the table and the reconstruction's base, and centring on it made 5
         // of the 27 held grasps of `a4t eval manipulation --data /tmp/ds200` (a4t depth)
         // fail the pick criterion; the grasp stays at the mean.
+        // Only when the jaws, centred on the mean, would need more than the stroke, are
+        // they centred on the base's extent: an attempt instead of a refusal (same
+        // evaluation: raw depth stacking 37 -> 44 %; with a4t depth 3 held grasps were
+        // refused, 0.094 m for a 0.067 m base, and now fail the criterion instead).
         let (lo, hi) = extent_across_jaws(ctx, object, &points, &pose);
-        (hi - lo, 2.0 * lo.abs().max(hi.abs()), pose)
+        let opening = 2.0 * lo.abs().max(hi.abs());
+        if opening + ctx.config.jaw_clearance_m > ctx.config.gripper.stroke_m {
+            centre_across_jaws(ctx, object, &points, pose)
+        } else {
+            (hi - lo, opening, pose)
+        }
     };
     let stroke = ctx.config.gripper.stroke_m;
     if opening + ctx.config.jaw_clearance_m > stroke {

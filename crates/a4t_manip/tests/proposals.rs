@@ -395,3 +395,50 @@ fn test_pick_centres_the_jaws_on_a_partly_labelled_wall() {
     );
     assert!(check.success(), "{check:?}");
 }
+
+#[test]
+fn test_support_grasp_centres_the_jaws_only_when_the_mean_would_need_more_than_the_stroke() {
+    // An 82 mm cup; its base, as the depth shows it, fits the 85 mm stroke. With the left 40 % of its
+    // support band unlabelled, the band's mean sits right of the axis and jaws centred on
+    // it would need more than the stroke: they are centred on the base instead.
+    let mut scene = one_cup(0.041);
+    let cup = scene.cylinders[0];
+    let (w, h) = (scene.affordance.width(), scene.affordance.height());
+    let support = Affordance::Support.id();
+    let cols: Vec<usize> = (0..w * h)
+        .filter(|&i| scene.affordance.as_slice()[i] == support)
+        .map(|i| i % w)
+        .collect();
+    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let whole = run(&scene, &scene.depth, true, None);
+    let centred = whole.objects[0]
+        .support_grasp
+        .proposed()
+        .expect("a support grasp");
+    let cut = x0 + (x1 - x0) * 2 / 5;
+    for y in 0..h {
+        for x in x0..cut {
+            if scene.affordance.get(y, x) == support {
+                scene.affordance.set(y, x, 0);
+            }
+        }
+    }
+    let p = run(&scene, &scene.depth, true, None);
+    let grasp = p.objects[0]
+        .support_grasp
+        .proposed()
+        .expect("a support grasp");
+    assert!(
+        (grasp.opening_needed_m - grasp.width_across_jaws_m).abs() < 1e-9,
+        "opening {} vs width {}",
+        grasp.opening_needed_m,
+        grasp.width_across_jaws_m
+    );
+    assert!(grasp.width_across_jaws_m < 2.0 * cup.radius + 0.004);
+    // The whole band's mean is near the axis: that grasp needs no centring.
+    assert!(centred.opening_needed_m < ProposalConfig::default().gripper.stroke_m - 0.005);
+    // (Not asserted: that it then passes the pick criterion. The approach follows the
+    // normal at the partial band's centre pixel, 5° off the axis here, so the visible
+    // front half's extent across the jaws is not symmetric about the axis, and this
+    // 82 mm cup, 3 mm short of the stroke, is then held 8 mm off centre.)
+}

@@ -518,6 +518,7 @@ fn trace_stack(
         held = held.instance_id,
         target = target.instance_id,
         failures = failure_names(&check.failures, StackFailure::name),
+        held_grasp_failures = failure_names(&check.grasp.failures, PickFailure::name),
         axis_offset_m = check.axis_offset_m,
         clearance_m = check.clearance_m,
         base_above_rim_m = check.base_above_rim_m,
