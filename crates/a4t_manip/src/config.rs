@@ -84,6 +84,11 @@ pub struct ProposalConfig {
     pub min_rim_inlier_fraction: f64,
     /// Where T of the pour pose lies.
     pub pour_point: PourPoint,
+    /// T of the pour pose lies this far above the rim plane, metres: the held
+    /// container's lip must clear the rim (at the rim's height it would touch it, and a
+    /// rim measured a centimetre too low puts the lip into the wall), while content
+    /// released much higher scatters.
+    pub pour_clearance_m: f64,
     /// Which rim plane is fitted when the table plane is known.
     pub rim_plane: RimPlaneFit,
     /// Rim-plane RANSAC (a4t_geom); 5 mm inlier band.
@@ -139,6 +144,7 @@ impl Default for ProposalConfig {
             min_rim_points: 12,
             min_rim_inlier_fraction: 0.3,
             pour_point: PourPoint::RimCentre,
+            pour_clearance_m: 0.01,
             rim_plane: RimPlaneFit::TableParallel,
             rim_ransac: RansacConfig::default(),
             max_rim_tilt_deg: 30.0,
@@ -181,6 +187,7 @@ impl ProposalConfig {
             ("table_band_m", self.table_band_m),
             ("jaw_clearance_m", self.jaw_clearance_m),
             ("release_gap_m", self.release_gap_m),
+            ("pour_clearance_m", self.pour_clearance_m),
         ] {
             if !v.is_finite() {
                 return Err(invalid(key, v, "must be finite"));

@@ -106,11 +106,13 @@ pub(crate) fn pour(ctx: &Context<'_>, object: &ObjectPixels) -> Result<Pour, NoP
     let (centre, rim_shape) = rim_centre(&in_plane, ctx.config);
     let opening_width_m = opening_width(&in_plane, centre, ctx.config.opening_quantile);
     let rim_centre_m = std::array::from_fn(|k| t[k] + centre[0] * a[k] + centre[1] * b[k]);
-    let pose = match ctx.config.pour_point {
-        PourPoint::RimMean => at_mean,
-        PourPoint::RimCentre => Pose::try_new(at_mean.rotation, rim_centre_m, CAMERA_FRAME)
-            .map_err(|e| degenerate(format!("pour point at the rim centre: {e}")))?,
+    let on_rim = match ctx.config.pour_point {
+        PourPoint::RimMean => t,
+        PourPoint::RimCentre => rim_centre_m,
     };
+    let lifted = std::array::from_fn(|k| on_rim[k] + ctx.config.pour_clearance_m * up[k]);
+    let pose = Pose::try_new(at_mean.rotation, lifted, CAMERA_FRAME)
+        .map_err(|e| degenerate(format!("pour point: {e}")))?;
     ctx.check_table(&pose)?;
     Ok(Pour {
         pose: ctx.both_frames(pose)?,

@@ -46,14 +46,21 @@ fn test_one_cup_pour_pick_and_support_grasp_match_the_geometry() {
     assert!(p.stacks.is_empty());
     let o = &p.objects[0];
 
-    // Pour: T at the rim centre (0, 0, H), z straight down, y in the vertical plane of
+    // Pour: T `pour_clearance_m` above the rim centre (0, 0, H) (the circle's centre,
+    // exact to a fraction of a millimetre), z straight down, y in the vertical plane of
     // the camera's line of sight (here the table's y-z plane: no x component).
     let pour = o.pour.proposed().expect("a pour pose");
     let t = pour.pose.robot.as_ref().unwrap().translation_m;
     let t_check = table_from_camera.transform_point(pour.pose.camera.translation_m);
     assert!(sub(t, t_check).iter().all(|d| d.abs() < 1e-12));
-    assert!(t[0].hypot(t[1]) < 0.004, "pour point {t:?}");
-    assert!((t[2] - cup.height).abs() < 0.001, "pour point {t:?}");
+    assert!(t[0].hypot(t[1]) < 0.001, "pour point {t:?}");
+    let clearance = ProposalConfig::default().pour_clearance_m;
+    assert!(
+        (t[2] - cup.height - clearance).abs() < 0.001,
+        "pour point {t:?}"
+    );
+    let centre = table_from_camera.transform_point(pour.rim_centre_m);
+    assert!(centre[0].hypot(centre[1]) < 0.001 && (centre[2] - cup.height).abs() < 0.001);
     let z = to_table(&scene.camera_from_table, pour.pose.camera.axis(2));
     assert!(angle_deg(z, [0.0, 0.0, -1.0]) < 1.0, "pour z {z:?}");
     let y = to_table(&scene.camera_from_table, pour.pose.camera.axis(1));
