@@ -1,4 +1,40 @@
-//! Errors of the core types.
+//! Errors of the core types, and [`SizeMismatch`], the one size error every crate wraps.
+
+use crate::image::ImageSize;
+use std::borrow::Cow;
+
+/// Two images (or an image and the camera it should come from) that must have the same
+/// size do not. Every crate's error wraps this one shape (`#[from]`), so a caller matches
+/// `what`, `expected` and `actual` the same way whichever layer found it.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("size mismatch: {what} is {actual}, expected {expected}")]
+pub struct SizeMismatch {
+    /// Which input is off.
+    pub what: Cow<'static, str>,
+    /// The size it must have.
+    pub expected: ImageSize,
+    /// The size it has.
+    pub actual: ImageSize,
+}
+
+impl SizeMismatch {
+    /// `Ok` when `actual == expected`, else the error naming `what`.
+    pub fn check(
+        what: impl Into<Cow<'static, str>>,
+        expected: ImageSize,
+        actual: ImageSize,
+    ) -> Result<(), Self> {
+        if expected == actual {
+            Ok(())
+        } else {
+            Err(Self {
+                what: what.into(),
+                expected,
+                actual,
+            })
+        }
+    }
+}
 
 /// What went wrong when building or combining core types.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -20,21 +56,8 @@ pub enum CoreError {
         actual: usize,
     },
     /// Two images that must have the same size do not.
-    #[error(
-        "size mismatch: {what} is {actual_width}x{actual_height}, expected {expected_width}x{expected_height}"
-    )]
-    SizeMismatch {
-        /// Which image is off.
-        what: String,
-        /// Expected width.
-        expected_width: usize,
-        /// Expected height.
-        expected_height: usize,
-        /// Actual width.
-        actual_width: usize,
-        /// Actual height.
-        actual_height: usize,
-    },
+    #[error(transparent)]
+    SizeMismatch(#[from] SizeMismatch),
     /// Camera intrinsics that cannot describe a camera (zero or non-finite focal length...).
     #[error("invalid intrinsics: {reason}")]
     InvalidIntrinsics {
@@ -47,4 +70,28 @@ pub enum CoreError {
         /// Why it is invalid.
         reason: String,
     },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{DepthMap, LabelMap};
+
+    #[test]
+    fn test_one_size_error_names_the_input_and_both_sizes() {
+        let depth = DepthMap::filled(ImageSize::new(4, 3), 1.0);
+        let labels = LabelMap::filled(ImageSize::new(4, 2), 0);
+        assert_eq!(depth.check_size(ImageSize::new(4, 3), "depth"), Ok(()));
+        let e = labels.check_size(depth.size(), "label map").unwrap_err();
+        assert_eq!(e.what, "label map");
+        assert_eq!((e.expected, e.actual), (depth.size(), labels.size()));
+        assert_eq!(
+            e.to_string(),
+            "size mismatch: label map is 4x2, expected 4x3"
+        );
+        // Wrapped, not flattened: the core error shows and holds the same.
+        let core = CoreError::from(e.clone());
+        assert_eq!(core.to_string(), e.to_string());
+        assert_eq!(core, CoreError::SizeMismatch(e));
+    }
 }

@@ -2,7 +2,7 @@
 //!
 //! Layout follows kornia-rs: a row-major HWC buffer, indexed `(y, x)`.
 
-use crate::CoreError;
+use crate::{CoreError, SizeMismatch};
 use serde::{Deserialize, Serialize};
 
 /// Width and height of an image in pixels.
@@ -135,17 +135,8 @@ impl<T: Clone, const C: usize> Image<T, C> {
     }
 
     /// Fails unless `self` has `expected` size; `what` names the image in the error.
-    pub fn check_size(&self, expected: ImageSize, what: &str) -> Result<(), CoreError> {
-        if self.size != expected {
-            return Err(CoreError::SizeMismatch {
-                what: what.to_string(),
-                expected_width: expected.width,
-                expected_height: expected.height,
-                actual_width: self.size.width,
-                actual_height: self.size.height,
-            });
-        }
-        Ok(())
+    pub fn check_size(&self, expected: ImageSize, what: &str) -> Result<(), SizeMismatch> {
+        SizeMismatch::check(what.to_string(), expected, self.size)
     }
 
     /// Applies `f` to every pixel, producing an image of another type or channel count.

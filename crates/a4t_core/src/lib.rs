@@ -20,7 +20,7 @@ pub mod pointcloud;
 pub mod pose;
 
 pub use camera::Intrinsics;
-pub use error::CoreError;
+pub use error::{CoreError, SizeMismatch};
 pub use frame::RgbdFrame;
 pub use image::{DepthMap, Image, ImageSize, LabelMap, NormalMap, RgbImage};
 pub use pointcloud::PointCloud;

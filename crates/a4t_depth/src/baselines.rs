@@ -55,15 +55,7 @@ impl FrameInput<'_> {
     /// The raw depth with the transparent pixels removed.
     fn opaque(&self) -> Result<DepthMap, DepthError> {
         let mut d = self.raw();
-        if d.size() != self.transparent.size() {
-            return Err(DepthError::SizeMismatch {
-                what: "transparent mask",
-                expected_width: d.width(),
-                expected_height: d.height(),
-                actual_width: self.transparent.width(),
-                actual_height: self.transparent.height(),
-            });
-        }
+        a4t_core::SizeMismatch::check("transparent mask", d.size(), self.transparent.size())?;
         for (v, &m) in d.as_mut_slice().iter_mut().zip(self.transparent.as_slice()) {
             if m != 0 {
                 *v = 0.0;

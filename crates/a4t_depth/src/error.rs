@@ -6,22 +6,9 @@
 /// What went wrong in depth reconstruction.
 #[derive(Debug, thiserror::Error)]
 pub enum DepthError {
-    /// Two inputs that must have the same size do not.
-    #[error(
-        "size mismatch: {what} is {actual_width}x{actual_height}, expected {expected_width}x{expected_height}"
-    )]
-    SizeMismatch {
-        /// Which input is off.
-        what: &'static str,
-        /// Expected width (the observed depth's).
-        expected_width: usize,
-        /// Expected height.
-        expected_height: usize,
-        /// Actual width.
-        actual_width: usize,
-        /// Actual height.
-        actual_height: usize,
-    },
+    /// Two inputs that must have the same size do not (expected: the observed depth's).
+    #[error(transparent)]
+    SizeMismatch(#[from] a4t_core::SizeMismatch),
     /// Intrinsics that cannot describe a camera (zero/negative/non-finite focal length, …).
     #[error("invalid intrinsics: {reason}")]
     InvalidIntrinsics {

@@ -63,19 +63,7 @@ impl<'a> SceneEvidence<'a> {
                 reason: e.to_string(),
             })?;
         let size = self.intrinsics.size();
-        let check = |what: &'static str, s: ImageSize| {
-            if s == size {
-                Ok(())
-            } else {
-                Err(DepthError::SizeMismatch {
-                    what,
-                    expected_width: size.width,
-                    expected_height: size.height,
-                    actual_width: s.width,
-                    actual_height: s.height,
-                })
-            }
-        };
+        let check = |what: &'static str, s: ImageSize| a4t_core::SizeMismatch::check(what, size, s);
         check("raw_depth", self.raw_depth.size())?;
         check("instances", self.instances.size())?;
         check("affordance", self.affordance.size())?;

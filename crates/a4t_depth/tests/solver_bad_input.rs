@@ -142,7 +142,7 @@ fn test_mismatched_sizes_are_named() {
     )
     .unwrap_err();
     assert!(
-        matches!(e, DepthError::SizeMismatch { what: "normals", actual_width, .. } if actual_width == W - 1),
+        matches!(&e, DepthError::SizeMismatch(m) if m.what == "normals" && m.actual.width == W - 1),
         "{e}"
     );
     let normals = NormalMap::filled(size(), 0.0);
@@ -154,11 +154,8 @@ fn test_mismatched_sizes_are_named() {
     .unwrap_err();
     assert!(
         matches!(
-            e,
-            DepthError::SizeMismatch {
-                what: "solve_mask",
-                ..
-            }
+            &e,
+            DepthError::SizeMismatch(m) if m.what == "solve_mask"
         ),
         "{e}"
     );
@@ -168,11 +165,8 @@ fn test_mismatched_sizes_are_named() {
     let e = complete_depth(&inp, &CompletionParams::default()).unwrap_err();
     assert!(
         matches!(
-            e,
-            DepthError::SizeMismatch {
-                what: "boundary_weight",
-                ..
-            }
+            &e,
+            DepthError::SizeMismatch(m) if m.what == "boundary_weight"
         ),
         "{e}"
     );
@@ -184,11 +178,8 @@ fn test_mismatched_sizes_are_named() {
     .unwrap_err();
     assert!(
         matches!(
-            e,
-            DepthError::SizeMismatch {
-                what: "intrinsics",
-                ..
-            }
+            &e,
+            DepthError::SizeMismatch(m) if m.what == "intrinsics"
         ),
         "{e}"
     );

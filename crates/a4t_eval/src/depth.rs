@@ -374,7 +374,7 @@ mod tests {
         let mask = labels(2, 1, vec![0, 0]);
         assert!(matches!(
             DepthMetrics::compute(&bad, &gt, &mask),
-            Err(EvalError::SizeMismatch { .. })
+            Err(EvalError::SizeMismatch(_))
         ));
         assert!(DepthMetrics::compute(&gt, &gt, &mask).unwrap().is_none());
     }

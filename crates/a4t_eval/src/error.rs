@@ -4,21 +4,8 @@
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     /// Two inputs that must have the same size do not.
-    #[error(
-        "size mismatch: {what} is {actual_width}x{actual_height}, expected {expected_width}x{expected_height}"
-    )]
-    SizeMismatch {
-        /// Which input is off.
-        what: &'static str,
-        /// Expected width.
-        expected_width: usize,
-        /// Expected height.
-        expected_height: usize,
-        /// Actual width.
-        actual_width: usize,
-        /// Actual height.
-        actual_height: usize,
-    },
+    #[error(transparent)]
+    SizeMismatch(#[from] a4t_core::SizeMismatch),
     /// An input value is outside its allowed range.
     #[error("{what}: value {value} at index {index} is invalid: {reason}")]
     InvalidValue {
@@ -55,15 +42,5 @@ pub(crate) fn check_size(
     expected: a4t_core::ImageSize,
     actual: a4t_core::ImageSize,
 ) -> Result<(), EvalError> {
-    if expected == actual {
-        Ok(())
-    } else {
-        Err(EvalError::SizeMismatch {
-            what,
-            expected_width: expected.width,
-            expected_height: expected.height,
-            actual_width: actual.width,
-            actual_height: actual.height,
-        })
-    }
+    Ok(a4t_core::SizeMismatch::check(what, expected, actual)?)
 }

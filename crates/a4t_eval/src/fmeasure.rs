@@ -215,17 +215,17 @@ pub fn weighted_f_measure_beta(
     let n = size.area();
     for (what, len) in [("prediction", pred.len()), ("ground truth", gt.len())] {
         if len != n {
-            return Err(EvalError::SizeMismatch {
+            // A flat buffer: its length shown as a one-row image.
+            return Err(a4t_core::SizeMismatch {
                 what: if what == "prediction" {
-                    "F-measure prediction"
+                    "F-measure prediction".into()
                 } else {
-                    "F-measure ground truth"
+                    "F-measure ground truth".into()
                 },
-                expected_width: size.width,
-                expected_height: size.height,
-                actual_width: len,
-                actual_height: 1,
-            });
+                expected: size,
+                actual: ImageSize::new(len, 1),
+            }
+            .into());
         }
     }
     if let Some(i) = pred.iter().position(|v| !(0.0..=1.0).contains(v)) {
@@ -402,7 +402,7 @@ mod tests {
         ));
         assert!(matches!(
             weighted_f_measure(S, &[0.0; 399], &gt),
-            Err(EvalError::SizeMismatch { .. })
+            Err(EvalError::SizeMismatch(_))
         ));
     }
 

@@ -1,21 +1,14 @@
 //! The crate's error: bad input that makes a whole frame unusable. A single object without
 //! a proposal is not an error but a [`crate::NoProposal`] reason.
 
-use a4t_core::{CoreError, ImageSize};
+use a4t_core::{CoreError, SizeMismatch};
 
 /// What can go wrong before any proposal is computed.
 #[derive(Debug, thiserror::Error)]
 pub enum ManipError {
-    /// An input map does not have the intrinsics' size.
-    #[error("{what} is {got}, but the intrinsics are for {expected}")]
-    InputSize {
-        /// Which map.
-        what: &'static str,
-        /// The intrinsics' size.
-        expected: ImageSize,
-        /// The map's size.
-        got: ImageSize,
-    },
+    /// An input map does not have the intrinsics' size (or the true instance map's).
+    #[error(transparent)]
+    SizeMismatch(#[from] SizeMismatch),
     /// A configuration value is out of range.
     #[error("configuration key {key} = {value}: {reason}")]
     InvalidConfig {

@@ -39,13 +39,7 @@ impl SceneInputs<'_> {
             ("affordance map", self.affordance.size()),
             ("normal map", self.normals.size()),
         ] {
-            if got != expected {
-                return Err(ManipError::InputSize {
-                    what,
-                    expected,
-                    got,
-                });
-            }
+            a4t_core::SizeMismatch::check(what, expected, got)?;
         }
         Ok(())
     }

@@ -31,15 +31,8 @@ pub enum PipelineError {
         what: &'static str,
     },
     /// A perception output does not have the frame's size.
-    #[error("{what} is {actual}, expected the frame's {expected}")]
-    PerceptionSize {
-        /// Which output.
-        what: &'static str,
-        /// The frame's size.
-        expected: a4t_core::ImageSize,
-        /// The output's size.
-        actual: a4t_core::ImageSize,
-    },
+    #[error(transparent)]
+    SizeMismatch(#[from] a4t_core::SizeMismatch),
     /// Frame scores (of a shard being merged) do not fit the evaluation.
     #[error("frame scores do not fit the evaluation: {reason}")]
     Scores {

@@ -479,15 +479,7 @@ pub fn reconstruct_object(
         ("boundary_weight", ev.boundary_weight.size()),
         ("intrinsics", ev.intrinsics.size()),
     ] {
-        if s != size {
-            return Err(DepthError::SizeMismatch {
-                what,
-                expected_width: w,
-                expected_height: h,
-                actual_width: s.width,
-                actual_height: s.height,
-            });
-        }
+        a4t_core::SizeMismatch::check(what, size, s)?;
     }
     let object: Vec<bool> = ev.mask.as_slice().iter().map(|&m| m != 0).collect();
     if !object.iter().any(|&o| o) {

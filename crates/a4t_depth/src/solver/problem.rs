@@ -54,18 +54,8 @@ impl Problem {
         k.validate().map_err(|e| DepthError::InvalidIntrinsics {
             reason: e.to_string(),
         })?;
-        let mismatch = |what, w: usize, h: usize| {
-            if (w, h) != (size.width, size.height) {
-                Err(DepthError::SizeMismatch {
-                    what,
-                    expected_width: size.width,
-                    expected_height: size.height,
-                    actual_width: w,
-                    actual_height: h,
-                })
-            } else {
-                Ok(())
-            }
+        let mismatch = |what: &'static str, w: usize, h: usize| {
+            a4t_core::SizeMismatch::check(what, size, ImageSize::new(w, h))
         };
         mismatch("intrinsics", k.width, k.height)?;
         mismatch("normals", input.normals.width(), input.normals.height())?;

@@ -188,13 +188,11 @@ fn score(
     criteria: &CriteriaConfig,
     physics: Option<&Physics>,
 ) -> Result<SceneScore, ManipError> {
-    if perceived_instances.size() != truth.instances.size() {
-        return Err(ManipError::InputSize {
-            what: "perceived instance map",
-            expected: truth.instances.size(),
-            got: perceived_instances.size(),
-        });
-    }
+    a4t_core::SizeMismatch::check(
+        "perceived instance map",
+        truth.instances.size(),
+        perceived_instances.size(),
+    )?;
     let annotations = &truth.annotation.objects;
     let solids = annotations
         .iter()
@@ -356,6 +354,16 @@ fn judge_pick(
         None => object.pick.proposed().ok_or("no_proposal")?,
     };
     let check = check_pick(&grasp.pose.camera, solid, gripper, &criteria.pick);
+    tracing::debug!(
+        object = solid.instance_id,
+        failures = failure_names(&check.failures, PickFailure::name),
+        height_m = check.height_m,
+        depth_behind_surface_m = check.depth_behind_surface_m,
+        approach_error_deg = check.approach_error_deg,
+        opening_needed_m = check.opening_needed_m,
+        proposed_opening_m = grasp.opening_needed_m,
+        "pick attempt"
+    );
     check
         .success()
         .then_some(())

@@ -155,15 +155,7 @@ fn check_size(
     expected: ImageSize,
     actual: ImageSize,
 ) -> Result<(), PipelineError> {
-    if expected == actual {
-        Ok(())
-    } else {
-        Err(PipelineError::PerceptionSize {
-            what,
-            expected,
-            actual,
-        })
-    }
+    Ok(a4t_core::SizeMismatch::check(what, expected, actual)?)
 }
 
 /// Each part of perception from its own source, e.g. predicted normals with ground-truth
