@@ -17,12 +17,15 @@
 //! - [`cleargrasp`]: both ClearGrasp dataset layouts (real and synthetic), converted to
 //!   a4t's conventions on load.
 //! - [`dataset`]: a4t's own dataset format (written by `a4t synth`).
+//! - [`config`]: TOML configurations (`base = "other.toml"` chains) and their one error
+//!   type, for the generator's, training and detector configs.
 //!
 //! Where to start reading: [`cleargrasp::ClearGraspDataset`] for data, [`atomic`] for how
 //! every file is written.
 
 pub mod atomic;
 pub mod cleargrasp;
+pub mod config;
 pub mod dataset;
 pub mod error;
 pub mod exr;

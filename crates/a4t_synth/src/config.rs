@@ -5,6 +5,7 @@
 
 use crate::SynthError;
 use a4t_core::labels::ObjectKind;
+use a4t_io::config::ConfigError;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -285,38 +286,22 @@ impl SynthConfig {
     /// Reads a TOML file (unknown keys and bad types are errors naming the file and key)
     /// and validates it.
     pub fn load(path: &Path) -> Result<Self, SynthError> {
-        let text = std::fs::read_to_string(path).map_err(|e| SynthError::ConfigFile {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
-        })?;
-        Self::from_toml(&text, &path.display().to_string()).map_err(|e| match e {
-            SynthError::ConfigFile { reason, .. } => SynthError::ConfigFile {
-                path: path.to_path_buf(),
-                reason,
-            },
-            other => other,
-        })
+        let cfg: SynthConfig = a4t_io::config::load_toml(path)?;
+        cfg.validate(&path.display().to_string())?;
+        Ok(cfg)
     }
 
     /// Parses and validates TOML text; `source_name` names it in errors.
     pub fn from_toml(text: &str, source_name: &str) -> Result<Self, SynthError> {
-        let cfg: SynthConfig = toml::from_str(text).map_err(|e| SynthError::ConfigFile {
-            path: source_name.into(),
-            reason: e.to_string().trim_end().to_string(),
-        })?;
+        let cfg: SynthConfig = a4t_io::config::parse_toml(text, source_name)?;
         cfg.validate(source_name)?;
         Ok(cfg)
     }
 
     /// Checks every value; the error names the key.
     pub fn validate(&self, source_name: &str) -> Result<(), SynthError> {
-        let bad = |key: &str, reason: String| {
-            Err(SynthError::ConfigValue {
-                source_name: source_name.into(),
-                key: key.into(),
-                reason,
-            })
-        };
+        let bad =
+            |key: &str, reason: String| Err(ConfigError::value(source_name, key, reason).into());
         if self.version != CONFIG_VERSION {
             return bad(
                 "version",

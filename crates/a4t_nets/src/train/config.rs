@@ -359,26 +359,15 @@ pub struct TrainConfig {
 impl TrainConfig {
     /// Reads and validates a TOML file; errors name the file and the key.
     pub fn load(path: &Path) -> TrainResult<Self> {
-        let table = load_with_bases(path, &mut Vec::new())?;
-        let source = path.display().to_string();
-        let config: TrainConfig =
-            toml::Value::Table(table)
-                .try_into()
-                .map_err(|e: toml::de::Error| TrainError::ConfigFile {
-                    path: path.to_path_buf(),
-                    reason: e.to_string().trim_end().to_string(),
-                })?;
-        config.validate(&source)?;
+        let config: TrainConfig = a4t_io::config::load_toml(path)?;
+        config.validate(&path.display().to_string())?;
         Ok(config.resolved())
     }
 
     /// Parses and validates TOML text; `source_name` names it in errors. A `base` key needs
     /// a file to be relative to: use [`TrainConfig::load`].
     pub fn from_toml(text: &str, source_name: &str) -> TrainResult<Self> {
-        let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::ConfigFile {
-            path: source_name.into(),
-            reason: e.to_string().trim_end().to_string(),
-        })?;
+        let config: TrainConfig = a4t_io::config::parse_toml(text, source_name)?;
         config.validate(source_name)?;
         Ok(config.resolved())
     }
@@ -404,10 +393,12 @@ impl TrainConfig {
             .deeplab
             .as_ref()
             .map(DeepLabSpec::resolve)
-            .ok_or_else(|| TrainError::ConfigValue {
-                source_name: "configuration".into(),
-                key: "model.deeplab".into(),
-                reason: format!("is required for task {}", self.task),
+            .ok_or_else(|| {
+                TrainError::config_value(
+                    "configuration",
+                    "model.deeplab",
+                    format!("is required for task {}", self.task),
+                )
             })
     }
 
@@ -417,23 +408,20 @@ impl TrainConfig {
             .affordance
             .as_ref()
             .map(AffordanceSpec::resolve)
-            .ok_or_else(|| TrainError::ConfigValue {
-                source_name: "configuration".into(),
-                key: "model.affordance".into(),
-                reason: format!("is required for task {}", self.task),
+            .ok_or_else(|| {
+                TrainError::config_value(
+                    "configuration",
+                    "model.affordance",
+                    format!("is required for task {}", self.task),
+                )
             })
     }
 
     /// Checks every value, with upper bounds where libtorch would otherwise abort on an
     /// allocation; the error names the key.
     pub fn validate(&self, source_name: &str) -> TrainResult<()> {
-        let bad = |key: &str, reason: String| {
-            Err(TrainError::ConfigValue {
-                source_name: source_name.into(),
-                key: key.into(),
-                reason,
-            })
-        };
+        let bad =
+            |key: &str, reason: String| Err(TrainError::config_value(source_name, key, reason));
         if self.version != TRAIN_CONFIG_VERSION {
             return bad(
                 "version",
@@ -587,54 +575,6 @@ impl TrainConfig {
             return bad(&format!("schedule.{key}"), reason);
         }
         Ok(())
-    }
-}
-
-/// Bases deeper than this are refused (a real chain has one or two).
-const MAX_BASE_DEPTH: usize = 8;
-
-/// The TOML table of `path` with its `base` chain merged in (the file's own keys win).
-fn load_with_bases(path: &Path, chain: &mut Vec<std::path::PathBuf>) -> TrainResult<toml::Table> {
-    let file_err = |reason: String| TrainError::ConfigFile {
-        path: path.to_path_buf(),
-        reason,
-    };
-    let text = std::fs::read_to_string(path).map_err(|e| file_err(e.to_string()))?;
-    let mut table: toml::Table =
-        toml::from_str(&text).map_err(|e| file_err(e.to_string().trim_end().to_string()))?;
-    let Some(base) = table.remove("base") else {
-        return Ok(table);
-    };
-    let Some(base) = base.as_str() else {
-        return Err(file_err(
-            "`base` must be a file name, e.g. base = \"affordance.toml\"".into(),
-        ));
-    };
-    let base_path = path.parent().unwrap_or(Path::new(".")).join(base);
-    let key = std::fs::canonicalize(&base_path).unwrap_or(base_path.clone());
-    chain.push(std::fs::canonicalize(path).unwrap_or(path.to_path_buf()));
-    if chain.contains(&key) {
-        return Err(file_err(format!(
-            "`base = \"{base}\"` leads back to this file (a cycle)"
-        )));
-    }
-    if chain.len() > MAX_BASE_DEPTH {
-        return Err(file_err(format!("more than {MAX_BASE_DEPTH} bases deep")));
-    }
-    let mut merged = load_with_bases(&base_path, chain)?;
-    merge_tables(&mut merged, table);
-    Ok(merged)
-}
-
-/// Overrides `base` with `over`, key by key; tables (inline ones too) merge recursively.
-fn merge_tables(base: &mut toml::Table, over: toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_tables(b, o),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
     }
 }
 

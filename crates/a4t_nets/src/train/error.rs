@@ -8,25 +8,11 @@ use crate::error::NetsError;
 /// What went wrong configuring, feeding, running or logging a training run.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
-    /// A configuration file that cannot be read or parsed (TOML syntax, unknown key, wrong
-    /// type); the reason names the key and line.
-    #[error("{path}: {reason}")]
-    ConfigFile {
-        /// The file (or the name of the text source).
-        path: PathBuf,
-        /// The parser's message.
-        reason: String,
-    },
-    /// A configuration value that parses but cannot be used.
-    #[error("{source_name}: `{key}` {reason}")]
-    ConfigValue {
-        /// Where the configuration came from (a file, a checkpoint, "command line").
-        source_name: String,
-        /// The dotted key, e.g. `optim.lr`.
-        key: String,
-        /// What is wrong with it.
-        reason: String,
-    },
+    /// A configuration that cannot be read or parsed (TOML syntax, unknown key, wrong
+    /// type), or a value that parses but cannot be used; names the file or source and
+    /// the key.
+    #[error(transparent)]
+    Config(#[from] a4t_io::config::ConfigError),
     /// A dataset that cannot feed this run (no scenes in a split, images of the wrong size).
     #[error("dataset {path}: {reason}")]
     Data {
@@ -82,3 +68,10 @@ impl From<tch::TchError> for TrainError {
 
 /// Result alias of the training module.
 pub type TrainResult<T> = std::result::Result<T, TrainError>;
+
+impl TrainError {
+    /// A configuration value error: `key` of `source_name` is rejected because `reason`.
+    pub fn config_value(source_name: &str, key: &str, reason: impl Into<String>) -> Self {
+        a4t_io::config::ConfigError::value(source_name, key, reason).into()
+    }
+}

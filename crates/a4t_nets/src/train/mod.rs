@@ -78,11 +78,11 @@ impl TrainOptions {
     /// `config` with the command-line overrides applied and validated.
     pub fn apply(&self, mut config: TrainConfig) -> TrainResult<TrainConfig> {
         if self.resume.is_some() && self.init.is_some() {
-            return Err(TrainError::ConfigValue {
-                source_name: "command line".into(),
-                key: "init".into(),
-                reason: "--init starts a new run and --resume continues one: give one".into(),
-            });
+            return Err(TrainError::config_value(
+                "command line",
+                "init",
+                "--init starts a new run and --resume continues one: give one",
+            ));
         }
         if let Some(e) = self.epochs {
             config.train.epochs = e;

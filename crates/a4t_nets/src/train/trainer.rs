@@ -100,11 +100,11 @@ impl<T: Task> Trainer<T> {
     ) -> TrainResult<Self> {
         config.validate("configuration")?;
         if task.kind() != config.task {
-            return Err(TrainError::ConfigValue {
-                source_name: "configuration".into(),
-                key: "task".into(),
-                reason: format!("is {}, but the task given is {}", config.task, task.kind()),
-            });
+            return Err(TrainError::config_value(
+                "configuration",
+                "task",
+                format!("is {}, but the task given is {}", config.task, task.kind()),
+            ));
         }
         if train.len() < 2 {
             return Err(TrainError::Data {

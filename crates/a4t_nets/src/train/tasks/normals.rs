@@ -64,14 +64,13 @@ pub fn object_weights(instances: &Tensor, object_weight: f64) -> Option<Tensor> 
 }
 
 fn target(batch: &Batch) -> TrainResult<&Tensor> {
-    batch
-        .normals
-        .as_ref()
-        .ok_or_else(|| TrainError::ConfigValue {
-            source_name: "normals task".into(),
-            key: "data".into(),
-            reason: "batches carry no normal maps (the cache was built without them)".into(),
-        })
+    batch.normals.as_ref().ok_or_else(|| {
+        TrainError::config_value(
+            "normals task",
+            "data",
+            "batches carry no normal maps (the cache was built without them)",
+        )
+    })
 }
 
 /// The metric names of one [`AngularMetrics`] with a prefix, in table order.
