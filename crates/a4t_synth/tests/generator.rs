@@ -513,6 +513,25 @@ fn test_shipped_config_holds_the_defaults() {
 }
 
 #[test]
+fn test_a_config_based_on_the_shipped_one_changes_only_its_own_keys() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/synth.toml");
+    let dir = tempfile::tempdir().unwrap();
+    let own = dir.path().join("small.toml");
+    let base = shipped.canonicalize().unwrap();
+    std::fs::write(
+        &own,
+        format!(
+            "base = {:?}\n[image]\nwidth = 320\nheight = 180\n",
+            base.display()
+        ),
+    )
+    .unwrap();
+    let mut expected = SynthConfig::default();
+    (expected.image.width, expected.image.height) = (320, 180);
+    assert_eq!(SynthConfig::load(&own).unwrap(), expected);
+}
+
+#[test]
 fn test_sensor_statistics_are_in_the_real_d435_ranges() {
     // DESIGN.md: 22–75 % missing, most of the rest too deep, ≈ 0 % too shallow; the
     // generator's per-scene spread should cover that, and its mean should sit inside.
