@@ -1,16 +1,12 @@
-//! One module per subcommand; each has an `Args` (clap) and a `run`.
+//! One module per subcommand, one folder per command group (`eval/`, `bench/`); each
+//! command has an `Args` (clap) and a `run` that parses, calls the library and prints.
+//! Arguments shared by several commands live in [`args`].
 
+pub mod args;
 pub mod bench;
-pub mod bench_complete;
-pub mod bench_run;
-pub mod bench_synth;
 pub mod complete;
 pub mod demo;
 pub mod eval;
-pub mod eval_affordance;
-pub mod eval_depth;
-pub mod eval_manipulation;
-pub mod eval_nets;
 pub mod perception;
 pub mod run;
 pub mod synth;

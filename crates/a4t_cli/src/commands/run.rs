@@ -8,7 +8,7 @@
 //!   `--limit`), or ClearGrasp's real layout, run under ClearGrasp's protocol at 640x360
 //!   (`a4t_pipeline::frames::cleargrasp_frame`). One sub-folder of `--out` per frame.
 
-use super::eval_depth::SplitArg;
+use super::args::SplitArg;
 use super::perception::load_networks;
 use a4t_core::RgbdFrame;
 use a4t_depth::Method;

@@ -15,10 +15,10 @@
 //! plane from the frame's opaque depth, as `a4t run` has them. A last row uses the true
 //! depth with the same perception: what the proposals can do with perfect depth.
 
-use super::eval_depth::{
-    InputsArg, ShardScores, SplitArg, check_shard_set, open_split, write_table,
-};
-use super::perception::load_networks;
+use super::merge::{ShardScores, check_shard_set};
+use super::write_table;
+use crate::commands::args::{InputsArg, SplitArg, open_split};
+use crate::commands::perception::load_networks;
 use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
 use a4t_eval::table::{Column, Table};

@@ -11,7 +11,7 @@
 
 use std::path::PathBuf;
 
-use super::eval_depth::SplitArg;
+use crate::commands::args::SplitArg;
 
 /// `--score`: how detections are scored.
 #[derive(Clone, Copy, Debug, clap::ValueEnum)]
@@ -79,7 +79,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     use indicatif::ProgressBar;
     use std::time::Instant;
 
-    let (ds, split, ids) = super::eval_depth::open_split(&args.data, args.split, args.limit)?;
+    let (ds, split, ids) = crate::commands::args::open_split(&args.data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     // Load every network first, so that a bad checkpoint fails before any work.
     let nets = args
@@ -202,5 +202,5 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.limit,
         args.out,
     );
-    anyhow::bail!("{}", super::NO_NETS)
+    anyhow::bail!("{}", crate::commands::NO_NETS)
 }

@@ -18,68 +18,20 @@
 //! The tables are printed and, with `--out`, written as JSON and Markdown, plus one PNG
 //! panel per object of the first scenes (and a frame panel per scene).
 
-use super::perception::load_networks;
+use super::write_table;
+use crate::commands::args::{InputsArg, SplitArg, open_split};
+use crate::commands::perception::load_networks;
 use a4t_depth::Method;
 use a4t_depth::baselines::{self, FrameInput};
 use a4t_depth::multistep::{MultistepParams, RawReadings, panel};
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
 use a4t_io::cleargrasp::ClearGraspDataset;
-use a4t_io::dataset::{Dataset, SceneId, Shard, Split};
+use a4t_io::dataset::{SceneId, Shard};
 use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, FrameScores, evaluate_depth};
 use a4t_pipeline::{MixedPerception, OraclePerception, Perceive, PipelineError, frames};
 use anyhow::{Context, bail};
 use std::path::{Path, PathBuf};
-
-/// Which split of the dataset.
-#[derive(Clone, Copy, Debug, clap::ValueEnum)]
-pub enum SplitArg {
-    /// Training scenes.
-    Train,
-    /// Validation scenes.
-    Val,
-    /// Test scenes.
-    Test,
-}
-
-impl From<SplitArg> for Split {
-    fn from(split: SplitArg) -> Self {
-        match split {
-            SplitArg::Train => Split::Train,
-            SplitArg::Val => Split::Val,
-            SplitArg::Test => Split::Test,
-        }
-    }
-}
-
-/// Opens the dataset at `dir` and lists the scenes of `split`, at most `limit` of them;
-/// an error names the folder, or the split when it has no scenes. Shared by every
-/// `a4t eval` subcommand.
-pub fn open_split(
-    dir: &Path,
-    split: SplitArg,
-    limit: Option<usize>,
-) -> anyhow::Result<(Dataset, Split, Vec<SceneId>)> {
-    let ds = Dataset::open(dir).with_context(|| format!("opening dataset {}", dir.display()))?;
-    let split = Split::from(split);
-    let mut ids = ds.ids(split);
-    if let Some(n) = limit {
-        ids.truncate(n);
-    }
-    if ids.is_empty() {
-        bail!("split {split:?} of {} has no scenes", dir.display());
-    }
-    Ok((ds, split, ids))
-}
-
-/// Where the affordances, normals and boundaries come from.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum InputsArg {
-    /// The dataset's ground truth.
-    Oracle,
-    /// The networks' predictions (`--predict` says which), after the oracle table.
-    Predicted,
-}
 
 /// An input the networks can predict.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -191,7 +143,7 @@ pub struct DepthShardScores {
 }
 
 /// Suffix of a shard's scores file.
-const SHARD_SUFFIX: &str = ".shard-";
+pub(super) const SHARD_SUFFIX: &str = ".shard-";
 
 /// Runs `a4t eval depth`.
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -334,140 +286,8 @@ fn eval_synthetic(
     print_evaluation(&eval, &title, args.out.as_deref(), stem)
 }
 
-/// `a4t eval merge`: the tables of sharded `a4t eval depth` and `a4t eval manipulation` runs.
-#[derive(clap::Args)]
-pub struct MergeArgs {
-    /// The folder the shards wrote their scores into (their --out).
-    #[arg(long)]
-    out: PathBuf,
-}
-
-/// Merges every table's shard scores in `--out`: checks that the shards are one run and
-/// cover every scene once, prints and writes `<stem>.json/.md` exactly as one unsharded run
-/// would, and removes the shard files.
-pub fn run_merge(args: MergeArgs) -> anyhow::Result<()> {
-    let mut by_stem: std::collections::BTreeMap<String, Vec<PathBuf>> = Default::default();
-    for entry in
-        std::fs::read_dir(&args.out).with_context(|| format!("reading {}", args.out.display()))?
-    {
-        let path = entry?.path();
-        let name = path
-            .file_name()
-            .unwrap_or_default()
-            .to_string_lossy()
-            .to_string();
-        if let Some((stem, _)) = name.split_once(SHARD_SUFFIX)
-            && name.ends_with(".json")
-        {
-            by_stem.entry(stem.to_string()).or_default().push(path);
-        }
-    }
-    if by_stem.is_empty() {
-        bail!(
-            "{}: no shard scores (<table>{SHARD_SUFFIX}K-of-N.json) to merge",
-            args.out.display()
-        );
-    }
-    for (stem, mut paths) in by_stem {
-        paths.sort();
-        if stem.starts_with("table_iii") {
-            super::eval_manipulation::merge_shards(&args.out, &stem, &paths)?;
-            for p in &paths {
-                std::fs::remove_file(p).with_context(|| format!("removing {}", p.display()))?;
-            }
-            continue;
-        }
-        let shards: Vec<DepthShardScores> = paths
-            .iter()
-            .map(|p| a4t_io::atomic::read_json(p))
-            .collect::<Result<_, _>>()?;
-        check_shard_set(&args.out, &stem, &paths, &shards)?;
-        let first = &shards[0];
-        let mut frames: Vec<&(usize, SceneId, FrameScores)> =
-            shards.iter().flat_map(|s| &s.frames).collect();
-        frames.sort_by_key(|f| f.0);
-        let scores: Vec<FrameScores> = frames.iter().map(|f| f.2.clone()).collect();
-        let eval = DepthEvaluation::from_frames(&first.methods, &scores)?;
-        print_evaluation(&eval, &first.title, Some(&args.out), &stem)?;
-        for p in &paths {
-            std::fs::remove_file(p).with_context(|| format!("removing {}", p.display()))?;
-        }
-    }
-    Ok(())
-}
-
-/// What `a4t eval merge` needs of one shard's scores file to check the set.
-pub trait ShardScores {
-    /// Which shard.
-    fn shard(&self) -> Shard;
-    /// Scenes of the whole run.
-    fn total(&self) -> usize;
-    /// Positions of this shard's scenes in the run's list.
-    fn positions(&self) -> Vec<usize>;
-    /// Whether `other` is a shard of the same run (same table, scenes and rows).
-    fn same_run(&self, other: &Self) -> bool;
-}
-
-impl ShardScores for DepthShardScores {
-    fn shard(&self) -> Shard {
-        self.shard
-    }
-    fn total(&self) -> usize {
-        self.total
-    }
-    fn positions(&self) -> Vec<usize> {
-        self.frames.iter().map(|f| f.0).collect()
-    }
-    fn same_run(&self, o: &Self) -> bool {
-        self.title == o.title && self.total == o.total && self.methods == o.methods
-    }
-}
-
-/// Checks that `shards` (read from `paths`, in `out`) are the complete set of one run's
-/// shards of table `stem`: one run, every shard index once, every scene position once.
-pub fn check_shard_set<T: ShardScores>(
-    out: &Path,
-    stem: &str,
-    paths: &[PathBuf],
-    shards: &[T],
-) -> anyhow::Result<()> {
-    let first = &shards[0];
-    let count = first.shard().count;
-    let mut seen = vec![false; count as usize];
-    let mut positions = Vec::new();
-    for (s, p) in shards.iter().zip(paths) {
-        if s.shard().count != count || !s.same_run(first) {
-            bail!(
-                "{}: shard {} is not of the same run as shard {} (table, scenes or shard count differ)",
-                p.display(),
-                s.shard(),
-                first.shard()
-            );
-        }
-        if std::mem::replace(&mut seen[s.shard().index as usize], true) {
-            bail!("{}: shard {} twice", p.display(), s.shard());
-        }
-        positions.extend(s.positions());
-    }
-    if let Some(k) = seen.iter().position(|s| !s) {
-        bail!(
-            "{}: shard {k}/{count} of {stem} has not been written (or not copied here)",
-            out.display()
-        );
-    }
-    positions.sort_unstable();
-    if positions != (0..first.total()).collect::<Vec<_>>() {
-        bail!(
-            "{}: the shards of {stem} do not cover the run's {} scenes exactly once",
-            out.display(),
-            first.total()
-        );
-    }
-    Ok(())
-}
-
 /// Prints the table and the seconds per frame; writes `<stem>.json/.md` into `out`.
-fn print_evaluation(
+pub(super) fn print_evaluation(
     eval: &DepthEvaluation,
     title: &str,
     out: Option<&Path>,
@@ -629,17 +449,4 @@ fn eval_cleargrasp(
         eval.frames
     );
     print_evaluation(&eval, &title, out, "cleargrasp_real_predicted")
-}
-
-/// Writes `<stem>.json` and `<stem>.md` into `out`, atomically.
-pub fn write_table(table: &Table, out: &Path, stem: &str) -> anyhow::Result<()> {
-    a4t_io::atomic::write_bytes(
-        &out.join(format!("{stem}.json")),
-        table.to_json().as_bytes(),
-    )?;
-    a4t_io::atomic::write_bytes(
-        &out.join(format!("{stem}.md")),
-        table.to_markdown().as_bytes(),
-    )?;
-    Ok(())
 }

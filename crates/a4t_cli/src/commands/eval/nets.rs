@@ -15,7 +15,7 @@
 
 use std::path::PathBuf;
 
-use super::eval_depth::SplitArg;
+use crate::commands::args::SplitArg;
 
 /// Arguments of `a4t eval normals` and `a4t eval boundaries`.
 #[derive(clap::Args)]
@@ -58,7 +58,7 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
     use indicatif::ProgressBar;
     use std::time::Instant;
 
-    let (ds, split, ids) = super::eval_depth::open_split(&args.data, args.split, args.limit)?;
+    let (ds, split, ids) = crate::commands::args::open_split(&args.data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     let size = ds.manifest().intrinsics.size();
     let name = match which {
@@ -178,5 +178,5 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
         args.limit,
         args.out,
     );
-    anyhow::bail!("{}", super::NO_NETS)
+    anyhow::bail!("{}", crate::commands::NO_NETS)
 }

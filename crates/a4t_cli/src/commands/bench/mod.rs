@@ -3,22 +3,26 @@
 
 use clap::Subcommand;
 
+pub mod complete;
+pub mod run;
+pub mod synth;
+
 /// What to benchmark.
 #[derive(Subcommand)]
 pub enum BenchCommand {
     /// Scenes per second of the synthetic generator, all outputs included.
-    Synth(super::bench_synth::Args),
+    Synth(synth::Args),
     /// Depth completion time and memory against a naive full-image solve.
-    Complete(super::bench_complete::Args),
+    Complete(complete::Args),
     /// Time per frame of the whole pipeline in-process, per stage, models loaded once.
-    Run(super::bench_run::Args),
+    Run(run::Args),
 }
 
 /// Dispatches a bench subcommand.
 pub fn run(cmd: BenchCommand) -> anyhow::Result<()> {
     match cmd {
-        BenchCommand::Synth(a) => super::bench_synth::run(a),
-        BenchCommand::Complete(a) => super::bench_complete::run(a),
-        BenchCommand::Run(a) => super::bench_run::run(a),
+        BenchCommand::Synth(a) => synth::run(a),
+        BenchCommand::Complete(a) => complete::run(a),
+        BenchCommand::Run(a) => run::run(a),
     }
 }

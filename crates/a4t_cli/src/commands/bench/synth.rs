@@ -36,8 +36,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// Runs the benchmark and prints its figures.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cfg =
-        super::synth::resolve_config(args.config.as_deref(), Some(args.width), Some(args.height))?;
+    let cfg = crate::commands::synth::resolve_config(
+        args.config.as_deref(),
+        Some(args.width),
+        Some(args.height),
+    )?;
     anyhow::ensure!(
         args.scenes >= 1 && args.runs >= 1,
         "--scenes and --runs must be ≥ 1"

@@ -4,7 +4,7 @@
 //! Also times the same frames with oracle perception in the same run, so the cost of the
 //! networks reads as a difference measured on the same machine state.
 
-use super::perception::load_networks;
+use crate::commands::perception::load_networks;
 use a4t_core::RgbdFrame;
 use a4t_pipeline::{GroundTruth, OraclePerception, Perceive, Pipeline, PipelineConfig};
 use anyhow::Context;
@@ -86,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.scenes >= 1 && args.iters >= 1,
         "--scenes and --iters must be ≥ 1"
     );
-    let cfg = super::synth::resolve_config(None, Some(args.width), Some(args.height))?;
+    let cfg = crate::commands::synth::resolve_config(None, Some(args.width), Some(args.height))?;
     let mut frames = Vec::new();
     for i in 0..args.scenes {
         let scene = a4t_synth::generate_scene(&cfg, args.seed, i);

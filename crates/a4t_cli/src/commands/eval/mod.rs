@@ -1,0 +1,55 @@
+//! `a4t eval …`: the paper's tables.
+
+use a4t_eval::table::Table;
+use clap::Subcommand;
+use std::path::Path;
+
+pub mod affordance;
+pub mod depth;
+pub mod manipulation;
+pub mod merge;
+pub mod nets;
+
+/// What to evaluate.
+#[derive(Subcommand)]
+pub enum EvalCommand {
+    /// Depth reconstruction: the layout of the paper's Table II.
+    Depth(depth::Args),
+    /// Picking, pouring and stacking success (geometric criteria): the layout of the
+    /// paper's Table III.
+    Manipulation(manipulation::Args),
+    /// Trained AffordanceNets: the layout of the paper's Table I, one row per checkpoint.
+    Affordance(affordance::Args),
+    /// A trained normals network: angular errors over all pixels and transparent objects.
+    Normals(nets::Args),
+    /// A trained boundary network: per-class IoU.
+    Boundaries(nets::Args),
+    /// Merge the scores of sharded `a4t eval depth|manipulation --shard K/N` runs into their
+    /// tables.
+    Merge(merge::MergeArgs),
+}
+
+/// Dispatches an eval subcommand.
+pub fn run(cmd: EvalCommand) -> anyhow::Result<()> {
+    match cmd {
+        EvalCommand::Depth(a) => depth::run(a),
+        EvalCommand::Manipulation(a) => manipulation::run(a),
+        EvalCommand::Affordance(a) => affordance::run(a),
+        EvalCommand::Normals(a) => nets::run(nets::Which::Normals, a),
+        EvalCommand::Boundaries(a) => nets::run(nets::Which::Boundaries, a),
+        EvalCommand::Merge(a) => merge::run_merge(a),
+    }
+}
+
+/// Writes `<stem>.json` and `<stem>.md` into `out`, atomically.
+pub fn write_table(table: &Table, out: &Path, stem: &str) -> anyhow::Result<()> {
+    a4t_io::atomic::write_bytes(
+        &out.join(format!("{stem}.json")),
+        table.to_json().as_bytes(),
+    )?;
+    a4t_io::atomic::write_bytes(
+        &out.join(format!("{stem}.md")),
+        table.to_markdown().as_bytes(),
+    )?;
+    Ok(())
+}
