@@ -100,9 +100,10 @@ pub struct Args {
     /// Ablation: keep the links across occlusion boundaries (as a whole-image solve).
     #[arg(long)]
     keep_occlusion_links: bool,
-    /// Ablation: no rim plane (the contain region gets no plane depths).
-    #[arg(long)]
-    no_rim_plane: bool,
+    /// The rim plane gives the contain region plane depths; `--rim-plane false` is the
+    /// ablation without it.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    rim_plane: bool,
     /// Contact edges from the table plane too, for objects whose labels give none
     /// (`MultistepParams::geometric_contact_tol_m`, 1 cm).
     #[arg(long)]
@@ -115,9 +116,10 @@ pub struct Args {
     /// choice).
     #[arg(long, value_enum, default_value_t = RawReadingsArg::Auto)]
     raw_readings: RawReadingsArg,
-    /// Ablation: leave the frame's remaining holes at 0.
-    #[arg(long)]
-    no_hole_fill: bool,
+    /// The frame's remaining holes are filled at the end; `--hole-fill false` is the
+    /// ablation that leaves them at 0.
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    hole_fill: bool,
     /// Evaluate only shard K of N of the split's scenes (those at positions p with
     /// p mod N = K), e.g. one task of a Slurm job array; writes the shard's scores into
     /// --out, and `a4t eval merge --out DIR` then writes exactly the tables of one run.
@@ -157,14 +159,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut params = MultistepParams::default();
     params.regions.merge_continuous = !args.literal_order;
     params.cut_occlusion_links = !args.keep_occlusion_links;
-    params.use_rim_plane = !args.no_rim_plane;
+    params.use_rim_plane = args.rim_plane;
     if args.geometric_contacts {
         params.geometric_contact_tol_m = Some(0.01);
     }
     if args.plausibility {
         params.plausibility = Some(Default::default());
     }
-    params.fill_frame_holes = !args.no_hole_fill;
+    params.fill_frame_holes = args.hole_fill;
     params.raw_readings = match args.raw_readings {
         RawReadingsArg::Auto => None,
         RawReadingsArg::LastResort => Some(RawReadings::LastResort),
