@@ -347,7 +347,10 @@ mod load_frame {
 /// Today's oracle Table II must not move: the test split of `a4t synth --scenes 30 --seed 9
 /// --width 320 --height 180`, evaluated with the pipeline, gives the RMSE (all, contain)
 /// that `a4t eval depth` printed for it before the pipeline existed (commit 7e0daab, in
-/// full precision from its `table_ii.json`).
+/// full precision from its `table_ii.json`); a4t's row moved once since, on purpose, when
+/// the last-resort raw readings got the behind-their-neighbours filter (0.0148865 /
+/// 0.0124239 → 0.0148073 / 0.0124302; on the 640x360 seed-1 test split 0.0102 / 0.0057 →
+/// 0.0085 / 0.0041).
 #[test]
 fn test_oracle_table_ii_is_unchanged() {
     const BEFORE: [(Method, f64, f64); 4] = [
@@ -358,7 +361,7 @@ fn test_oracle_table_ii_is_unchanged() {
             0.07129449640923798,
         ),
         (Method::ClearGrasp, 0.08632863086655114, 0.18714078445281804),
-        (Method::A4t, 0.0148864851511709, 0.012423931329863164),
+        (Method::A4t, 0.014807300398210876, 0.012430226839217623),
     ];
     // Written and read back: the raw depth goes through its 16-bit PNG, as in the CLI.
     let dir = tempfile::tempdir().unwrap();

@@ -315,8 +315,8 @@ pub struct MultistepParams {
     /// `a4t_pipeline` picks by the evidence: [`RawReadings::EveryStep`] when any input is
     /// predicted).
     pub raw_readings: Option<RawReadings>,
-    /// With [`RawReadings::EveryStep`]: which readings are dropped as seen through the
-    /// glass.
+    /// Which of the object's raw readings are dropped as seen through the glass, whenever
+    /// they enter a solve (every step or last resort).
     pub raw_local: RawLocalFilter,
 }
 
@@ -719,18 +719,22 @@ pub fn reconstruct_object(
             }
             if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
                 // The observations before the readings, to tell which ones were added.
-                let before = (attempt == Attempt::RawDepthFirst).then(|| o.clone());
+                // Readings behind their neighbours are dropped in the last-resort attempt
+                // too: there they anchor objects with no contact edge (a base hidden behind
+                // a cup in front), and a reading through the glass pulled the thin far-rim
+                // band centimetres down (`a4t eval manipulation --data /tmp/ds200`, oracle
+                // inputs: a4t all / contain RMSE 0.0102 / 0.0057 → 0.0085 / 0.0041, picking
+                // 85 → 96 %; seed 2: 0.0191 / 0.0176 → 0.0183 / 0.0166).
+                let before = o.clone();
                 let any =
                     add_plausible_raw_readings(ev, params, table.as_ref(), &remaining, &mut o);
-                if let Some(before) = before {
-                    let fx = ev.intrinsics.fx;
-                    drop_readings_behind_their_neighbours(
-                        &before,
-                        &mut o,
-                        (w, h, fx),
-                        &params.raw_local,
-                    );
-                }
+                let fx = ev.intrinsics.fx;
+                drop_readings_behind_their_neighbours(
+                    &before,
+                    &mut o,
+                    (w, h, fx),
+                    &params.raw_local,
+                );
                 if !any {
                     // Nothing to add: a first attempt without readings is the cut one.
                     continue;
