@@ -74,7 +74,7 @@ pub(crate) fn grasp(
         let (lo, hi) = extent_across_jaws(ctx, object, &points, &pose);
         let opening = 2.0 * lo.abs().max(hi.abs());
         if opening + ctx.config.jaw_clearance_m > ctx.config.gripper.stroke_m {
-            centre_across_jaws(ctx, object, &points, pose)
+            centred_on_extent(pose, (lo, hi))
         } else {
             (hi - lo, opening, pose)
         }
@@ -196,6 +196,12 @@ fn centre_across_jaws(
     pose: Pose,
 ) -> (f64, f64, Pose) {
     let (lo, hi) = extent_across_jaws(ctx, object, region_points, &pose);
+    centred_on_extent(pose, (lo, hi))
+}
+
+/// `pose` moved across the jaws to the middle of the extent `(lo, hi)` (along its x), with
+/// the width and the opening the centred jaws need (both `hi − lo`).
+fn centred_on_extent(pose: Pose, (lo, hi): (f64, f64)) -> (f64, f64, Pose) {
     let mid = 0.5 * (lo + hi);
     let x = pose.axis(0);
     let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + mid * x[k]);

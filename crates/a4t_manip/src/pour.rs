@@ -179,12 +179,16 @@ fn round_rim(points: &[[f64; 2]], config: &ProposalConfig) -> Option<TrimmedCirc
         .zip(&fit.kept)
         .filter_map(|(p, &k)| k.then_some(*p))
         .collect();
-    let span = kept
-        .iter()
-        .flat_map(|p| kept.iter().map(move |q| (p[0] - q[0]).hypot(p[1] - q[1])))
-        .fold(0.0, f64::max);
-    (fit.kept_fraction() >= 0.7 && fit.rms <= config.max_rim_circle_rms_ratio * r && span >= r)
-        .then_some(fit)
+    // Some pair of kept points at least a radius apart, searched only when the cheap
+    // tests pass and stopping at the first such pair.
+    let spans_a_radius = || {
+        kept.iter()
+            .any(|p| kept.iter().any(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= r))
+    };
+    (fit.kept_fraction() >= 0.7
+        && fit.rms <= config.max_rim_circle_rms_ratio * r
+        && spans_a_radius())
+    .then_some(fit)
 }
 
 #[cfg(test)]
