@@ -472,3 +472,42 @@ fn test_readings_behind_their_neighbours_are_dropped() {
     // Measured: 0.037 → 0.026 m (the rest: the corrupted normals between readings).
     assert!(filtered < 0.8 * all, "dropped {filtered} vs kept {all}");
 }
+
+#[test]
+fn test_readings_behind_the_fit_are_trimmed_when_nothing_else_anchors_the_object() {
+    use a4t_depth::multistep::{RawReadings, RawTrim};
+    let mut s = box_scene(160, 120, 300.0);
+    // No contact edge (a base hidden behind another object): every edge is an occlusion,
+    // so only the object's own readings anchor it (the last-resort attempt).
+    for b in s.boundary.as_mut_slice() {
+        if *b == 2 {
+            *b = 1;
+        }
+    }
+    // Every third glass pixel reads the true surface; every third further one reads 2 cm
+    // behind it (the far wall through the glass: near enough for the local filter to keep).
+    for (p, r) in s.raw.as_mut_slice().iter_mut().enumerate() {
+        if s.instances.as_slice()[p] != 0 {
+            match p % 3 {
+                0 => *r = s.gt.as_slice()[p],
+                1 => *r = s.gt.as_slice()[p] + 0.02,
+                _ => {}
+            }
+        }
+    }
+    let with = |raw_trim: Option<RawTrim>| MultistepParams {
+        raw_readings: Some(RawReadings::LastResort),
+        raw_trim,
+        ..MultistepParams::default()
+    };
+    let kept = reconstruct_scene(&s.evidence(), &with(None)).unwrap();
+    let trimmed = reconstruct_scene(&s.evidence(), &with(Some(RawTrim::default()))).unwrap();
+    let (kept, trimmed) = (s.rmse(&kept.depth, 0), s.rmse(&trimmed.depth, 0));
+    eprintln!("readings behind kept: {kept:.4} m; trimmed: {trimmed:.4} m");
+    assert!(
+        kept > 0.005,
+        "the readings behind should pull the surface back: {kept}"
+    );
+    assert!(trimmed < 0.3 * kept, "trimmed {trimmed} vs kept {kept}");
+    assert!(trimmed < 0.003, "object RMSE {trimmed} m after trimming");
+}

@@ -350,7 +350,8 @@ mod load_frame {
 /// full precision from its `table_ii.json`); a4t's row moved once since, on purpose, when
 /// the last-resort raw readings got the behind-their-neighbours filter (0.0148865 /
 /// 0.0124239 → 0.0148073 / 0.0124302; on the 640x360 seed-1 test split 0.0102 / 0.0057 →
-/// 0.0085 / 0.0041).
+/// 0.0085 / 0.0041), and once more when those readings got trimmed against a weak fit
+/// (`RawTrim`: → 0.0144890 / 0.0124381; 640x360 seed 1 → 0.0063 / 0.0038).
 #[test]
 fn test_oracle_table_ii_is_unchanged() {
     const BEFORE: [(Method, f64, f64); 4] = [
@@ -361,7 +362,7 @@ fn test_oracle_table_ii_is_unchanged() {
             0.07129449640923798,
         ),
         (Method::ClearGrasp, 0.08632863086655114, 0.18714078445281804),
-        (Method::A4t, 0.014807300398210876, 0.012430226839217623),
+        (Method::A4t, 0.01448900229330192, 0.01243808853802996),
     ];
     // Written and read back: the raw depth goes through its 16-bit PNG, as in the CLI.
     let dir = tempfile::tempdir().unwrap();

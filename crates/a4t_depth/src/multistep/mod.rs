@@ -318,6 +318,9 @@ pub struct MultistepParams {
     /// Which of the object's raw readings are dropped as seen through the glass, whenever
     /// they enter a solve (every step or last resort).
     pub raw_local: RawLocalFilter,
+    /// The last-resort attempt's readings behind a weak fit of the step dropped before its
+    /// solve ([`RawTrim`]; `None`: solved with the readings as filtered).
+    pub raw_trim: Option<RawTrim>,
 }
 
 /// When the raw sensor readings on an object's own pixels are observations.
@@ -373,6 +376,7 @@ impl Default for MultistepParams {
             plausibility: None,
             raw_readings: None,
             raw_local: RawLocalFilter::default(),
+            raw_trim: Some(RawTrim::default()),
         }
     }
 }
@@ -717,6 +721,8 @@ pub fn reconstruct_object(
                     }
                 }
             }
+            // The last-resort attempt's raw readings (trimmed before its solve, below).
+            let mut added_readings: Option<Vec<bool>> = None;
             if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
                 // The observations before the readings, to tell which ones were added.
                 // Readings behind their neighbours are dropped in the last-resort attempt
@@ -738,6 +744,9 @@ pub fn reconstruct_object(
                 if !any {
                     // Nothing to add: a first attempt without readings is the cut one.
                     continue;
+                }
+                if attempt == Attempt::CutWithRawDepth {
+                    added_readings = Some((0..n).map(|p| before[p] <= 0.0 && o[p] > 0.0).collect());
                 }
             }
             // Unknowns: the remaining target, plus the crop's opaque pixels without depth
@@ -762,7 +771,10 @@ pub fn reconstruct_object(
             let keep = anchored_unknowns(&unknown, &o, w, h);
             let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
             let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
-            let o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
+            let mut o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
+            if let (Some(added), Some(trim)) = (&added_readings, &params.raw_trim) {
+                o = trim_readings_behind_the_fit(ev, params, o, &mask, added, trim);
+            }
             match solve(ev, params, &o, &mask, policy) {
                 Ok(sol) => {
                     let mut got = 0;
@@ -1034,6 +1046,90 @@ fn drop_readings_behind_their_neighbours(
     for p in dropped {
         o[p] = 0.0;
     }
+}
+
+/// How the raw readings of an attempt are trimmed before its solve. The sensor almost
+/// never reads glass too near, but a reading through the glass lies behind the surface by
+/// the layer mix times the depth behind it (the container's far wall: a few centimetres),
+/// and the local filter keeps such readings where no surface return is near. The step is
+/// fitted with a weak data weight (the normals' shape, anchored by all readings together
+/// rather than pinned at each), readings more than [`RawTrim::tolerance_m`] behind the fit
+/// are dropped, and the fit repeated: a one-sided trimmed fit that ends on the front
+/// envelope of the readings that agree with the normals. At most [`RawTrim::rounds`]
+/// rounds, and never below [`RawTrim::min_kept`] of the readings.
+///
+/// Only in the last-resort attempt, where the normals are trusted to shape the object:
+/// measured with `a4t eval depth|manipulation --data /tmp/ds200` (README), oracle inputs,
+/// RMSE all / contain 0.0085 / 0.0041 → 0.0063 / 0.0038 m (seed 2: 0.0183 / 0.0166 →
+/// 0.0178 / 0.0164), pouring 88 → 98 %, stacking 56 → 78 % (seed 2: 91 → 96 %, 64 → 82 %;
+/// a tall cup whose base a bowl hides read its far wall 6 cm behind on half its readings
+/// and came out 2.7 cm deep). With [`RawReadings::EveryStep`] and predicted normals, whose
+/// shape is 30–50° wrong, the fit drops good readings: 0.0344 / 0.0347 → 0.0360 / 0.0437,
+/// so that attempt is not trimmed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawTrim {
+    /// w_D of the fit (the step's own solve keeps the completion's, 1000 by default).
+    pub fit_data_weight: f64,
+    /// A reading this far behind the fit is dropped, m.
+    pub tolerance_m: f64,
+    /// Fits at most.
+    pub rounds: usize,
+    /// Fraction of the attempt's readings that must survive, else the round is not applied.
+    pub min_kept: f64,
+}
+
+impl Default for RawTrim {
+    fn default() -> Self {
+        Self {
+            fit_data_weight: 10.0,
+            tolerance_m: 0.01,
+            rounds: 4,
+            min_kept: 0.2,
+        }
+    }
+}
+
+/// The observation `o` with the `added` readings behind the weak fit removed, round by
+/// round ([`RawTrim`]).
+fn trim_readings_behind_the_fit(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    mut o: DepthMap,
+    mask: &LabelMap,
+    added: &[bool],
+    trim: &RawTrim,
+) -> DepthMap {
+    let fit_params = MultistepParams {
+        completion: CompletionParams {
+            data_weight: trim.fit_data_weight,
+            ..params.completion
+        },
+        ..params.clone()
+    };
+    let unknown = mask.as_slice();
+    for _ in 0..trim.rounds {
+        let Ok(fit) = solve(ev, &fit_params, &o, mask, PoorlyAnchoredPolicy::Report) else {
+            break;
+        };
+        let (obs, s) = (o.as_slice(), fit.as_slice());
+        let readings: Vec<usize> = (0..obs.len())
+            .filter(|&p| added[p] && unknown[p] != 0 && obs[p] > 0.0)
+            .collect();
+        let behind: Vec<usize> = readings
+            .iter()
+            .copied()
+            .filter(|&p| s[p] > 0.0 && (obs[p] - s[p]) as f64 > trim.tolerance_m)
+            .collect();
+        let kept = readings.len() - behind.len();
+        tracing::debug!(readings = readings.len(), behind = behind.len(), "raw trim");
+        if behind.is_empty() || (kept as f64) < trim.min_kept * readings.len() as f64 {
+            break;
+        }
+        for p in behind {
+            o.as_mut_slice()[p] = 0.0;
+        }
+    }
+    o
 }
 
 /// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed

@@ -39,6 +39,15 @@ pub struct RegionParams {
     /// observations with better conditioning: on the analytic box scene of
     /// `tests/multistep_box_scene.rs` the support band is pinned through the wall too.
     pub merge_continuous: bool,
+    /// A rim plane is fitted only into a contain region (DESIGN.md step 3: the
+    /// discontinuous edge is the rim, wrap-grasp ↔ contain). An edge between two other
+    /// regions that the labels call discontinuous (a wrap-grasp band and its support seen
+    /// on either side of a cup in front, their few shared pairs labelled with the
+    /// occluder's edge) is a wall, not a rim: its neighbour is propagated into, links
+    /// across the occlusion labels cut, as a continuous one. Off: every discontinuous
+    /// edge gets a rim plane (a horizontal plane through the base, met by the rays of a
+    /// vertical wall's boundary, put a wall 9 cm deep).
+    pub rim_plane_into_contain_only: bool,
 }
 
 impl Default for RegionParams {
@@ -52,6 +61,7 @@ impl Default for RegionParams {
             occlusion_radius_px: 0,
             min_region_px: 4,
             merge_continuous: true,
+            rim_plane_into_contain_only: true,
         }
     }
 }
@@ -336,6 +346,15 @@ pub fn plan_steps(graph: &RegionGraph, params: &RegionParams) -> Vec<PlannedStep
         targets: first,
         sources: Vec::new(),
     }];
+    // How the plan treats an edge into region `r` (see `rim_plane_into_contain_only`).
+    let continuity = |r: usize, e: &RegionEdge| {
+        if params.rim_plane_into_contain_only && graph.regions[r].affordance != Affordance::Contain
+        {
+            Continuity::Continuous
+        } else {
+            e.continuity
+        }
+    };
     loop {
         // Candidates: (kind priority, −shared pairs, region) so the sort picks continuous
         // first, then the longest shared edge, then the lowest index (deterministic).
@@ -344,7 +363,7 @@ pub fn plan_steps(graph: &RegionGraph, params: &RegionParams) -> Vec<PlannedStep
             for want in [Continuity::Continuous, Continuity::Discontinuous] {
                 let sources: Vec<usize> = (0..n)
                     .filter(|&s| solved[s])
-                    .filter(|&s| graph.edge(r, s).is_some_and(|e| e.continuity == want))
+                    .filter(|&s| graph.edge(r, s).is_some_and(|e| continuity(r, e) == want))
                     .collect();
                 if sources.is_empty() {
                     continue;
@@ -531,19 +550,59 @@ mod tests {
         // support and wrap-grasp. The order must follow the labels.
         let aff = labels(&["wwww", "wwww", "ssss", "cccc", "cccc", "...."]);
         let bnd = labels(&["....", "....", "oooo", "....", "....", "eeee"]);
-        let p = RegionParams::default();
-        let g = RegionGraph::build(&mask_of(&aff), &aff, &bnd, &p).unwrap();
-        let steps = plan_steps(&g, &p);
-        let aff_of = |r: usize| g.regions[r].affordance;
-        let order: Vec<_> = steps
-            .iter()
-            .map(|s| (s.kind, aff_of(s.targets[0])))
-            .collect();
+        let order = |p: &RegionParams| {
+            let g = RegionGraph::build(&mask_of(&aff), &aff, &bnd, p).unwrap();
+            plan_steps(&g, p)
+                .iter()
+                .map(|s| (s.kind, g.regions[s.targets[0]].affordance))
+                .collect::<Vec<_>>()
+        };
         // c–s pairs at rows 2/3: row 2 is occlusion → discontinuous; s–w rows 1/2:
         // row 2 too → discontinuous as well. Contact under contain → contain first.
-        assert_eq!(order[0], (StepKind::ContactSolve, Affordance::Contain));
-        assert_eq!(order[1], (StepKind::RimPlane, Affordance::Support));
-        assert_eq!(order[2], (StepKind::RimPlane, Affordance::WrapGrasp));
+        let labels_only = order(&RegionParams {
+            rim_plane_into_contain_only: false,
+            ..RegionParams::default()
+        });
+        assert_eq!(
+            labels_only[0],
+            (StepKind::ContactSolve, Affordance::Contain)
+        );
+        assert_eq!(labels_only[1], (StepKind::RimPlane, Affordance::Support));
+        assert_eq!(labels_only[2], (StepKind::RimPlane, Affordance::WrapGrasp));
+        // By default a rim plane goes only into a contain region: the same order, the
+        // other regions propagated into.
+        let default = order(&RegionParams::default());
+        assert_eq!(default[0], (StepKind::ContactSolve, Affordance::Contain));
+        assert_eq!(
+            default[1],
+            (StepKind::ContinuousPropagation, Affordance::Support)
+        );
+        assert_eq!(
+            default[2],
+            (StepKind::ContinuousPropagation, Affordance::WrapGrasp)
+        );
+    }
+
+    #[test]
+    fn test_a_wall_seen_on_both_sides_of_an_occluder_is_propagated_not_rim_planed() {
+        // Support (contact below) and wrap-grasp meet only in occlusion-labelled pairs (a
+        // cup in front crosses the junction); contain above the wrap-grasp across the rim.
+        let aff = labels(&["cccc", "cccc", "wwww", "wwww", "ssss", "ssss", "...."]);
+        let bnd = labels(&["....", "....", "oooo", "....", "oooo", "....", "eeee"]);
+        let p = RegionParams::default();
+        let g = RegionGraph::build(&mask_of(&aff), &aff, &bnd, &p).unwrap();
+        let kinds: Vec<_> = plan_steps(&g, &p)
+            .iter()
+            .map(|s| (s.kind, g.regions[s.targets[0]].affordance))
+            .collect();
+        assert_eq!(
+            kinds,
+            vec![
+                (StepKind::ContactSolve, Affordance::Support),
+                (StepKind::ContinuousPropagation, Affordance::WrapGrasp),
+                (StepKind::RimPlane, Affordance::Contain),
+            ]
+        );
     }
 
     #[test]

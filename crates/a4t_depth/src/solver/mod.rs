@@ -305,6 +305,15 @@ pub fn complete_depth_cached(
         }
     }
     info.timings.total_s = t_start.elapsed().as_secs_f64();
+    tracing::debug!(
+        unknowns = info.unknowns,
+        factored = info.factored_unknowns,
+        factor_nonzeros = info.factor_nonzeros,
+        sweeps = info.sweeps,
+        cg_iterations = info.cg_iterations,
+        timings = ?info.timings,
+        "depth completion"
+    );
     Ok((x, info))
 }
 
