@@ -18,7 +18,12 @@
 //!    region) degenerates to one global optimisation: the one-step method.
 //!
 //! The order of the steps comes from the label maps ([`regions::plan_steps`]), every step's
-//! intermediate depth is kept in a [`ReconstructionTrace`], and [`panel`] draws it.
+//! intermediate depth is kept in a [`ReconstructionTrace`], and [`panel`] draws it. One
+//! file per phase: `regions.rs` plans the steps, `rim.rs` gives a rim step its plane
+//! observations, `attempts.rs` solves a step with its fallbacks (links cut, the object's
+//! own readings filtered and trimmed, every link kept), `plausibility.rs` judges a result;
+//! [`reconstruct_object`] composes them over a `StepState` (the depth, which pixels are
+//! solved, which only weakly).
 //!
 //! Every solve is the depth2depth energy of [`crate::solver`] in masked mode: the step's
 //! target pixels are unknowns, known pixels are pinned, pixels without depth take no part.
@@ -62,20 +67,24 @@
 //! missing), fails with the solver's [`DepthError::NoObservations`]. Outputs never
 //! contain NaN (unsolvable pixels stay 0, "no depth").
 
+mod attempts;
 pub mod panel;
 pub mod plausibility;
 pub mod regions;
+mod rim;
 
 use crate::DepthError;
 use crate::baselines::{FrameInput, cleargrasp_style};
 use crate::evidence::{PreparedEvidence, SceneEvidence, fit_table_plane};
 use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
 use a4t_core::labels::{Affordance, Boundary};
-use a4t_core::pose::dot;
 use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, LabelMap, NormalMap};
-use a4t_geom::{Plane, RansacConfig, fit_plane_ransac, fit_plane_with_normal_ransac};
+use a4t_geom::{Plane, RansacConfig};
 use plausibility::{PlausibilityParams, assess};
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
+
+use attempts::occlusion_cut;
+pub use attempts::{RawLocalFilter, RawTrim};
 
 /// A rectangle of the full frame (the object's crop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -171,6 +180,24 @@ pub struct ObjectEvidence {
 }
 
 impl ObjectEvidence {
+    /// Every map has the mask's size.
+    fn check_sizes(&self) -> Result<(), a4t_core::SizeMismatch> {
+        let size = self.mask.size();
+        for (what, s) in [
+            ("observed_depth", self.observed_depth.size()),
+            ("raw_depth", self.raw_depth.size()),
+            ("transparent", self.transparent.size()),
+            ("affordance", self.affordance.size()),
+            ("boundary", self.boundary.size()),
+            ("normals", self.normals.size()),
+            ("boundary_weight", self.boundary_weight.size()),
+            ("intrinsics", self.intrinsics.size()),
+        ] {
+            a4t_core::SizeMismatch::check(what, size, s)?;
+        }
+        Ok(())
+    }
+
     /// Crops instance `instance_id` of `scene` with `margin_px` around its box (prepares the
     /// frame's evidence for this one object; [`ObjectEvidence::from_prepared`] reuses it).
     pub fn from_scene(
@@ -460,6 +487,92 @@ fn neighbours(p: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
     .flatten()
 }
 
+/// What the steps of one object have established so far, in the crop.
+struct StepState {
+    /// The crop's depth: the surround's reliable depth, then every object pixel a step
+    /// solved.
+    depth: Vec<f32>,
+    /// Object pixels solved by an earlier step.
+    solved: Vec<bool>,
+    /// Pixels solved only by a fallback attempt (weakly anchored): not used as rim points.
+    weak: Vec<bool>,
+}
+
+impl StepState {
+    fn new(depth: Vec<f32>) -> Self {
+        let n = depth.len();
+        Self {
+            depth,
+            solved: vec![false; n],
+            weak: vec![false; n],
+        }
+    }
+
+    /// `target` with every object pixel not solved yet added.
+    fn with_unsolved(&self, mut target: Vec<bool>, object: &[bool]) -> Vec<bool> {
+        for (p, t) in target.iter_mut().enumerate() {
+            *t |= object[p] && !self.solved[p];
+        }
+        target
+    }
+
+    /// A step's observation: the depth known so far, without the target and without the
+    /// object pixels no step has solved yet.
+    fn observation(&self, target: &[bool], object: &[bool]) -> Vec<f32> {
+        let mut obs = self.depth.clone();
+        for (p, o) in obs.iter_mut().enumerate() {
+            if target[p] || (object[p] && !self.solved[p]) {
+                *o = 0.0;
+            }
+        }
+        obs
+    }
+}
+
+/// The planned steps ([`plan_steps`]), plus a last fill step when object pixels outside
+/// every region (unlabelled) would otherwise be left out, or a one-step solve when nothing
+/// was planned.
+fn plan_with_a_last_step_for_the_rest(
+    graph: &RegionGraph,
+    params: &RegionParams,
+    object: &[bool],
+) -> Vec<PlannedStep> {
+    let mut plan = plan_steps(graph, params);
+    let mut in_region = vec![false; object.len()];
+    for r in &graph.regions {
+        for &p in &r.pixels {
+            in_region[p] = true;
+        }
+    }
+    let unlabelled = (0..object.len()).any(|p| object[p] && !in_region[p]);
+    let last_covers_the_rest = plan
+        .last()
+        .is_some_and(|s| s.kind == StepKind::Fill || s.kind == StepKind::OneStep);
+    if plan.is_empty() || (unlabelled && !last_covers_the_rest) {
+        plan.push(PlannedStep {
+            kind: if plan.is_empty() {
+                StepKind::OneStep
+            } else {
+                StepKind::Fill
+            },
+            targets: Vec::new(),
+            sources: Vec::new(),
+        });
+    }
+    plan
+}
+
+/// The pixels of `regions`, as a mask of the crop's `n` pixels.
+fn pixels_of(graph: &RegionGraph, regions: &[usize], n: usize) -> Vec<bool> {
+    let mut mask = vec![false; n];
+    for &r in regions {
+        for &p in &graph.regions[r].pixels {
+            mask[p] = true;
+        }
+    }
+    mask
+}
+
 /// Reconstructs one object (see the module doc); the result's `depth` is the crop with
 /// the object's pixels filled.
 pub fn reconstruct_object(
@@ -473,18 +586,7 @@ pub fn reconstruct_object(
         instance_id: ev.instance_id,
         reason,
     };
-    for (what, s) in [
-        ("observed_depth", ev.observed_depth.size()),
-        ("raw_depth", ev.raw_depth.size()),
-        ("transparent", ev.transparent.size()),
-        ("affordance", ev.affordance.size()),
-        ("boundary", ev.boundary.size()),
-        ("normals", ev.normals.size()),
-        ("boundary_weight", ev.boundary_weight.size()),
-        ("intrinsics", ev.intrinsics.size()),
-    ] {
-        a4t_core::SizeMismatch::check(what, size, s)?;
-    }
+    ev.check_sizes()?;
     let object: Vec<bool> = ev.mask.as_slice().iter().map(|&m| m != 0).collect();
     if !object.iter().any(|&o| o) {
         return Err(bad("the instance mask is empty".into()));
@@ -495,34 +597,7 @@ pub fn reconstruct_object(
     };
     let graph = RegionGraph::build(&ev.mask, &ev.affordance, &boundary, &params.regions)
         .ok_or_else(|| bad("label maps of different sizes".into()))?;
-    let mut plan = plan_steps(&graph, &params.regions);
-    // Object pixels outside every region (unlabelled) are solved with the last step.
-    let in_region: Vec<bool> = {
-        let mut v = vec![false; n];
-        for r in &graph.regions {
-            for &p in &r.pixels {
-                v[p] = true;
-            }
-        }
-        v
-    };
-    let unlabelled: Vec<usize> = (0..n).filter(|&p| object[p] && !in_region[p]).collect();
-    if plan.is_empty()
-        || (!unlabelled.is_empty()
-            && plan
-                .last()
-                .is_some_and(|s| s.kind != StepKind::Fill && s.kind != StepKind::OneStep))
-    {
-        plan.push(PlannedStep {
-            kind: if plan.is_empty() {
-                StepKind::OneStep
-            } else {
-                StepKind::Fill
-            },
-            targets: Vec::new(),
-            sources: Vec::new(),
-        });
-    }
+    let plan = plan_with_a_last_step_for_the_rest(&graph, &params.regions, &object);
     let occl: Vec<bool> = boundary
         .as_slice()
         .iter()
@@ -536,10 +611,7 @@ pub fn reconstruct_object(
             unknowns: object.iter().filter(|&&o| o).count(),
         });
     }
-    let mut depth: Vec<f32> = observed.as_slice().to_vec();
-    let mut solved = vec![false; n];
-    // Pixels solved only by a fallback attempt (weakly anchored): not used as rim points.
-    let mut weak = vec![false; n];
+    let mut state = StepState::new(observed.as_slice().to_vec());
     // The frame's table plane, else one fitted in the crop.
     let table = ev.table.or_else(|| {
         fit_table_plane(
@@ -561,121 +633,31 @@ pub fn reconstruct_object(
     let mut steps = Vec::new();
     let last = plan.len() - 1;
     for (si, step) in plan.iter().enumerate() {
-        // The step's target pixels.
-        let mut target = vec![false; n];
-        match step.kind {
-            StepKind::OneStep => {
-                target.copy_from_slice(&object);
-            }
-            _ => {
-                for &r in &step.targets {
-                    for &p in &graph.regions[r].pixels {
-                        target[p] = true;
-                    }
-                }
-            }
-        }
-        if si == last {
-            // Whatever is still unsolved (unlabelled pixels, failed steps) goes last.
-            for p in 0..n {
-                if object[p] && !solved[p] {
-                    target[p] = true;
-                }
-            }
-        }
-        let mut note = None;
-        let mut obs: Vec<f32> = depth.clone();
-        for p in 0..n {
-            if target[p] || (object[p] && !solved[p]) {
-                obs[p] = 0.0;
-            }
-        }
+        let target = match step.kind {
+            StepKind::OneStep => object.clone(),
+            _ => pixels_of(&graph, &step.targets, n),
+        };
+        // Whatever is still unsolved (unlabelled pixels, failed steps) goes last.
+        let target = if si == last {
+            state.with_unsolved(target, &object)
+        } else {
+            target
+        };
+        let mut obs = state.observation(&target, &object);
         // The rim plane: observations on the target's boundary away from the rim.
-        let (mut plane, mut rim_points, mut plane_obs) = (None, 0, 0);
-        if step.kind == StepKind::RimPlane && params.use_rim_plane {
-            let mut source = vec![false; n];
-            for &r in &step.sources {
-                for &p in &graph.regions[r].pixels {
-                    source[p] = true;
-                }
-            }
-            match rim_plane(ev, params, table_n, &target, &source, &depth, &weak) {
-                Ok((pl, count, median)) => {
-                    rim_points = count;
-                    let k = &ev.intrinsics;
-                    let ratio = params.max_plane_depth_ratio;
-                    let plane_z = |u: f64, v: f64| pl.intersect_pixel(k, u, v).map(|(z, _)| z);
-                    for p in 0..n {
-                        if !target[p] {
-                            continue;
-                        }
-                        // The target's boundary pairs that are not across the
-                        // discontinuous edge from the solved source ("the rest of the
-                        // neighbour's boundary", DESIGN.md step 3).
-                        let (y, x) = ((p / w) as f64, (p % w) as f64);
-                        let (mut sum, mut cnt) = (0.0, 0usize);
-                        for q in neighbours(p, w, h) {
-                            if target[q] {
-                                continue;
-                            }
-                            let (qy, qx) = ((q / w) as f64, (q % w) as f64);
-                            // Which side of the rim is this? Stepping out of the target
-                            // towards where the rim plane comes nearer the camera crosses
-                            // the near rim: the target's pixels there see deeper surfaces
-                            // (the inside), not the rim. Elsewhere (the far rim, the sides)
-                            // the target's surface meets the rim. When the plane is seen
-                            // face-on (no depth slope), fall back to the labels: a pair
-                            // with the solved source across an occlusion boundary.
-                            let slope = plane_z(qx, qy).zip(plane_z(x, y)).map(|(zq, zp)| zq - zp);
-                            let near_side = match slope {
-                                Some(dz) if dz.abs() > 1e-5 => dz < -params.near_rim_slope_m,
-                                _ => source[q] && (occl[p] || occl[q]),
-                            };
-                            if near_side
-                                || (slope.is_some_and(|dz| dz.abs() <= params.near_rim_slope_m)
-                                    && source[q]
-                                    && (occl[p] || occl[q]))
-                            {
-                                continue;
-                            }
-                            let z = if params.subpixel_rim {
-                                // The rim lies between p and q: meet the plane on the ray
-                                // through their midpoint, then follow p's tangent plane
-                                // back to p's ray.
-                                pl.intersect_pixel(k, (x + qx) / 2.0, (y + qy) / 2.0)
-                                    .and_then(|(_, xe)| {
-                                        depth_on_tangent(
-                                            k,
-                                            x,
-                                            y,
-                                            xe,
-                                            ev.normals.at(p / w, p % w),
-                                            params.min_view_cos,
-                                        )
-                                    })
-                            } else {
-                                pl.intersect_pixel(k, x, y).map(|(z, _)| z)
-                            };
-                            if let Some(z) = z.filter(|z| {
-                                z.is_finite() && *z > median / ratio && *z < median * ratio
-                            }) {
-                                sum += z;
-                                cnt += 1;
-                            }
-                        }
-                        if cnt > 0 {
-                            obs[p] = (sum / cnt as f64) as f32;
-                            plane_obs += 1;
-                        }
-                    }
-                    plane = Some(pl);
-                    if plane_obs == 0 {
-                        note = Some("rim plane gave no boundary observation".to_string());
-                    }
-                }
-                Err(why) => note = Some(format!("no rim plane ({why}); solved as fill")),
-            }
-        }
+        let rim = if step.kind == StepKind::RimPlane && params.use_rim_plane {
+            let source = pixels_of(&graph, &step.sources, n);
+            rim::observe(
+                ev,
+                params,
+                table_n,
+                (&target, &source, &occl),
+                &state,
+                &mut obs,
+            )
+        } else {
+            rim::RimObservations::default()
+        };
         // Pixels left out of this step: pinned or hole pixels across an occlusion
         // boundary from a target pixel (module doc).
         let cut = if params.cut_occlusion_links {
@@ -683,129 +665,16 @@ pub fn reconstruct_object(
         } else {
             vec![false; n]
         };
-        // Attempts, best first: links across occlusion boundaries cut; then the same with
-        // the target's own raw sensor depth as a weak anchor (an object whose contact
-        // edge is hidden has nothing else); then every link kept, as a whole-image solve.
-        // With `RawReadings::EveryStep` the readings come first, before the plain cut.
-        let mut attempts = Vec::new();
-        if params.raw_readings == Some(RawReadings::EveryStep) {
-            attempts.push(Attempt::RawDepthFirst);
-        }
-        if params.cut_occlusion_links {
-            attempts.push(Attempt::Cut);
-            attempts.push(Attempt::CutWithRawDepth);
-        }
-        attempts.push(Attempt::AllLinks);
-        // Each attempt solves the target pixels still unsolved, with those solved by an
-        // earlier attempt pinned.
-        let mut remaining = target.clone();
-        let mut first_view: Option<(DepthMap, LabelMap)> = None;
-        let mut last_err = None;
-        let mut used = Vec::new();
-        for (ai, &attempt) in attempts.iter().enumerate() {
-            if !remaining.iter().any(|&r| r) {
-                break;
-            }
-            let final_try = ai + 1 == attempts.len();
-            let mut o = obs.clone();
-            for p in 0..n {
-                if target[p] && !remaining[p] {
-                    o[p] = depth[p];
-                }
-            }
-            let use_cut = attempt != Attempt::AllLinks;
-            if use_cut {
-                for q in 0..n {
-                    if cut[q] {
-                        o[q] = 0.0;
-                    }
-                }
-            }
-            // The last-resort attempt's raw readings (trimmed before its solve, below).
-            let mut added_readings: Option<Vec<bool>> = None;
-            if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
-                // The observations before the readings, to tell which ones were added.
-                // Readings behind their neighbours are dropped in the last-resort attempt
-                // too: there they anchor objects with no contact edge (a base hidden behind
-                // a cup in front), and a reading through the glass pulled the thin far-rim
-                // band centimetres down (`a4t eval manipulation --data /tmp/ds200`, oracle
-                // inputs: a4t all / contain RMSE 0.0102 / 0.0057 → 0.0085 / 0.0041, picking
-                // 85 → 96 %; seed 2: 0.0191 / 0.0176 → 0.0183 / 0.0166).
-                let before = o.clone();
-                let any =
-                    add_plausible_raw_readings(ev, params, table.as_ref(), &remaining, &mut o);
-                let fx = ev.intrinsics.fx;
-                drop_readings_behind_their_neighbours(
-                    &before,
-                    &mut o,
-                    (w, h, fx),
-                    &params.raw_local,
-                );
-                if !any {
-                    // Nothing to add: a first attempt without readings is the cut one.
-                    continue;
-                }
-                if attempt == Attempt::CutWithRawDepth {
-                    added_readings = Some((0..n).map(|p| before[p] <= 0.0 && o[p] > 0.0).collect());
-                }
-            }
-            // Unknowns: the remaining target, plus the crop's opaque pixels without depth
-            // (sensor holes, often right at contact edges), solved with it as a
-            // whole-image solve would, unless cut.
-            let transparent = ev.transparent.as_slice();
-            let candidate: Vec<bool> = (0..n)
-                .map(|p| {
-                    params.fill_surround_holes
-                        && !remaining[p]
-                        && transparent[p] == 0
-                        && o[p] <= 0.0
-                        && !(use_cut && cut[p])
-                })
-                .collect();
-            let unknown: Vec<bool> = (0..n).map(|p| remaining[p] || candidate[p]).collect();
-            let policy = if final_try {
-                PoorlyAnchoredPolicy::Report
-            } else {
-                PoorlyAnchoredPolicy::SetZero
-            };
-            let keep = anchored_unknowns(&unknown, &o, w, h);
-            let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
-            let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
-            let mut o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
-            if let (Some(added), Some(trim)) = (&added_readings, &params.raw_trim) {
-                o = trim_readings_behind_the_fit(ev, params, o, &mask, added, trim);
-            }
-            match solve(ev, params, &o, &mask, policy) {
-                Ok(sol) => {
-                    let mut got = 0;
-                    for p in 0..n {
-                        let v = sol.as_slice()[p];
-                        if remaining[p] && v.is_finite() && v > 0.0 {
-                            depth[p] = v;
-                            solved[p] = true;
-                            weak[p] = attempt.is_fallback();
-                            remaining[p] = false;
-                            got += 1;
-                        }
-                    }
-                    if got > 0 && attempt.is_fallback() {
-                        used.push(attempt.note());
-                    }
-                }
-                Err(e) => last_err = Some(e.to_string()),
-            }
-            if first_view.is_none() {
-                first_view = Some((o, mask));
-            }
-        }
-        if !used.is_empty() {
-            note = Some(used.join("; "));
-        } else if remaining.iter().any(|&r| r)
-            && let Some(e) = last_err
-        {
-            note = Some(format!("solve failed: {e}"));
-        }
-        let (obs_map, solve_mask) = match first_view {
+        let solved = attempts::solve_step(
+            ev,
+            params,
+            table.as_ref(),
+            (&target, &cut),
+            &obs,
+            &mut state,
+        )?;
+        let note = solved.note.or(rim.note);
+        let (obs_map, solve_mask) = match solved.first_view {
             Some(v) => v,
             None => (
                 DepthMap::try_new(size, obs).map_err(|e| bad(e.to_string()))?,
@@ -819,16 +688,17 @@ pub fn reconstruct_object(
             sources: aff_of(&step.sources),
             solve_mask,
             observation: obs_map,
-            depth: DepthMap::try_new(size, depth.clone()).map_err(|e| bad(e.to_string()))?,
-            plane,
-            rim_points,
-            plane_observations: plane_obs,
+            depth: DepthMap::try_new(size, state.depth.clone()).map_err(|e| bad(e.to_string()))?,
+            plane: rim.plane,
+            rim_points: rim.rim_points,
+            plane_observations: rim.plane_observations,
             note,
         });
     }
-    let unsolved_px = (0..n).filter(|&p| object[p] && !solved[p]).count();
+    let unsolved_px = (0..n).filter(|&p| object[p] && !state.solved[p]).count();
+    let mut depth = state.depth;
     for p in 0..n {
-        if object[p] && !solved[p] {
+        if object[p] && !state.solved[p] {
             depth[p] = 0.0;
         }
     }
@@ -905,412 +775,6 @@ fn with_geometric_contacts(ev: &ObjectEvidence, table: &Plane, tol_m: f64) -> La
 
 /// Fewest geometric contact pairs that make an object's contact edge.
 pub const GEOMETRIC_CONTACT_MIN_PX: usize = 10;
-
-/// How a step's solve is set up (see the attempts in [`reconstruct_object`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Attempt {
-    /// Links cut, the target's own plausible raw readings as observations
-    /// ([`RawReadings::EveryStep`]).
-    RawDepthFirst,
-    Cut,
-    CutWithRawDepth,
-    AllLinks,
-}
-
-impl Attempt {
-    /// A last resort: its pixels are weakly anchored and not used as rim points.
-    fn is_fallback(self) -> bool {
-        matches!(self, Attempt::CutWithRawDepth | Attempt::AllLinks)
-    }
-
-    fn note(self) -> &'static str {
-        match self {
-            Attempt::Cut | Attempt::RawDepthFirst => "",
-            Attempt::CutWithRawDepth => {
-                "nothing anchors the region across continuous edges: its raw sensor depth was used as observation"
-            }
-            Attempt::AllLinks => {
-                "nothing anchors the region: links across occlusion boundaries kept"
-            }
-        }
-    }
-}
-
-/// Puts into `o` the remaining target's raw readings that may be the glass itself. Glass stands on the table, in front of it, so a reading at or
-/// behind the table plane along the ray saw the background through the glass; and the
-/// sensor almost never reads glass too near (DESIGN.md, "Details worth knowing"), but
-/// through the glass it may see a far wall that is in front of the (infinite) table plane,
-/// so only observations within the object's plausible depth extent of the nearest tenth
-/// are kept (others on the remaining target are removed from `o`). Pixels that already
-/// have an observation keep it. Returns whether any reading was in front of the table
-/// (before the extent test).
-fn add_plausible_raw_readings(
-    ev: &ObjectEvidence,
-    params: &MultistepParams,
-    table: Option<&Plane>,
-    remaining: &[bool],
-    o: &mut [f32],
-) -> bool {
-    let (w, n) = (ev.mask.width(), remaining.len());
-    let raw = ev.raw_depth.as_slice();
-    let mut any = false;
-    for p in 0..n {
-        if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
-            continue;
-        }
-        let (y, x) = ((p / w) as f64, (p % w) as f64);
-        let in_front = table
-            .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
-            .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
-        if in_front {
-            o[p] = raw[p];
-            any = true;
-        }
-    }
-    let mut zs: Vec<f32> = (0..n)
-        .filter(|&p| remaining[p] && o[p] > 0.0)
-        .map(|p| o[p])
-        .collect();
-    if !zs.is_empty() {
-        zs.sort_by(f32::total_cmp);
-        let far = zs[zs.len() / 10] + params.raw_extent_m as f32;
-        for p in 0..n {
-            if remaining[p] && o[p] > far {
-                o[p] = 0.0;
-            }
-        }
-    }
-    any
-}
-
-/// Where [`RawReadings::EveryStep`] drops a raw reading that lies behind the readings
-/// around it: the sensor almost never reads glass too near, so among the readings of a
-/// neighbourhood the nearest ones are the glass and one well behind them saw through it
-/// (the table or the background between the object's silhouette edges, which the table
-/// test and the extent test of the last-resort filter keep when they are near enough).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RawLocalFilter {
-    /// Half side of the square window at the reading's depth, m (its pixels: this × fx /
-    /// depth, at least 1).
-    pub window_m: f64,
-    /// The window's "near" depth is this quantile of its readings (0.1: the nearest tenth,
-    /// not the nearest one, against noise).
-    pub quantile: f64,
-    /// A reading more than this behind its window's near depth is dropped, m.
-    pub tolerance_m: f64,
-}
-
-impl Default for RawLocalFilter {
-    /// Measured with `a4t eval depth --inputs predicted` (README): 0.043 → 0.034 m on the
-    /// 20 test scenes of seed 1 (contain 0.041 → 0.035), 0.036 → 0.027 on seed 2; windows
-    /// of 3–10 px (0.5–1.2 cm), quantiles 0.05–0.25 and tolerances of 1.5–5 cm all gave
-    /// 0.034–0.037 on seed 1. A metric window, not a pixel one, so that a low-resolution
-    /// frame's window does not span a whole region (a 15 px window on a 160x120 box scene
-    /// dropped the true readings of the inside with the rest).
-    fn default() -> Self {
-        Self {
-            window_m: 0.008,
-            quantile: 0.1,
-            tolerance_m: 0.03,
-        }
-    }
-}
-
-/// Applies [`RawLocalFilter`] to the readings that `o` has and `before` had not.
-fn drop_readings_behind_their_neighbours(
-    before: &[f32],
-    o: &mut [f32],
-    (w, h, fx): (usize, usize, f64),
-    f: &RawLocalFilter,
-) {
-    let added = |o: &[f32], p: usize| before[p] <= 0.0 && o[p] > 0.0;
-    let mut window = Vec::new();
-    let mut dropped = Vec::new();
-    for p in (0..w * h).filter(|&p| added(o, p)) {
-        let r = ((f.window_m * fx / o[p] as f64).round() as usize).clamp(1, w.max(h));
-        let (py, px) = (p / w, p % w);
-        window.clear();
-        for y in py.saturating_sub(r)..=(py + r).min(h - 1) {
-            for x in px.saturating_sub(r)..=(px + r).min(w - 1) {
-                if added(o, y * w + x) {
-                    window.push(o[y * w + x]);
-                }
-            }
-        }
-        let k = ((window.len() - 1) as f64 * f.quantile) as usize;
-        let (_, near, _) = window.select_nth_unstable_by(k, f32::total_cmp);
-        if (o[p] - *near) as f64 > f.tolerance_m {
-            dropped.push(p);
-        }
-    }
-    for p in dropped {
-        o[p] = 0.0;
-    }
-}
-
-/// How the raw readings of an attempt are trimmed before its solve. The sensor almost
-/// never reads glass too near, but a reading through the glass lies behind the surface by
-/// the layer mix times the depth behind it (the container's far wall: a few centimetres),
-/// and the local filter keeps such readings where no surface return is near. The step is
-/// fitted with a weak data weight (the normals' shape, anchored by all readings together
-/// rather than pinned at each), readings more than [`RawTrim::tolerance_m`] behind the fit
-/// are dropped, and the fit repeated: a one-sided trimmed fit that ends on the front
-/// envelope of the readings that agree with the normals. At most [`RawTrim::rounds`]
-/// rounds, and never below [`RawTrim::min_kept`] of the readings.
-///
-/// Only in the last-resort attempt, where the normals are trusted to shape the object:
-/// measured with `a4t eval depth|manipulation --data /tmp/ds200` (README), oracle inputs,
-/// RMSE all / contain 0.0085 / 0.0041 → 0.0063 / 0.0038 m (seed 2: 0.0183 / 0.0166 →
-/// 0.0178 / 0.0164), pouring 88 → 98 %, stacking 56 → 78 % (seed 2: 91 → 96 %, 64 → 82 %;
-/// a tall cup whose base a bowl hides read its far wall 6 cm behind on half its readings
-/// and came out 2.7 cm deep). With [`RawReadings::EveryStep`] and predicted normals, whose
-/// shape is 30–50° wrong, the fit drops good readings: 0.0344 / 0.0347 → 0.0360 / 0.0437,
-/// so that attempt is not trimmed.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RawTrim {
-    /// w_D of the fit (the step's own solve keeps the completion's, 1000 by default).
-    pub fit_data_weight: f64,
-    /// A reading this far behind the fit is dropped, m.
-    pub tolerance_m: f64,
-    /// Fits at most.
-    pub rounds: usize,
-    /// Fraction of the attempt's readings that must survive, else the round is not applied.
-    pub min_kept: f64,
-}
-
-impl Default for RawTrim {
-    fn default() -> Self {
-        Self {
-            fit_data_weight: 10.0,
-            tolerance_m: 0.01,
-            rounds: 4,
-            min_kept: 0.2,
-        }
-    }
-}
-
-/// The observation `o` with the `added` readings behind the weak fit removed, round by
-/// round ([`RawTrim`]).
-fn trim_readings_behind_the_fit(
-    ev: &ObjectEvidence,
-    params: &MultistepParams,
-    mut o: DepthMap,
-    mask: &LabelMap,
-    added: &[bool],
-    trim: &RawTrim,
-) -> DepthMap {
-    let fit_params = MultistepParams {
-        completion: CompletionParams {
-            data_weight: trim.fit_data_weight,
-            ..params.completion
-        },
-        ..params.clone()
-    };
-    let unknown = mask.as_slice();
-    for _ in 0..trim.rounds {
-        let Ok(fit) = solve(ev, &fit_params, &o, mask, PoorlyAnchoredPolicy::Report) else {
-            break;
-        };
-        let (obs, s) = (o.as_slice(), fit.as_slice());
-        let readings: Vec<usize> = (0..obs.len())
-            .filter(|&p| added[p] && unknown[p] != 0 && obs[p] > 0.0)
-            .collect();
-        let behind: Vec<usize> = readings
-            .iter()
-            .copied()
-            .filter(|&p| s[p] > 0.0 && (obs[p] - s[p]) as f64 > trim.tolerance_m)
-            .collect();
-        let kept = readings.len() - behind.len();
-        tracing::debug!(readings = readings.len(), behind = behind.len(), "raw trim");
-        if behind.is_empty() || (kept as f64) < trim.min_kept * readings.len() as f64 {
-            break;
-        }
-        for p in behind {
-            o.as_mut_slice()[p] = 0.0;
-        }
-    }
-    o
-}
-
-/// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed
-/// unknown or a pinned neighbour. A component cut off from every observation would make
-/// the system singular (or drift to 0); its pixels wait for a later attempt.
-fn anchored_unknowns(unknown: &[bool], obs: &[f32], w: usize, h: usize) -> Vec<bool> {
-    let mut keep = vec![false; w * h];
-    let mut stack: Vec<usize> = (0..w * h)
-        .filter(|&p| {
-            unknown[p] && (obs[p] > 0.0 || neighbours(p, w, h).any(|q| !unknown[q] && obs[q] > 0.0))
-        })
-        .collect();
-    for &p in &stack {
-        keep[p] = true;
-    }
-    while let Some(p) = stack.pop() {
-        for q in neighbours(p, w, h) {
-            if unknown[q] && !keep[q] {
-                keep[q] = true;
-                stack.push(q);
-            }
-        }
-    }
-    keep
-}
-
-/// The non-target pixels that touch a target pixel across an occlusion boundary (either
-/// pixel labelled occlusion): they are left out of the step (module doc).
-fn occlusion_cut(target: &[bool], occl: &[bool], w: usize, h: usize) -> Vec<bool> {
-    let mut cut = vec![false; w * h];
-    for p in 0..w * h {
-        if !target[p] {
-            continue;
-        }
-        for q in neighbours(p, w, h) {
-            if !target[q] && (occl[p] || occl[q]) {
-                cut[q] = true;
-            }
-        }
-    }
-    cut
-}
-
-/// One masked global optimisation on the crop.
-fn solve(
-    ev: &ObjectEvidence,
-    params: &MultistepParams,
-    obs: &DepthMap,
-    mask: &LabelMap,
-    policy: PoorlyAnchoredPolicy,
-) -> Result<DepthMap, DepthError> {
-    let input = CompletionInput {
-        intrinsics: &ev.intrinsics,
-        observed_depth: obs,
-        normals: &ev.normals,
-        boundary_weight: Some(&ev.boundary_weight),
-        solve_mask: Some(mask),
-    };
-    let completion = CompletionParams {
-        poorly_anchored: policy,
-        ..params.completion
-    };
-    complete_depth(&input, &completion).map(|(d, _)| d)
-}
-
-/// The rim plane of a discontinuous step, fitted to one rim point per 4-neighbour pair
-/// (solved source pixel, target pixel); returns the plane, the point count and the
-/// points' median depth.
-fn rim_plane(
-    ev: &ObjectEvidence,
-    params: &MultistepParams,
-    table_n: Option<[f64; 3]>,
-    target: &[bool],
-    source: &[bool],
-    depth: &[f32],
-    weak: &[bool],
-) -> Result<(Plane, usize, f64), String> {
-    let (w, h) = (ev.mask.width(), ev.mask.height());
-    let k = &ev.intrinsics;
-    let mut pts = Vec::new();
-    let mut zs = Vec::new();
-    // Well-anchored source pixels only, unless fewer than 3 rim points are left then.
-    let strong_pairs = (0..w * h)
-        .filter(|&s| source[s] && depth[s] > 0.0 && !weak[s])
-        .map(|s| neighbours(s, w, h).filter(|&t| target[t]).count())
-        .sum::<usize>();
-    let skip_weak = strong_pairs >= 3;
-    for s in 0..w * h {
-        if !source[s] || depth[s] <= 0.0 || (skip_weak && weak[s]) {
-            continue;
-        }
-        let (y, x) = ((s / w) as f64, (s % w) as f64);
-        let xs = k.unproject(x, y, depth[s] as f64);
-        for t in neighbours(s, w, h).filter(|&t| target[t]) {
-            // The rim point on the edge between s and t: s's tangent plane met by the ray
-            // through the midpoint (the pixel centre itself when that is ill-conditioned).
-            let (ty, tx) = ((t / w) as f64, (t % w) as f64);
-            let n_s = ev.normals.at(s / w, s % w);
-            let pt = params
-                .subpixel_rim
-                .then(|| {
-                    let (u, v) = ((x + tx) / 2.0, (y + ty) / 2.0);
-                    tangent_point(k, u, v, xs, n_s, params.min_view_cos)
-                })
-                .flatten()
-                .unwrap_or(xs);
-            pts.push(pt);
-            zs.push(pt[2]);
-        }
-    }
-    if pts.len() < 3 {
-        return Err(format!("{} rim point(s) with known depth", pts.len()));
-    }
-    zs.sort_by(f64::total_cmp);
-    let median = zs[zs.len() / 2];
-    let fitted = match table_n {
-        Some(nrm) => fit_plane_with_normal_ransac(&pts, nrm, &params.ransac)
-            .ok()
-            .filter(|res| res.num_inliers() * 2 >= pts.len())
-            .and_then(|res| res.model),
-        None => None,
-    };
-    let plane = match fitted {
-        Some(p) => p,
-        None => {
-            let p = fit_plane_ransac(&pts, &params.ransac)
-                .map_err(|e| e.to_string())?
-                .model
-                .ok_or("RANSAC found no rim plane")?;
-            // A container's rim is parallel to the table it stands on: a free fit far
-            // from that is a degenerate sample (e.g. only the near arc of the rim).
-            if let Some(t) = table_n.and_then(|n| Plane::try_new(n, 0.0).ok())
-                && p.angle_to(&t) > params.max_rim_tilt_rad
-            {
-                return Err(format!(
-                    "free rim plane tilted {:.0}° from the table",
-                    p.angle_to(&t).to_degrees()
-                ));
-            }
-            p
-        }
-    };
-    Ok((plane, pts.len(), median))
-}
-
-/// Whether the (unit-z) ray `r` sees a surface of normal `n` at an angle whose cosine is
-/// at least `min_cos`, i.e. not grazing.
-fn well_viewed(r: [f64; 3], n: [f64; 3], min_cos: f64) -> Option<f64> {
-    let rn = dot(r, n);
-    let (lr, ln) = (dot(r, r).sqrt(), dot(n, n).sqrt());
-    (ln > 0.5 && rn.abs() >= min_cos * lr * ln).then_some(rn)
-}
-
-/// The point where the ray through `(u, v)` meets the plane through `x0` with normal `n`
-/// (a pixel's tangent plane); `None` if the normal is invalid or the view grazing.
-fn tangent_point(
-    k: &Intrinsics,
-    u: f64,
-    v: f64,
-    x0: [f64; 3],
-    n: [f32; 3],
-    min_cos: f64,
-) -> Option<[f64; 3]> {
-    let n = n.map(|c| c as f64);
-    let r = k.ray(u, v);
-    let rn = well_viewed(r, n, min_cos)?;
-    let t = dot(x0, n) / rn;
-    (t.is_finite() && t > 0.0).then(|| r.map(|c| c * t))
-}
-
-/// Depth of pixel `(x, y)` on the plane through `x0` with normal `n` (its tangent plane).
-fn depth_on_tangent(
-    k: &Intrinsics,
-    x: f64,
-    y: f64,
-    x0: [f64; 3],
-    n: [f32; 3],
-    min_cos: f64,
-) -> Option<f64> {
-    tangent_point(k, x, y, x0, n, min_cos).map(|p| p[2])
-}
 
 /// A reconstructed frame.
 #[derive(Debug, Clone)]

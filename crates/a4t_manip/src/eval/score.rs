@@ -457,6 +457,16 @@ fn simulate_stack(
     }
     let sim = super::physics::simulate_stack(grasp, release, held, target, cfg)
         .map_err(|e| format!("physics:{e}"))?;
+    tracing::debug!(
+        held = held.instance_id,
+        target = target.instance_id,
+        success = sim.success,
+        base_above_rim_m = sim.base_above_rim_m,
+        axis_offset_m = sim.axis_offset_m,
+        tilt_deg = sim.tilt_deg,
+        clearance_m = target.opening.inscribed_radius() - held.base.circumscribed_radius(),
+        "stack simulation"
+    );
     sim.success
         .then_some(())
         .ok_or_else(|| "not_nested".to_string())

@@ -1,0 +1,444 @@
+//! A step's solve: links across occlusion boundaries cut, then the fallbacks for pixels
+//! that leaves unanchored: the object's own raw readings (filtered, then trimmed against a
+//! weak fit), then every link kept (module doc of [`super`], "Fallback attempts per step").
+
+use super::{MultistepParams, ObjectEvidence, RawReadings, StepState, neighbours};
+use crate::DepthError;
+use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
+use a4t_core::{DepthMap, LabelMap};
+use a4t_geom::Plane;
+
+/// What a step's attempts left for its trace.
+pub(super) struct StepSolve {
+    /// The observation and unknowns of the step's first solve.
+    pub first_view: Option<(DepthMap, LabelMap)>,
+    /// The fallbacks taken, or why the solve failed.
+    pub note: Option<String>,
+}
+
+/// Solves the step's `target` pixels from `obs` (with the `cut` pixels left out of the
+/// cut attempts), best attempt first, each solving what the earlier ones left; writes the
+/// solved depths into `state`.
+pub(super) fn solve_step(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    table: Option<&Plane>,
+    (target, cut): (&[bool], &[bool]),
+    obs: &[f32],
+    state: &mut StepState,
+) -> Result<StepSolve, DepthError> {
+    let size = ev.mask.size();
+    let (w, h) = (size.width, size.height);
+    let n = size.area();
+    let bad = |reason: String| DepthError::Object {
+        instance_id: ev.instance_id,
+        reason,
+    };
+    // Attempts, best first: links across occlusion boundaries cut; then the same with
+    // the target's own raw sensor depth as a weak anchor (an object whose contact
+    // edge is hidden has nothing else); then every link kept, as a whole-image solve.
+    // With `RawReadings::EveryStep` the readings come first, before the plain cut.
+    let mut attempts = Vec::new();
+    if params.raw_readings == Some(RawReadings::EveryStep) {
+        attempts.push(Attempt::RawDepthFirst);
+    }
+    if params.cut_occlusion_links {
+        attempts.push(Attempt::Cut);
+        attempts.push(Attempt::CutWithRawDepth);
+    }
+    attempts.push(Attempt::AllLinks);
+    // Each attempt solves the target pixels still unsolved, with those solved by an
+    // earlier attempt pinned.
+    let mut remaining = target.to_vec();
+    let mut first_view: Option<(DepthMap, LabelMap)> = None;
+    let mut last_err = None;
+    let mut used = Vec::new();
+    for (ai, &attempt) in attempts.iter().enumerate() {
+        if !remaining.iter().any(|&r| r) {
+            break;
+        }
+        let final_try = ai + 1 == attempts.len();
+        let mut o = obs.to_vec();
+        for p in 0..n {
+            if target[p] && !remaining[p] {
+                o[p] = state.depth[p];
+            }
+        }
+        let use_cut = attempt != Attempt::AllLinks;
+        if use_cut {
+            for q in 0..n {
+                if cut[q] {
+                    o[q] = 0.0;
+                }
+            }
+        }
+        // The last-resort attempt's raw readings (trimmed before its solve, below).
+        let mut added_readings: Option<Vec<bool>> = None;
+        if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
+            // The observations before the readings, to tell which ones were added.
+            // Readings behind their neighbours are dropped in the last-resort attempt
+            // too: there they anchor objects with no contact edge (a base hidden behind
+            // a cup in front), and a reading through the glass pulled the thin far-rim
+            // band centimetres down (`a4t eval manipulation --data /tmp/ds200`, oracle
+            // inputs: a4t all / contain RMSE 0.0102 / 0.0057 → 0.0085 / 0.0041, picking
+            // 85 → 96 %; seed 2: 0.0191 / 0.0176 → 0.0183 / 0.0166).
+            let before = o.clone();
+            let any = add_plausible_raw_readings(ev, params, table, &remaining, &mut o);
+            let fx = ev.intrinsics.fx;
+            drop_readings_behind_their_neighbours(&before, &mut o, (w, h, fx), &params.raw_local);
+            if !any {
+                // Nothing to add: a first attempt without readings is the cut one.
+                continue;
+            }
+            if attempt == Attempt::CutWithRawDepth {
+                added_readings = Some((0..n).map(|p| before[p] <= 0.0 && o[p] > 0.0).collect());
+            }
+        }
+        // Unknowns: the remaining target, plus the crop's opaque pixels without depth
+        // (sensor holes, often right at contact edges), solved with it as a
+        // whole-image solve would, unless cut.
+        let transparent = ev.transparent.as_slice();
+        let candidate: Vec<bool> = (0..n)
+            .map(|p| {
+                params.fill_surround_holes
+                    && !remaining[p]
+                    && transparent[p] == 0
+                    && o[p] <= 0.0
+                    && !(use_cut && cut[p])
+            })
+            .collect();
+        let unknown: Vec<bool> = (0..n).map(|p| remaining[p] || candidate[p]).collect();
+        let policy = if final_try {
+            PoorlyAnchoredPolicy::Report
+        } else {
+            PoorlyAnchoredPolicy::SetZero
+        };
+        let keep = anchored_unknowns(&unknown, &o, w, h);
+        let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
+        let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
+        let mut o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
+        if let (Some(added), Some(trim)) = (&added_readings, &params.raw_trim) {
+            o = trim_readings_behind_the_fit(ev, params, o, &mask, added, trim);
+        }
+        match solve(ev, params, &o, &mask, policy) {
+            Ok(sol) => {
+                let mut got = 0;
+                for (p, (&v, left)) in sol.as_slice().iter().zip(remaining.iter_mut()).enumerate() {
+                    if *left && v.is_finite() && v > 0.0 {
+                        state.depth[p] = v;
+                        state.solved[p] = true;
+                        state.weak[p] = attempt.is_fallback();
+                        *left = false;
+                        got += 1;
+                    }
+                }
+                if got > 0 && attempt.is_fallback() {
+                    used.push(attempt.note());
+                }
+            }
+            Err(e) => last_err = Some(e.to_string()),
+        }
+        if first_view.is_none() {
+            first_view = Some((o, mask));
+        }
+    }
+    let note = if !used.is_empty() {
+        Some(used.join("; "))
+    } else if remaining.iter().any(|&r| r)
+        && let Some(e) = last_err
+    {
+        Some(format!("solve failed: {e}"))
+    } else {
+        None
+    };
+    Ok(StepSolve { first_view, note })
+}
+
+/// How a step's solve is set up (see the attempts in [`reconstruct_object`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Attempt {
+    /// Links cut, the target's own plausible raw readings as observations
+    /// ([`RawReadings::EveryStep`]).
+    RawDepthFirst,
+    Cut,
+    CutWithRawDepth,
+    AllLinks,
+}
+
+impl Attempt {
+    /// A last resort: its pixels are weakly anchored and not used as rim points.
+    fn is_fallback(self) -> bool {
+        matches!(self, Attempt::CutWithRawDepth | Attempt::AllLinks)
+    }
+
+    fn note(self) -> &'static str {
+        match self {
+            Attempt::Cut | Attempt::RawDepthFirst => "",
+            Attempt::CutWithRawDepth => {
+                "nothing anchors the region across continuous edges: its raw sensor depth was used as observation"
+            }
+            Attempt::AllLinks => {
+                "nothing anchors the region: links across occlusion boundaries kept"
+            }
+        }
+    }
+}
+
+/// Puts into `o` the remaining target's raw readings that may be the glass itself. Glass stands on the table, in front of it, so a reading at or
+/// behind the table plane along the ray saw the background through the glass; and the
+/// sensor almost never reads glass too near (DESIGN.md, "Details worth knowing"), but
+/// through the glass it may see a far wall that is in front of the (infinite) table plane,
+/// so only observations within the object's plausible depth extent of the nearest tenth
+/// are kept (others on the remaining target are removed from `o`). Pixels that already
+/// have an observation keep it. Returns whether any reading was in front of the table
+/// (before the extent test).
+fn add_plausible_raw_readings(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    table: Option<&Plane>,
+    remaining: &[bool],
+    o: &mut [f32],
+) -> bool {
+    let (w, n) = (ev.mask.width(), remaining.len());
+    let raw = ev.raw_depth.as_slice();
+    let mut any = false;
+    for p in 0..n {
+        if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
+            continue;
+        }
+        let (y, x) = ((p / w) as f64, (p % w) as f64);
+        let in_front = table
+            .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
+            .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
+        if in_front {
+            o[p] = raw[p];
+            any = true;
+        }
+    }
+    let mut zs: Vec<f32> = (0..n)
+        .filter(|&p| remaining[p] && o[p] > 0.0)
+        .map(|p| o[p])
+        .collect();
+    if !zs.is_empty() {
+        zs.sort_by(f32::total_cmp);
+        let far = zs[zs.len() / 10] + params.raw_extent_m as f32;
+        for p in 0..n {
+            if remaining[p] && o[p] > far {
+                o[p] = 0.0;
+            }
+        }
+    }
+    any
+}
+
+/// Where [`RawReadings::EveryStep`] drops a raw reading that lies behind the readings
+/// around it: the sensor almost never reads glass too near, so among the readings of a
+/// neighbourhood the nearest ones are the glass and one well behind them saw through it
+/// (the table or the background between the object's silhouette edges, which the table
+/// test and the extent test of the last-resort filter keep when they are near enough).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawLocalFilter {
+    /// Half side of the square window at the reading's depth, m (its pixels: this × fx /
+    /// depth, at least 1).
+    pub window_m: f64,
+    /// The window's "near" depth is this quantile of its readings (0.1: the nearest tenth,
+    /// not the nearest one, against noise).
+    pub quantile: f64,
+    /// A reading more than this behind its window's near depth is dropped, m.
+    pub tolerance_m: f64,
+}
+
+impl Default for RawLocalFilter {
+    /// Measured with `a4t eval depth --inputs predicted` (README): 0.043 → 0.034 m on the
+    /// 20 test scenes of seed 1 (contain 0.041 → 0.035), 0.036 → 0.027 on seed 2; windows
+    /// of 3–10 px (0.5–1.2 cm), quantiles 0.05–0.25 and tolerances of 1.5–5 cm all gave
+    /// 0.034–0.037 on seed 1. A metric window, not a pixel one, so that a low-resolution
+    /// frame's window does not span a whole region (a 15 px window on a 160x120 box scene
+    /// dropped the true readings of the inside with the rest).
+    fn default() -> Self {
+        Self {
+            window_m: 0.008,
+            quantile: 0.1,
+            tolerance_m: 0.03,
+        }
+    }
+}
+
+/// Applies [`RawLocalFilter`] to the readings that `o` has and `before` had not.
+fn drop_readings_behind_their_neighbours(
+    before: &[f32],
+    o: &mut [f32],
+    (w, h, fx): (usize, usize, f64),
+    f: &RawLocalFilter,
+) {
+    let added = |o: &[f32], p: usize| before[p] <= 0.0 && o[p] > 0.0;
+    let mut window = Vec::new();
+    let mut dropped = Vec::new();
+    for p in (0..w * h).filter(|&p| added(o, p)) {
+        let r = ((f.window_m * fx / o[p] as f64).round() as usize).clamp(1, w.max(h));
+        let (py, px) = (p / w, p % w);
+        window.clear();
+        for y in py.saturating_sub(r)..=(py + r).min(h - 1) {
+            for x in px.saturating_sub(r)..=(px + r).min(w - 1) {
+                if added(o, y * w + x) {
+                    window.push(o[y * w + x]);
+                }
+            }
+        }
+        let k = ((window.len() - 1) as f64 * f.quantile) as usize;
+        let (_, near, _) = window.select_nth_unstable_by(k, f32::total_cmp);
+        if (o[p] - *near) as f64 > f.tolerance_m {
+            dropped.push(p);
+        }
+    }
+    for p in dropped {
+        o[p] = 0.0;
+    }
+}
+
+/// How the raw readings of an attempt are trimmed before its solve. The sensor almost
+/// never reads glass too near, but a reading through the glass lies behind the surface by
+/// the layer mix times the depth behind it (the container's far wall: a few centimetres),
+/// and the local filter keeps such readings where no surface return is near. The step is
+/// fitted with a weak data weight (the normals' shape, anchored by all readings together
+/// rather than pinned at each), readings more than [`RawTrim::tolerance_m`] behind the fit
+/// are dropped, and the fit repeated: a one-sided trimmed fit that ends on the front
+/// envelope of the readings that agree with the normals. At most [`RawTrim::rounds`]
+/// rounds, and never below [`RawTrim::min_kept`] of the readings.
+///
+/// Only in the last-resort attempt, where the normals are trusted to shape the object:
+/// measured with `a4t eval depth|manipulation --data /tmp/ds200` (README), oracle inputs,
+/// RMSE all / contain 0.0085 / 0.0041 → 0.0063 / 0.0038 m (seed 2: 0.0183 / 0.0166 →
+/// 0.0178 / 0.0164), pouring 88 → 98 %, stacking 56 → 78 % (seed 2: 91 → 96 %, 64 → 82 %;
+/// a tall cup whose base a bowl hides read its far wall 6 cm behind on half its readings
+/// and came out 2.7 cm deep). With [`RawReadings::EveryStep`] and predicted normals, whose
+/// shape is 30–50° wrong, the fit drops good readings: 0.0344 / 0.0347 → 0.0360 / 0.0437,
+/// so that attempt is not trimmed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawTrim {
+    /// w_D of the fit (the step's own solve keeps the completion's, 1000 by default).
+    pub fit_data_weight: f64,
+    /// A reading this far behind the fit is dropped, m.
+    pub tolerance_m: f64,
+    /// Fits at most.
+    pub rounds: usize,
+    /// Fraction of the attempt's readings that must survive, else the round is not applied.
+    pub min_kept: f64,
+}
+
+impl Default for RawTrim {
+    fn default() -> Self {
+        Self {
+            fit_data_weight: 10.0,
+            tolerance_m: 0.01,
+            rounds: 4,
+            min_kept: 0.2,
+        }
+    }
+}
+
+/// The observation `o` with the `added` readings behind the weak fit removed, round by
+/// round ([`RawTrim`]).
+fn trim_readings_behind_the_fit(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    mut o: DepthMap,
+    mask: &LabelMap,
+    added: &[bool],
+    trim: &RawTrim,
+) -> DepthMap {
+    let fit_params = MultistepParams {
+        completion: CompletionParams {
+            data_weight: trim.fit_data_weight,
+            ..params.completion
+        },
+        ..params.clone()
+    };
+    let unknown = mask.as_slice();
+    for _ in 0..trim.rounds {
+        let Ok(fit) = solve(ev, &fit_params, &o, mask, PoorlyAnchoredPolicy::Report) else {
+            break;
+        };
+        let (obs, s) = (o.as_slice(), fit.as_slice());
+        let readings: Vec<usize> = (0..obs.len())
+            .filter(|&p| added[p] && unknown[p] != 0 && obs[p] > 0.0)
+            .collect();
+        let behind: Vec<usize> = readings
+            .iter()
+            .copied()
+            .filter(|&p| s[p] > 0.0 && (obs[p] - s[p]) as f64 > trim.tolerance_m)
+            .collect();
+        let kept = readings.len() - behind.len();
+        tracing::debug!(readings = readings.len(), behind = behind.len(), "raw trim");
+        if behind.is_empty() || (kept as f64) < trim.min_kept * readings.len() as f64 {
+            break;
+        }
+        for p in behind {
+            o.as_mut_slice()[p] = 0.0;
+        }
+    }
+    o
+}
+
+/// The unknowns connected (4-neighbours, through unknowns) to an observation: an observed
+/// unknown or a pinned neighbour. A component cut off from every observation would make
+/// the system singular (or drift to 0); its pixels wait for a later attempt.
+fn anchored_unknowns(unknown: &[bool], obs: &[f32], w: usize, h: usize) -> Vec<bool> {
+    let mut keep = vec![false; w * h];
+    let mut stack: Vec<usize> = (0..w * h)
+        .filter(|&p| {
+            unknown[p] && (obs[p] > 0.0 || neighbours(p, w, h).any(|q| !unknown[q] && obs[q] > 0.0))
+        })
+        .collect();
+    for &p in &stack {
+        keep[p] = true;
+    }
+    while let Some(p) = stack.pop() {
+        for q in neighbours(p, w, h) {
+            if unknown[q] && !keep[q] {
+                keep[q] = true;
+                stack.push(q);
+            }
+        }
+    }
+    keep
+}
+
+/// The non-target pixels that touch a target pixel across an occlusion boundary (either
+/// pixel labelled occlusion): they are left out of the step (module doc).
+pub(super) fn occlusion_cut(target: &[bool], occl: &[bool], w: usize, h: usize) -> Vec<bool> {
+    let mut cut = vec![false; w * h];
+    for p in 0..w * h {
+        if !target[p] {
+            continue;
+        }
+        for q in neighbours(p, w, h) {
+            if !target[q] && (occl[p] || occl[q]) {
+                cut[q] = true;
+            }
+        }
+    }
+    cut
+}
+
+/// One masked global optimisation on the crop.
+fn solve(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    obs: &DepthMap,
+    mask: &LabelMap,
+    policy: PoorlyAnchoredPolicy,
+) -> Result<DepthMap, DepthError> {
+    let input = CompletionInput {
+        intrinsics: &ev.intrinsics,
+        observed_depth: obs,
+        normals: &ev.normals,
+        boundary_weight: Some(&ev.boundary_weight),
+        solve_mask: Some(mask),
+    };
+    let completion = CompletionParams {
+        poorly_anchored: policy,
+        ..params.completion
+    };
+    complete_depth(&input, &completion).map(|(d, _)| d)
+}
