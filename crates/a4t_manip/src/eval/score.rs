@@ -540,6 +540,7 @@ fn trace_stack(
         held_grasp_approach_error_deg = check.grasp.approach_error_deg,
         held_grasp_height_m = check.grasp.height_m,
         held_grasp_depth_behind_surface_m = check.grasp.depth_behind_surface_m,
+        held_grasp_opening_needed_m = check.grasp.opening_needed_m,
         axis_offset_m = check.axis_offset_m,
         clearance_m = check.clearance_m,
         base_above_rim_m = check.base_above_rim_m,
