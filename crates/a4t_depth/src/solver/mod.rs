@@ -375,6 +375,11 @@ fn decomposed_solve(
 ) -> Result<(), DepthError> {
     let (w, h) = (problem.size.width, problem.size.height);
     let n = w * h;
+    let ring_px = if ring_px == 0 {
+        SolveStrategy::auto_ring_px(w)
+    } else {
+        ring_px
+    };
     let in_u = dilate(&problem.obs, w, h, ring_px);
     let u_count = in_u.iter().filter(|b| **b).count();
     if u_count == n {

@@ -19,7 +19,8 @@ pub enum SolveStrategy {
     /// block moves by more than `tolerance_m`, so the result converges to
     /// [`SolveStrategy::FullImage`]'s, not to an approximation of it.
     Decomposed {
-        /// Width of the ring of observed pixels factored with the holes.
+        /// Width of the ring of observed pixels factored with the holes; 0: by the image
+        /// width ([`SolveStrategy::auto_ring_px`]).
         ring_px: usize,
         /// At most this many sweeps (one CG solve and one triangular solve each).
         max_sweeps: usize,
@@ -29,12 +30,23 @@ pub enum SolveStrategy {
 }
 
 impl SolveStrategy {
-    /// The default decomposed solve (ring of 8 px; measured in `a4t bench complete`).
+    /// The default decomposed solve, its ring by the image width (`ring_px: 0`).
     pub const DECOMPOSED: Self = Self::Decomposed {
-        ring_px: 8,
+        ring_px: 0,
         max_sweeps: 8,
         tolerance_m: 1e-7,
     };
+
+    /// The ring of the default solve for an image `width` pixels wide: 4 px per 640 px
+    /// (4 below 960, 8 at 1280, 12 at 1920). Measured per process with the lean drop-in on
+    /// the 640x360 fixtures (interleaved runs, median of 11): 4 px against the former 8 px,
+    /// frame 080 0.337 → 0.246 s, frame 123 0.515 → 0.316 s, output PNG byte-identical (3 px
+    /// no faster: fewer factored unknowns, more sweeps); at 1280x720 (`a4t bench complete`,
+    /// in process, 3 interleaved runs) 8 px stays better on frame 080 (0.64–0.82 s against
+    /// 0.91–1.00 s with 4 px) and about equal on frame 123.
+    pub fn auto_ring_px(width: usize) -> usize {
+        4 * (width as f64 / 640.0).round().max(1.0) as usize
+    }
 }
 
 /// What to do with regions of unknowns that no observation anchors (see
@@ -157,5 +169,17 @@ impl CompletionParams {
 impl Default for CompletionParams {
     fn default() -> Self {
         Self::CLEARGRASP
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_auto_ring_grows_with_the_image_width() {
+        let ring = SolveStrategy::auto_ring_px;
+        assert_eq!([ring(160), ring(640), ring(900)], [4, 4, 4]);
+        assert_eq!([ring(1280), ring(1920), ring(3840)], [8, 12, 24]);
     }
 }
