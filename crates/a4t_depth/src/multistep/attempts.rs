@@ -30,10 +30,6 @@ pub(super) fn solve_step(
     let size = ev.mask.size();
     let (w, h) = (size.width, size.height);
     let n = size.area();
-    let bad = |reason: String| DepthError::Object {
-        instance_id: ev.instance_id,
-        reason,
-    };
     // Attempts, best first: links across occlusion boundaries cut; then the same with
     // the target's own raw sensor depth as a weak anchor (an object whose contact
     // edge is hidden has nothing else); then every link kept, as a whole-image solve.
@@ -115,8 +111,8 @@ pub(super) fn solve_step(
         };
         let keep = anchored_unknowns(&unknown, &o, w, h);
         let mask: Vec<u8> = (0..n).map(|p| u8::from(keep[p])).collect();
-        let mask = LabelMap::try_new(size, mask).map_err(|e| bad(e.to_string()))?;
-        let mut o = DepthMap::try_new(size, o).map_err(|e| bad(e.to_string()))?;
+        let mask = LabelMap::try_new(size, mask).map_err(|e| ev.error(e.to_string()))?;
+        let mut o = DepthMap::try_new(size, o).map_err(|e| ev.error(e.to_string()))?;
         if let (Some(added), Some(trim)) = (&added_readings, &params.raw_trim) {
             o = trim_readings_behind_the_fit(ev, params, o, &mask, added, trim);
         }

@@ -180,6 +180,14 @@ pub struct ObjectEvidence {
 }
 
 impl ObjectEvidence {
+    /// An error about this object.
+    fn error(&self, reason: String) -> DepthError {
+        DepthError::Object {
+            instance_id: self.instance_id,
+            reason,
+        }
+    }
+
     /// Every map has the mask's size.
     fn check_sizes(&self) -> Result<(), a4t_core::SizeMismatch> {
         let size = self.mask.size();
@@ -582,10 +590,7 @@ pub fn reconstruct_object(
     let size = ev.mask.size();
     let (w, h) = (size.width, size.height);
     let n = size.area();
-    let bad = |reason: String| DepthError::Object {
-        instance_id: ev.instance_id,
-        reason,
-    };
+    let bad = |reason: String| ev.error(reason);
     ev.check_sizes()?;
     let object: Vec<bool> = ev.mask.as_slice().iter().map(|&m| m != 0).collect();
     if !object.iter().any(|&o| o) {

@@ -464,7 +464,6 @@ fn simulate_stack(
         base_above_rim_m = sim.base_above_rim_m,
         axis_offset_m = sim.axis_offset_m,
         tilt_deg = sim.tilt_deg,
-        clearance_m = target.opening.inscribed_radius() - held.base.circumscribed_radius(),
         "stack simulation"
     );
     sim.success
