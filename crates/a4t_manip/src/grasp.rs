@@ -21,17 +21,20 @@
 //! or a pose or pre-grasp point at or below the table.
 
 use crate::context::{CAMERA_FRAME, Context, mean, quantile};
-use crate::proposal::{Grasp, NoProposal, PointSummary};
+use crate::proposal::{Grasp, NoProposal, PointSummary, Pour, RimShape};
 use crate::scene::ObjectPixels;
 use a4t_core::Pose;
 use a4t_core::labels::Affordance;
 use a4t_core::pose::{dot, normalize, sub};
 
-/// The grasp of `object` on `region` (wrap-grasp for pick, support for stacking).
+/// The grasp of `object` on `region` (wrap-grasp for pick, support for stacking); on the
+/// support region centred across the jaws on the object's axis where its own `rim` (its
+/// pour proposal) locates it ([`rim_locates_the_axis`]).
 pub(crate) fn grasp(
     ctx: &Context<'_>,
     object: &ObjectPixels,
     region: Affordance,
+    rim: Option<&Pour>,
 ) -> Result<Grasp, NoProposal> {
     let pixels = object.class(region);
     if pixels.is_empty() {
@@ -66,15 +69,24 @@ pub(crate) fn grasp(
         // The support band is the lowest centimetre or two: its extent there mixes in the
         // contact with the table and the reconstruction's base, and centring on it made 5
         // of the 27 held grasps of `a4t eval manipulation --data /tmp/ds200` (a4t depth)
-        // fail the pick criterion; the grasp stays at the mean.
-        // Only when the jaws, centred on the mean, would need more than the stroke, are
-        // they centred on the base's extent: an attempt instead of a refusal (same
+        // fail the pick criterion; it is not centred on that extent.
+        // The jaws are centred on the axis where the object's rim locates it: the band's
+        // mean lies off the axis where part of the band is hidden or unlabelled, and jaws
+        // closing about it push the cup sideways (same evaluation, seed 2: stacking with
+        // the true depth 85.7 -> 96.4 %, a4t 82.1 -> 92.9 %; 3 of the 4 held grasps that
+        // failed `too_wide` were 1.8-2.7 cm off the axis).
+        // Only when the jaws, so centred, would need more than the stroke, are they
+        // centred on the base's extent: an attempt instead of a refusal (same
         // evaluation: raw depth stacking 37 -> 44 %; with a4t depth 3 held grasps were
         // refused, 0.094 m for a 0.067 m base, and now fail the criterion instead).
         let (lo, hi) = extent_across_jaws(ctx, object, &points, &pose);
-        let opening = 2.0 * lo.abs().max(hi.abs());
+        let (mid, pose) = match rim.filter(|r| rim_locates_the_axis(r, hi - lo)) {
+            Some(r) => centred_on_axis(pose, r.rim_centre_m),
+            None => (0.0, pose),
+        };
+        let opening = 2.0 * (lo - mid).abs().max((hi - mid).abs());
         if opening + ctx.config.jaw_clearance_m > ctx.config.gripper.stroke_m {
-            centred_on_extent(pose, (lo, hi))
+            centred_on_extent(pose, (lo - mid, hi - mid))
         } else {
             (hi - lo, opening, pose)
         }
@@ -197,6 +209,29 @@ fn centre_across_jaws(
 ) -> (f64, f64, Pose) {
     let (lo, hi) = extent_across_jaws(ctx, object, region_points, &pose);
     centred_on_extent(pose, (lo, hi))
+}
+
+/// Whether the object's own rim centre is trusted as a point of its axis for centring the
+/// support grasp, whose visible base extent across the jaws is `base_width_m`: a rim fitted
+/// by a circle ([`RimShape::Round`]) is; a rim located by its points' extent is only when
+/// its opening measures at least the base's visible width (a stacking cup's rim is at least
+/// as wide as its base, so a narrower one is a partly seen rim, such as the far sliver
+/// showing behind a bowl in front, whose extent middle is off the axis: measured 1.6–2 cm
+/// in `a4t eval manipulation --data /tmp/ds200`, scene 000022 object 3).
+fn rim_locates_the_axis(rim: &Pour, base_width_m: f64) -> bool {
+    matches!(rim.rim_shape, RimShape::Round { .. }) || rim.opening_width_m >= base_width_m
+}
+
+/// `pose` moved across the jaws (along its x, horizontal) onto the vertical line through
+/// `axis`, with how far it moved.
+fn centred_on_axis(pose: Pose, axis: [f64; 3]) -> (f64, Pose) {
+    let x = pose.axis(0);
+    let mid = dot(sub(axis, pose.translation_m), x);
+    let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + mid * x[k]);
+    match Pose::try_new(pose.rotation, t, &pose.frame_id) {
+        Ok(centred) => (mid, centred),
+        Err(_) => (0.0, pose),
+    }
 }
 
 /// `pose` moved across the jaws to the middle of the extent `(lo, hi)` (along its x), with

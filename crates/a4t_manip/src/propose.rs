@@ -29,11 +29,15 @@ pub fn propose(
     let pixels = object_pixels(inputs);
     let objects: Vec<ObjectProposals> = pixels
         .iter()
-        .map(|o| ObjectProposals {
-            instance_id: o.id,
-            pick: grasp(&ctx, o, Affordance::WrapGrasp).into(),
-            pour: pour(&ctx, o).into(),
-            support_grasp: grasp(&ctx, o, Affordance::Support).into(),
+        .map(|o| {
+            let pour = pour(&ctx, o);
+            let axis = pour.as_ref().ok();
+            ObjectProposals {
+                instance_id: o.id,
+                pick: grasp(&ctx, o, Affordance::WrapGrasp, None).into(),
+                support_grasp: grasp(&ctx, o, Affordance::Support, axis).into(),
+                pour: pour.into(),
+            }
         })
         .collect();
     let mut stacks = Vec::new();

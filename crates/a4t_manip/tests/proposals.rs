@@ -449,3 +449,79 @@ fn test_support_grasp_centres_the_jaws_only_when_the_mean_would_need_more_than_t
     // front half's extent across the jaws is not symmetric about the axis, and this
     // 82 mm cup, 3 mm short of the stroke, is then held 8 mm off centre.)
 }
+
+/// The support grasp is centred across the jaws on the cup's axis, estimated by its own
+/// rim centre: with the left 40 % of a 50 mm cup's support band unlabelled (occluded, or
+/// missed by a predicted map) and the band's normals all facing the camera (as smooth
+/// predicted normals do; on a cylinder the true normal points at the axis from anywhere),
+/// the band's mean lies right of the axis, and the jaws, closing symmetrically about the
+/// grasp centre, would push the cup sideways. Without a visible
+/// rim (no pour proposal) there is no axis estimate and the grasp stays at the band's mean.
+#[test]
+fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden() {
+    let mut scene = one_cup(0.025);
+    let cup = scene.cylinders[0];
+    let (w, h) = (scene.affordance.width(), scene.affordance.height());
+    let support = Affordance::Support.id();
+    let cols: Vec<usize> = (0..w * h)
+        .filter(|&i| scene.affordance.as_slice()[i] == support)
+        .map(|i| i % w)
+        .collect();
+    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let front_row = (0..h)
+        .find(|&y| scene.affordance.get(y, (x0 + x1) / 2) == support)
+        .unwrap();
+    let front = scene.normals.pixel(front_row, (x0 + x1) / 2).to_vec();
+    let cut = x0 + (x1 - x0) * 2 / 5;
+    for y in 0..h {
+        for x in x0..=x1 {
+            if scene.affordance.get(y, x) == support {
+                scene.normals.pixel_mut(y, x).copy_from_slice(&front);
+                if x < cut {
+                    scene.affordance.set(y, x, 0);
+                }
+            }
+        }
+    }
+    let truth =
+        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
+            .unwrap();
+    // The grasp centre's offset from the true axis along the jaws, m.
+    let off_axis = |p: &FrameProposals| {
+        let g = p.objects[0]
+            .support_grasp
+            .proposed()
+            .expect("a support grasp");
+        let t = truth.to_object(g.pose.camera.translation_m);
+        let x = truth.dir_to_object(g.pose.camera.axis(0));
+        (t[0] * x[0] + t[1] * x[1]).abs()
+    };
+    let with_rim = run(&scene, &scene.depth, true, None);
+    assert!(with_rim.objects[0].pour.proposed().is_some());
+    assert!(
+        off_axis(&with_rim) < 0.002,
+        "{} m off the axis",
+        off_axis(&with_rim)
+    );
+    let grasp = with_rim.objects[0].support_grasp.proposed().unwrap();
+    let check = check_pick(
+        &grasp.pose.camera,
+        &truth,
+        &ProposalConfig::default().gripper,
+        &CriteriaConfig::default().pick,
+    );
+    assert!(check.success(), "{check:?}");
+    let contain = Affordance::Contain.id();
+    for i in 0..w * h {
+        if scene.affordance.as_slice()[i] == contain {
+            scene.affordance.set(i / w, i % w, 0);
+        }
+    }
+    let without_rim = run(&scene, &scene.depth, true, None);
+    assert!(without_rim.objects[0].pour.proposed().is_none());
+    assert!(
+        off_axis(&without_rim) > 0.005,
+        "{} m off the axis",
+        off_axis(&without_rim)
+    );
+}

@@ -531,6 +531,11 @@ fn trace_stack(
         .and_then(|(h, t)| proposals.stack(h, t))
         .and_then(|s| s.place.proposed());
     let grasp_in_held = held.to_object(grasp.translation_m);
+    let jaws_in_held = held.dir_to_object(grasp.axis(0));
+    let held_section = held.outer_at(grasp_in_held[2].clamp(0.0, held.height_m));
+    let held_grasp = h
+        .and_then(|i| proposals.object(i))
+        .and_then(|o| o.support_grasp.proposed());
     tracing::debug!(
         held = held.instance_id,
         target = target.instance_id,
@@ -550,6 +555,12 @@ fn trace_stack(
         grasp_axis_offset_m = grasp_in_held[0].hypot(grasp_in_held[1]),
         grasp_above_base_m = ?placement.map(|p| p.grasp_above_base_m),
         true_grasp_above_base_m = grasp_in_held[2],
+        held_grasp_xy_m = ?(grasp_in_held[0], grasp_in_held[1]),
+        held_jaw_angle_deg = jaws_in_held[1].atan2(jaws_in_held[0]).to_degrees(),
+        held_section_half_m = ?(held_section.half_x_m, held_section.half_y_m),
+        held_grasp_width_m = ?held_grasp.map(|g| g.width_across_jaws_m),
+        held_grasp_opening_m = ?held_grasp.map(|g| g.opening_needed_m),
+        held_rim_shape = ?pour_of(h).map(|p| (p.rim_shape, p.rim_inliers)),
         "stack attempt"
     );
 }
