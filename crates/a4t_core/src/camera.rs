@@ -47,23 +47,17 @@ impl Intrinsics {
         Ok(k)
     }
 
-    /// Checks the invariants of [`Intrinsics::try_new`] (useful after deserialising).
+    /// Checks the invariants of [`Intrinsics::try_new`] (useful after deserialising): those
+    /// of [`Intrinsics::validate_window`], and focal lengths and a principal point that a
+    /// whole camera image has.
     pub fn validate(&self) -> Result<(), CoreError> {
+        self.validate_window()?;
         let bad = |reason: String| Err(CoreError::InvalidIntrinsics { reason });
-        if self.width == 0 || self.height == 0 {
-            return bad(format!(
-                "image size {}x{} is empty",
-                self.width, self.height
-            ));
-        }
         // A pinhole camera's field of view is 2·atan(side / 2f): focal lengths from 0.01 to
         // 1000 image sides span 0.06° to 178°, every lens there is; beyond, the numbers are
         // a unit mistake and the solver's system is singular or meaningless.
         let side = self.width.max(self.height) as f64;
         for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(format!("{name} = {v} must be finite and > 0"));
-            }
             if !(0.01 * side..=1000.0 * side).contains(&v) {
                 return bad(format!(
                     "{name} = {} px is not a camera's focal length for a {}x{} image (expected {} to {} px)",
@@ -79,9 +73,6 @@ impl Intrinsics {
             ("cx", self.cx, self.width as f64),
             ("cy", self.cy, self.height as f64),
         ] {
-            if !v.is_finite() {
-                return bad(format!("{name} = {v} must be finite"));
-            }
             if !(-len..=2.0 * len).contains(&v) {
                 return bad(format!(
                     "{name} = {} px puts the principal point far outside the {}x{} image",
@@ -89,6 +80,31 @@ impl Intrinsics {
                     self.width,
                     self.height
                 ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The checks that hold for a window cut out of a camera image as well (a crop around
+    /// one object, whose principal point may lie anywhere outside it, and whose sides say
+    /// nothing about the lens): a non-empty size, finite positive focal lengths and a finite
+    /// principal point.
+    pub fn validate_window(&self) -> Result<(), CoreError> {
+        let bad = |reason: String| Err(CoreError::InvalidIntrinsics { reason });
+        if self.width == 0 || self.height == 0 {
+            return bad(format!(
+                "image size {}x{} is empty",
+                self.width, self.height
+            ));
+        }
+        for (name, v) in [("fx", self.fx), ("fy", self.fy)] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{name} = {v} must be finite and > 0"));
+            }
+        }
+        for (name, v) in [("cx", self.cx), ("cy", self.cy)] {
+            if !v.is_finite() {
+                return bad(format!("{name} = {v} must be finite"));
             }
         }
         Ok(())

@@ -511,3 +511,47 @@ fn test_readings_behind_the_fit_are_trimmed_when_nothing_else_anchors_the_object
     assert!(trimmed < 0.3 * kept, "trimmed {trimmed} vs kept {kept}");
     assert!(trimmed < 0.003, "object RMSE {trimmed} m after trimming");
 }
+
+/// The background past the box's silhouette is a wall 2.5 m away, a tenth of the box's
+/// pixels read the glass itself, and the boundary labels are lost (a predicted boundary
+/// map marks few of them): the links from the box to the wall are cut by depth alone
+/// (`silhouette_extent_m`), and the box keeps its depth; with only labelled boundaries
+/// cut, the wall drags the box back towards it.
+#[test]
+fn test_links_to_a_far_background_are_cut_without_boundary_labels() {
+    let mut s = box_scene(160, 120, 300.0);
+    let (inst, gt) = (s.instances.as_slice(), s.gt.as_slice());
+    let deepest = (0..gt.len())
+        .filter(|&p| inst[p] != 0)
+        .map(|p| gt[p])
+        .fold(0.0f32, f32::max);
+    let raw: Vec<f32> = (0..gt.len())
+        .map(|p| match (inst[p] != 0, p % 10 == 0) {
+            (true, true) => gt[p],
+            (true, false) => s.raw.as_slice()[p],
+            (false, _) if gt[p] > deepest + 0.02 => 2.5,
+            (false, _) => gt[p],
+        })
+        .collect();
+    s.raw = DepthMap::try_new(s.raw.size(), raw).unwrap();
+    s.boundary = s.boundary.map(|_| [0]);
+    let ev = ObjectEvidence::from_scene(&s.evidence(), 1, 12).unwrap();
+    let rmse_with = |params: &MultistepParams| {
+        let trace = reconstruct_object(&ev, params).unwrap();
+        let mut full = s.raw.clone();
+        trace.paste_into(&mut full);
+        s.rmse(&full, 0)
+    };
+    let cut = rmse_with(&MultistepParams::default());
+    let labels_only = rmse_with(&MultistepParams {
+        silhouette_extent_m: None,
+        ..MultistepParams::default()
+    });
+    // One step (no boundary label, so no region order): a one-step solve's few centimetres
+    // (measured 0.032 m) against the wall's pull (measured 1.14 m).
+    assert!(cut < 0.05, "object RMSE {cut} m with the depth cut");
+    assert!(
+        labels_only > 5.0 * cut,
+        "{labels_only} m with labelled cuts only vs {cut} m"
+    );
+}

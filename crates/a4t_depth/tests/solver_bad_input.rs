@@ -104,6 +104,36 @@ fn test_plane_hole_is_recovered_by_every_mode() {
     assert_eq!(info.tangent_pixels, 0);
 }
 
+/// A window cut out of a larger camera image (the multi-step reconstruction solves on
+/// crops around each object): its principal point lies far outside it, which a whole
+/// camera's intrinsics must not, and the solve recovers the plane all the same.
+#[test]
+fn test_a_crop_whose_principal_point_lies_outside_it_is_solved() {
+    let (n, _) = plane();
+    let k = Intrinsics {
+        cx: 19.5 - 60.0,
+        cy: 14.5 + 50.0,
+        ..camera()
+    };
+    assert!(k.validate().is_err(), "a whole camera's check refuses it");
+    assert!(k.validate_window().is_ok());
+    let nd = [n[0] as f64, n[1] as f64, n[2] as f64];
+    let truth = DepthMap::from_fn(size(), |y, x| {
+        let r = k.ray(x as f64, y as f64);
+        [(nd[2] / (nd[0] * r[0] + nd[1] * r[1] + nd[2] * r[2])) as f32]
+    });
+    let normals = NormalMap::filled(size(), 0.0).map(|_| n);
+    let mask = hole(8, 22, 10, 30);
+    let obs = with_hole(&truth, &mask);
+    let (out, _) = complete_depth(
+        &input(&k, &obs, &normals, Some(&mask)),
+        &CompletionParams::CLEARGRASP,
+    )
+    .unwrap();
+    let e = max_err(&out, &truth, &mask);
+    assert!(e < 2e-4, "max error {e} m in the hole");
+}
+
 #[test]
 fn test_masked_mode_keeps_outside_pixels() {
     let (n, truth) = plane();

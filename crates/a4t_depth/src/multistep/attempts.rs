@@ -417,6 +417,61 @@ pub(super) fn occlusion_cut(target: &[bool], occl: &[bool], w: usize, h: usize) 
     cut
 }
 
+/// The depth of the object's front: the nearest tenth of its raw readings in front of the
+/// table plane (the sensor almost never reads glass too near, DESIGN.md "Details worth
+/// knowing"; readings at or behind the table saw it through the glass). `None` without
+/// such a reading.
+pub(super) fn object_front_depth(
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    table: Option<&Plane>,
+) -> Option<f32> {
+    let w = ev.mask.width();
+    let (mask, raw) = (ev.mask.as_slice(), ev.raw_depth.as_slice());
+    let mut zs: Vec<f32> = (0..mask.len())
+        .filter(|&p| mask[p] != 0 && raw[p] > 0.0)
+        .filter(|&p| {
+            let (y, x) = ((p / w) as f64, (p % w) as f64);
+            table.is_none_or(|t| {
+                t.intersect_pixel(&ev.intrinsics, x, y)
+                    .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m)
+            })
+        })
+        .map(|p| raw[p])
+        .collect();
+    if zs.is_empty() {
+        return None;
+    }
+    let k = zs.len() / 10;
+    let (_, near, _) = zs.select_nth_unstable_by(k, f32::total_cmp);
+    Some(*near)
+}
+
+/// The non-target pixels next to a target pixel whose observation lies more than
+/// `extent_m` behind the object's front `front`: the background seen past the object's
+/// silhouette, which no surface of the object reaches (a container's depth extent is
+/// under `extent_m`), so a link to it is an occlusion edge whether or not a boundary label
+/// says so (predicted boundaries miss most of them: the top of a tall cup linked to the
+/// wall 2 m behind came out 0.5 m deep, `a4t eval depth --inputs predicted`, scene 000022).
+pub(super) fn behind_the_object_cut(
+    target: &[bool],
+    obs: &[f32],
+    front: f32,
+    extent_m: f64,
+    (w, h): (usize, usize),
+) -> Vec<bool> {
+    let far = front as f64 + extent_m;
+    let mut cut = vec![false; w * h];
+    for p in (0..w * h).filter(|&p| target[p]) {
+        for q in neighbours(p, w, h) {
+            if !target[q] && obs[q] as f64 > far {
+                cut[q] = true;
+            }
+        }
+    }
+    cut
+}
+
 /// One masked global optimisation on the crop.
 fn solve(
     ev: &ObjectEvidence,

@@ -83,8 +83,8 @@ use a4t_geom::{Plane, RansacConfig};
 use plausibility::{PlausibilityParams, assess};
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
-use attempts::occlusion_cut;
 pub use attempts::{RawLocalFilter, RawTrim};
+use attempts::{behind_the_object_cut, object_front_depth, occlusion_cut};
 
 /// A rectangle of the full frame (the object's crop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -296,6 +296,10 @@ pub struct MultistepParams {
     /// … and only within this depth of the nearest tenth of those readings (metres; a
     /// container's depth extent).
     pub raw_extent_m: f64,
+    /// With `cut_occlusion_links`: links from the object to pixels observed more than this
+    /// behind the object's front (its nearest raw readings) are cut as well, labelled or
+    /// not (metres; a container's depth extent; `None`: only labelled boundaries cut).
+    pub silhouette_extent_m: Option<f64>,
     /// Solve the crop's opaque pixels without depth (sensor holes) together with each
     /// step, as a whole-image solve does, so that a contact edge next to a hole is still
     /// anchored by the table beyond it.
@@ -401,6 +405,7 @@ impl Default for MultistepParams {
             fill_surround_holes: true,
             raw_margin_m: 0.01,
             raw_extent_m: 0.15,
+            silhouette_extent_m: Some(0.25),
             subpixel_rim: true,
             min_view_cos: 0.2,
             max_plane_depth_ratio: 1.5,
@@ -631,6 +636,7 @@ pub fn reconstruct_object(
         RimPlaneMode::TableParallel => table.map(|t| t.normal),
         RimPlaneMode::Free => None,
     };
+    let front = object_front_depth(ev, params, table.as_ref());
     let aff_of = |rs: &[usize]| -> Vec<Affordance> {
         rs.iter().map(|&r| graph.regions[r].affordance).collect()
     };
@@ -665,11 +671,21 @@ pub fn reconstruct_object(
         };
         // Pixels left out of this step: pinned or hole pixels across an occlusion
         // boundary from a target pixel (module doc).
-        let cut = if params.cut_occlusion_links {
+        let mut cut = if params.cut_occlusion_links {
             occlusion_cut(&target, &occl, w, h)
         } else {
             vec![false; n]
         };
+        if let (true, Some(extent), Some(front)) = (
+            params.cut_occlusion_links,
+            params.silhouette_extent_m,
+            front,
+        ) {
+            let behind = behind_the_object_cut(&target, &obs, front, extent, (w, h));
+            for (c, b) in cut.iter_mut().zip(behind) {
+                *c |= b;
+            }
+        }
         let solved = attempts::solve_step(
             ev,
             params,

@@ -51,9 +51,15 @@ impl Problem {
         params.validate()?;
         let size = input.observed_depth.size();
         let k = input.intrinsics;
-        k.validate().map_err(|e| DepthError::InvalidIntrinsics {
-            reason: e.to_string(),
-        })?;
+        // A window's checks, not a whole camera's: the multi-step reconstruction (and any
+        // caller) solves on crops, whose principal point lies outside them (measured: 6
+        // objects of `a4t eval depth --data DIR --inputs predicted` on seed 3 fell back to
+        // the one-step solve on "cx = -136 px ... far outside the 78x108 image"). Whole
+        // frames are checked in full where they enter (loading, `SceneEvidence`).
+        k.validate_window()
+            .map_err(|e| DepthError::InvalidIntrinsics {
+                reason: e.to_string(),
+            })?;
         let mismatch = |what: &'static str, w: usize, h: usize| {
             a4t_core::SizeMismatch::check(what, size, ImageSize::new(w, h))
         };
