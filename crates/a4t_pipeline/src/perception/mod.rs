@@ -17,7 +17,7 @@ pub use objects::{ObjectDetection, Objects};
 pub use oracle::{GroundTruth, OraclePerception};
 
 #[cfg(feature = "nets")]
-pub use networks::{NetworkPerception, NetworkWeights};
+pub use networks::{DETECTION_SCORE_THRESHOLD, NetworkPerception, NetworkWeights};
 
 use crate::PipelineError;
 use a4t_core::{Image, ImageSize, LabelMap, NormalMap, RgbdFrame};

@@ -5,9 +5,9 @@
 //! - Boundaries: the boundary network's argmax labels, and B_p from its probabilities as
 //!   ClearGrasp derives its occlusion weight from its outlines network, (1 − P_occlusion)³
 //!   ([`boundary_weight_from_probabilities`], which says why probabilities and not labels).
-//! - Objects: the AffordanceNet's detections (its own scoring and threshold) painted into
-//!   instance and affordance maps ([`Objects::from_candidates`]); their union is the
-//!   transparent mask.
+//! - Objects: the AffordanceNet's detections (its own scoring, kept above
+//!   [`DETECTION_SCORE_THRESHOLD`]) painted into instance and affordance maps
+//!   ([`Objects::from_candidates`]); their union is the transparent mask.
 //!
 //! Every network resizes the frame to its own input size and its output back, so frames
 //! of any size work.
@@ -55,6 +55,17 @@ impl NetworkWeights {
 /// painted over them, are dropped: at 640x360 a container at 1.5 m still covers hundreds.
 pub const MIN_OBJECT_PIXELS: usize = 20;
 
+/// The pipeline keeps detections scoring above this, not the checkpoint's own threshold
+/// (0.5 for the shipped one, chosen for the affordance maps alone): an object the detector
+/// misses keeps the sensor's depth through the glass, the largest error left with predicted
+/// inputs, while a false positive on an opaque surface is reconstructed from its own
+/// correct readings. Measured with `a4t eval depth --data DIR --inputs predicted`
+/// (all / contain RMSE, m) and `a4t eval affordance --score-threshold` (average F^w_β),
+/// 0.5 → 0.3: seed 1 0.0312 / 0.0282 → 0.0277 / 0.0227, F^w 0.661 → 0.681; seed 2 0.0269 /
+/// 0.0229 → 0.0261 / 0.0218, F^w 0.680 → 0.677; seed 3 0.0267 / 0.0217 → 0.0261 / 0.0214;
+/// the real frames 0.0514 → 0.0514; 0.15 gave the same depth as 0.3 and F^w 0.674–0.681.
+pub const DETECTION_SCORE_THRESHOLD: f32 = 0.3;
+
 /// The three networks, loaded once.
 #[derive(Debug)]
 pub struct NetworkPerception {
@@ -65,17 +76,29 @@ pub struct NetworkPerception {
 
 impl NetworkPerception {
     /// Loads the three checkpoints onto the default device (CUDA when libtorch sees a
-    /// GPU, else the CPU); an error names the file.
+    /// GPU, else the CPU), detections kept above [`DETECTION_SCORE_THRESHOLD`]; an error
+    /// names the file.
     pub fn load(weights: &NetworkWeights) -> Result<Self, PipelineError> {
+        Self::load_with(
+            weights,
+            DetectionOverrides {
+                score_threshold: Some(DETECTION_SCORE_THRESHOLD),
+                ..DetectionOverrides::default()
+            },
+        )
+    }
+
+    /// [`NetworkPerception::load`] with the detector's scoring and threshold as
+    /// `detection` says (`None` fields: the checkpoint's own).
+    pub fn load_with(
+        weights: &NetworkWeights,
+        detection: DetectionOverrides,
+    ) -> Result<Self, PipelineError> {
         let device = a4t_nets::default_device();
         Ok(Self {
             normals: NormalsPredictor::load(&weights.normals, device)?,
             boundaries: BoundaryPredictor::load(&weights.boundaries, device)?,
-            objects: AffordancePredictor::load(
-                &weights.affordance,
-                device,
-                DetectionOverrides::default(),
-            )?,
+            objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
         })
     }
 }
