@@ -13,7 +13,8 @@
 //!   at the region's centre pixel, y in the vertical plane (jaws close horizontally).
 //! - Pour ([`pour`]): T = mean of the rim points (the contain region's boundary), z
 //!   perpendicular to their RANSAC plane, pointing down into the container.
-//! - Stack ([`stack`]): the held object's support region grasped as for pick, released so
+//! - Stack ([`stack`]): the held object's support region grasped as for pick (its wall,
+//!   as the pick grasp, where the support band shows too little), released so
 //!   that its axis meets the target's rim centre (the target's pour point), for every
 //!   ordered pair of instances.
 //!

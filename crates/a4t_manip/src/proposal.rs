@@ -324,7 +324,8 @@ pub struct ObjectProposals {
     pub pick: Outcome<Grasp>,
     /// Pour into it: its contain region's rim.
     pub pour: Outcome<Pour>,
-    /// Its grasp as the held object of a stack: the support region.
+    /// Its grasp as the held object of a stack: the support region, or its wall (the pick
+    /// grasp, `region` says which) where the support band shows too little to grasp.
     pub support_grasp: Outcome<Grasp>,
 }
 

@@ -6,7 +6,7 @@ use crate::config::ProposalConfig;
 use crate::context::Context;
 use crate::grasp::grasp;
 use crate::pour::pour;
-use crate::proposal::{FrameProposals, ObjectProposals, StackProposal};
+use crate::proposal::{FrameProposals, Grasp, NoProposal, ObjectProposals, StackProposal};
 use crate::scene::{SceneInputs, object_pixels};
 use crate::stack::place;
 use crate::vertical::Vertical;
@@ -31,11 +31,12 @@ pub fn propose(
         .iter()
         .map(|o| {
             let pour = pour(&ctx, o);
-            let axis = pour.as_ref().ok();
+            let pick = grasp(&ctx, o, Affordance::WrapGrasp, None);
+            let support = grasp(&ctx, o, Affordance::Support, pour.as_ref().ok());
             ObjectProposals {
                 instance_id: o.id,
-                pick: grasp(&ctx, o, Affordance::WrapGrasp, None).into(),
-                support_grasp: grasp(&ctx, o, Affordance::Support, axis).into(),
+                support_grasp: held_grasp(support, &pick).into(),
+                pick: pick.into(),
                 pour: pour.into(),
             }
         })
@@ -51,4 +52,22 @@ pub fn propose(
         }
     }
     Ok(FrameProposals { objects, stacks })
+}
+
+/// The grasp of an object held for stacking: on its support region, or, where the support
+/// band shows too little to grasp (no region, too few points: hidden behind a cup in
+/// front, or missed by the labels), by its wall as for pick; the cup is still carried
+/// upright and released above the target's rim, so the fingers stay clear of it.
+/// Measured with `a4t eval manipulation --data /tmp/ds200` (oracle inputs): a square jar
+/// whose support band showed 8 points of the 10 needed (000024, object 3) was refused.
+fn held_grasp(
+    support: Result<Grasp, NoProposal>,
+    pick: &Result<Grasp, NoProposal>,
+) -> Result<Grasp, NoProposal> {
+    match (support, pick) {
+        (Err(NoProposal::NoRegion { .. } | NoProposal::TooFewPoints { .. }), Ok(wall)) => {
+            Ok(wall.clone())
+        }
+        (support, _) => support,
+    }
 }

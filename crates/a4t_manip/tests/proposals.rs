@@ -525,3 +525,45 @@ fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden(
         off_axis(&without_rim)
     );
 }
+
+/// A cup whose support band is not labelled (hidden behind a cup in front, or missed by a
+/// predicted map) is held for stacking by its wall, as for pick, and still passes the pick
+/// criterion; one whose wall cannot be grasped either keeps the support band's reason.
+#[test]
+fn test_held_grasp_falls_back_to_the_wall_when_the_support_band_is_not_seen() {
+    let mut scene = one_cup(0.035);
+    let cup = scene.cylinders[0];
+    for a in scene.affordance.as_mut_slice() {
+        if *a == Affordance::Support.id() {
+            *a = 0;
+        }
+    }
+    let p = run(&scene, &scene.depth, true, None);
+    let held = p.objects[0].support_grasp.proposed().expect("a held grasp");
+    let pick = p.objects[0].pick.proposed().expect("a pick");
+    assert_eq!(held.region, Affordance::WrapGrasp);
+    assert_eq!(held, pick);
+    let truth =
+        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
+            .unwrap();
+    let check = check_pick(
+        &held.pose.camera,
+        &truth,
+        &ProposalConfig::default().gripper,
+        &CriteriaConfig::default().pick,
+    );
+    assert!(check.success(), "{check:?}");
+    // No wall either: the support band's own reason.
+    for a in scene.affordance.as_mut_slice() {
+        if *a == Affordance::WrapGrasp.id() {
+            *a = 0;
+        }
+    }
+    let p = run(&scene, &scene.depth, true, None);
+    assert_eq!(
+        p.objects[0].support_grasp.reason(),
+        Some(&NoProposal::NoRegion {
+            region: Affordance::Support
+        })
+    );
+}
