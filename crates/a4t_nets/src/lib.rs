@@ -8,9 +8,11 @@
 //! - [`det`]: anchors, box coding, NMS, RPN head, matcher and proposals, and the RoI heads of
 //!   the hierarchical AffordanceNet (box, affordance classification, masks, fusion).
 //! - [`checkpoint`]: safetensors checkpoints with the configuration embedded.
-//! - [`train`]: training of the normals and boundary networks (TOML configuration, seeded
-//!   data pipeline and augmentation, SGD/AdamW, validation, checkpoints, resume, logs).
-//! - [`infer`]: trained normals and boundary networks at any frame size.
+//! - [`train`]: training of the three networks, normals, boundaries and the AffordanceNet
+//!   (TOML configuration with `base =`, seeded data pipeline and augmentation, SGD/AdamW,
+//!   validation, checkpoints, resume, logs; one task per network in `train/tasks/`).
+//! - [`infer`]: the three trained networks at any frame size (normals, boundaries, and the
+//!   AffordanceNet's detections with their affordance masks).
 //! - [`device::default_device`]: CUDA when libtorch sees a GPU, else the CPU.
 //!
 //! Where to start reading: [`backbone::ResNetConfig`], then [`backbone::ResNet`].
