@@ -7,6 +7,8 @@
 //! object pixels and regions ([`GroundTruth::evaluation_labels`]), whatever perception
 //! said: a method is charged for the object pixels its masks missed.
 
+pub mod manipulation;
+
 use crate::PipelineError;
 use crate::perception::{GroundTruth, Perceive, Perception, PerceptionTimings};
 use crate::pipeline::{MethodsOutput, reconstruct_methods};
