@@ -24,6 +24,12 @@ pub struct SynthConfig {
     pub camera: CameraConfig,
     /// Scene content.
     pub scene: SceneConfig,
+    /// The room around the table: walls, floor, ceiling, window.
+    pub room: RoomConfig,
+    /// What lights the scene: point lights, ambient, ceiling and window radiance.
+    pub lights: LightsConfig,
+    /// Surface textures of the room and the containers' absorption.
+    pub materials: MaterialsConfig,
     /// Ray tracer.
     pub render: RenderConfig,
     /// Active-stereo sensor model.
@@ -56,6 +62,9 @@ pub struct CameraConfig {
     pub look_at_jitter_m: f64,
     /// Largest roll about the optical axis, degrees.
     pub max_roll_deg: f64,
+    /// Height of the look-at point above the table as a fraction of the containers' mean
+    /// height (before the jitter, which may not take it below the table).
+    pub look_at_height_fraction: f64,
 }
 
 /// What stands on the table.
@@ -78,6 +87,105 @@ pub struct SceneConfig {
     pub table_half_x_m: [f64; 2],
     /// Half depth of the table top along y, metres.
     pub table_half_y_m: [f64; 2],
+}
+
+/// The room: a box around the table, `|x| ≤ rx, |y| ≤ ry, z_floor ≤ z ≤ z_ceiling`, with a
+/// bright window on the wall `x = +rx`. Every range is drawn once per scene.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RoomConfig {
+    /// Room half extent beyond the table's half extent along x (`rx − hx`), metres.
+    pub margin_x_m: [f64; 2],
+    /// Room half extent beyond the table's half extent along y (`ry − hy`), metres.
+    pub margin_y_m: [f64; 2],
+    /// Depth of the floor below the table top (`−z_floor`), metres.
+    pub floor_depth_m: [f64; 2],
+    /// Height of the ceiling above the table top, metres.
+    pub ceiling_height_m: [f64; 2],
+    /// Start of the window along y as a fraction of `ry` (the window's lower y edge is
+    /// drawn in `[ry·min, ry·max]`), unitless.
+    pub window_y_start_fraction: [f64; 2],
+    /// Width of the window along y, metres.
+    pub window_width_m: [f64; 2],
+    /// Height of the window's lower edge above the table top, metres.
+    pub window_bottom_m: [f64; 2],
+    /// Height of the window's upper edge above the table top, metres.
+    pub window_top_m: [f64; 2],
+}
+
+/// What lights the scene: point lights (their count is `render.lights`), a uniform ambient
+/// term and the emissive ceiling and window. Radiances and intensities are linear RGB
+/// before exposure.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LightsConfig {
+    /// Point light position along x, table frame, metres (per light).
+    pub position_x_m: [f64; 2],
+    /// Point light position along y, table frame, metres (per light).
+    pub position_y_m: [f64; 2],
+    /// Point light height above the table top, metres (per light).
+    pub height_m: [f64; 2],
+    /// Point light intensity factor (irradiance at 1 m), per light; the intensity is
+    /// `factor / n_lights · intensity_gain`, so the total stays alike for any count.
+    pub intensity: [f64; 2],
+    /// Gain on the shared intensity above, unitless.
+    pub intensity_gain: f64,
+    /// Colour temperature shift w of a point light: its colour is `(1 + w, 1, 1 − w)`
+    /// (positive is warm), unitless, per light.
+    pub warmth: [f64; 2],
+    /// Ambient irradiance factor, unitless, per scene.
+    pub ambient: [f64; 2],
+    /// Radiance of the (grey) emissive ceiling, per scene.
+    pub ceiling_radiance: [f64; 2],
+    /// Radiance of the window, per scene (times `window_tint`).
+    pub window_radiance: [f64; 2],
+    /// Colour of the window's radiance, linear RGB factors.
+    pub window_tint: [f64; 3],
+}
+
+/// Textures of the table, floor and walls (one of four procedural families each: wood,
+/// tiles, fractal noise, stripes; walls are never wood) and the containers' absorption.
+/// Colours are linear RGB albedos; `[[min, max]; 3]` ranges are drawn per channel.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MaterialsConfig {
+    /// Base colour of the table texture, per channel (r, g, b) range.
+    pub table_colour: [[f64; 2]; 3],
+    /// Base grey of the floor texture.
+    pub floor_grey: [f64; 2],
+    /// Base colour of the wall texture, per channel (r, g, b) range.
+    pub wall_colour: [[f64; 2]; 3],
+    /// Factor on each channel of a base colour, drawn per channel, unitless.
+    pub colour_jitter: [f64; 2],
+    /// Largest albedo of a channel after the jitter.
+    pub max_albedo: f64,
+    /// A texture's second colour is the base colour times this (then jittered), unitless.
+    pub second_colour_dim: [f64; 2],
+    /// Light colour of wood.
+    pub wood_light: [f64; 3],
+    /// Factor on `wood_light`, unitless.
+    pub wood_light_scale: [f64; 2],
+    /// Dark colour of wood.
+    pub wood_dark: [f64; 3],
+    /// Factor on `wood_dark`, unitless.
+    pub wood_dark_scale: [f64; 2],
+    /// Wood rings per metre.
+    pub wood_rings_per_m: [f64; 2],
+    /// Grey of the grout between tiles.
+    pub tile_grout_grey: [f64; 2],
+    /// Tile size, metres.
+    pub tile_size_m: [f64; 2],
+    /// Features per metre of the fractal noise texture.
+    pub noise_features_per_m: [f64; 2],
+    /// Stripes per metre.
+    pub stripes_per_m: [f64; 2],
+    /// Absorption coefficient of glass, per metre, linear RGB (Beer–Lambert; soda-lime
+    /// glass: iron gives a faint green-blue, more red absorbed).
+    pub glass_absorption_per_m: [f64; 3],
+    /// Absorption coefficient of plastic, per metre, linear RGB.
+    pub plastic_absorption_per_m: [f64; 3],
+    /// Factor on a container's absorption, per object, unitless.
+    pub absorption_scale: [f64; 2],
 }
 
 /// Ray tracer settings.
@@ -180,6 +288,9 @@ impl Default for SynthConfig {
             image: ImageConfig::default(),
             camera: CameraConfig::default(),
             scene: SceneConfig::default(),
+            room: RoomConfig::default(),
+            lights: LightsConfig::default(),
+            materials: MaterialsConfig::default(),
             render: RenderConfig::default(),
             sensor: SensorConfig::default(),
             labels: LabelConfig::default(),
@@ -204,6 +315,7 @@ impl Default for CameraConfig {
             distance_m: [0.4, 0.7],
             look_at_jitter_m: 0.03,
             max_roll_deg: 3.0,
+            look_at_height_fraction: 0.4,
         }
     }
 }
@@ -219,6 +331,63 @@ impl Default for SceneConfig {
             plastic_fraction: 0.3,
             table_half_x_m: [0.6, 1.0],
             table_half_y_m: [0.45, 0.8],
+        }
+    }
+}
+
+impl Default for RoomConfig {
+    fn default() -> Self {
+        Self {
+            margin_x_m: [0.8, 2.0],
+            margin_y_m: [0.8, 2.0],
+            floor_depth_m: [0.7, 0.8],
+            ceiling_height_m: [1.6, 2.2],
+            window_y_start_fraction: [-0.6, 0.3],
+            window_width_m: [0.6, 1.4],
+            window_bottom_m: [0.1, 0.4],
+            window_top_m: [0.9, 1.4],
+        }
+    }
+}
+
+impl Default for LightsConfig {
+    fn default() -> Self {
+        Self {
+            position_x_m: [-0.9, 0.9],
+            position_y_m: [-0.9, 0.9],
+            height_m: [0.5, 1.3],
+            intensity: [0.5, 1.1],
+            intensity_gain: 1.6,
+            warmth: [-0.15, 0.15],
+            ambient: [0.15, 0.35],
+            ceiling_radiance: [0.4, 1.0],
+            window_radiance: [2.0, 5.0],
+            window_tint: [1.0, 1.0, 1.05],
+        }
+    }
+}
+
+impl Default for MaterialsConfig {
+    fn default() -> Self {
+        Self {
+            table_colour: [[0.2, 0.7], [0.2, 0.6], [0.15, 0.5]],
+            floor_grey: [0.1, 0.4],
+            wall_colour: [[0.4, 0.8], [0.4, 0.8], [0.4, 0.8]],
+            colour_jitter: [0.7, 1.3],
+            max_albedo: 0.9,
+            second_colour_dim: [0.3, 0.7],
+            wood_light: [0.55, 0.36, 0.2],
+            wood_light_scale: [0.7, 1.2],
+            wood_dark: [0.3, 0.17, 0.08],
+            wood_dark_scale: [0.6, 1.1],
+            wood_rings_per_m: [15.0, 40.0],
+            tile_grout_grey: [0.2, 0.8],
+            tile_size_m: [0.03, 0.15],
+            noise_features_per_m: [5.0, 40.0],
+            stripes_per_m: [5.0, 30.0],
+            glass_absorption_per_m: [3.0, 0.9, 1.8],
+            plastic_absorption_per_m: [0.6, 0.5, 0.4],
+            absorption_scale: [0.5, 1.5],
         }
     }
 }
@@ -341,6 +510,12 @@ impl SynthConfig {
             0.5,
         )?;
         scalar("camera.max_roll_deg", self.camera.max_roll_deg, 0.0, 45.0)?;
+        scalar(
+            "camera.look_at_height_fraction",
+            self.camera.look_at_height_fraction,
+            0.0,
+            1.0,
+        )?;
         let o = self.scene.objects;
         if !(o[0] >= 1 && o[0] <= o[1] && o[1] <= 8) {
             return bad(
@@ -370,6 +545,114 @@ impl SynthConfig {
         )?;
         range("scene.table_half_x_m", self.scene.table_half_x_m, 0.2, 5.0)?;
         range("scene.table_half_y_m", self.scene.table_half_y_m, 0.2, 5.0)?;
+        let rm = &self.room;
+        range("room.margin_x_m", rm.margin_x_m, 0.05, 10.0)?;
+        range("room.margin_y_m", rm.margin_y_m, 0.05, 10.0)?;
+        range("room.floor_depth_m", rm.floor_depth_m, 0.05, 10.0)?;
+        range("room.ceiling_height_m", rm.ceiling_height_m, 0.2, 10.0)?;
+        range(
+            "room.window_y_start_fraction",
+            rm.window_y_start_fraction,
+            -1.0,
+            1.0,
+        )?;
+        range("room.window_width_m", rm.window_width_m, 0.0, 10.0)?;
+        range("room.window_bottom_m", rm.window_bottom_m, 0.0, 10.0)?;
+        range("room.window_top_m", rm.window_top_m, 0.0, 10.0)?;
+        if rm.window_bottom_m[1] > rm.window_top_m[0] {
+            return bad(
+                "room.window_bottom_m",
+                format!(
+                    "= [{}, {}] must lie below room.window_top_m = [{}, {}]",
+                    rm.window_bottom_m[0],
+                    rm.window_bottom_m[1],
+                    rm.window_top_m[0],
+                    rm.window_top_m[1]
+                ),
+            );
+        }
+        let triple = |key: &str, c: [f64; 3], lo: f64, hi: f64| -> Result<(), SynthError> {
+            if !c.iter().all(|v| v.is_finite() && (lo..=hi).contains(v)) {
+                return bad(
+                    key,
+                    format!(
+                        "= [{}, {}, {}] must be three values (r, g, b) within {lo}..={hi}",
+                        c[0], c[1], c[2]
+                    ),
+                );
+            }
+            Ok(())
+        };
+        let li = &self.lights;
+        range("lights.position_x_m", li.position_x_m, -10.0, 10.0)?;
+        range("lights.position_y_m", li.position_y_m, -10.0, 10.0)?;
+        range("lights.height_m", li.height_m, 0.0, 10.0)?;
+        if li.height_m[1] >= rm.ceiling_height_m[0] {
+            return bad(
+                "lights.height_m",
+                format!(
+                    "= [{}, {}] must lie below room.ceiling_height_m = [{}, {}]",
+                    li.height_m[0], li.height_m[1], rm.ceiling_height_m[0], rm.ceiling_height_m[1]
+                ),
+            );
+        }
+        range("lights.intensity", li.intensity, 0.0, 100.0)?;
+        scalar("lights.intensity_gain", li.intensity_gain, 0.0, 100.0)?;
+        range("lights.warmth", li.warmth, -1.0, 1.0)?;
+        range("lights.ambient", li.ambient, 0.0, 10.0)?;
+        range("lights.ceiling_radiance", li.ceiling_radiance, 0.0, 100.0)?;
+        range("lights.window_radiance", li.window_radiance, 0.0, 100.0)?;
+        triple("lights.window_tint", li.window_tint, 0.0, 10.0)?;
+        let m = &self.materials;
+        for (key, c) in [
+            ("materials.table_colour", m.table_colour),
+            ("materials.wall_colour", m.wall_colour),
+        ] {
+            for (ch, r) in ["r", "g", "b"].into_iter().zip(c) {
+                range(&format!("{key} ({ch})"), r, 0.0, 1.0)?;
+            }
+        }
+        range("materials.floor_grey", m.floor_grey, 0.0, 1.0)?;
+        range("materials.colour_jitter", m.colour_jitter, 0.0, 10.0)?;
+        scalar("materials.max_albedo", m.max_albedo, 0.0, 1.0)?;
+        range(
+            "materials.second_colour_dim",
+            m.second_colour_dim,
+            0.0,
+            10.0,
+        )?;
+        triple("materials.wood_light", m.wood_light, 0.0, 1.0)?;
+        range("materials.wood_light_scale", m.wood_light_scale, 0.0, 10.0)?;
+        triple("materials.wood_dark", m.wood_dark, 0.0, 1.0)?;
+        range("materials.wood_dark_scale", m.wood_dark_scale, 0.0, 10.0)?;
+        range(
+            "materials.wood_rings_per_m",
+            m.wood_rings_per_m,
+            0.0,
+            1000.0,
+        )?;
+        range("materials.tile_grout_grey", m.tile_grout_grey, 0.0, 1.0)?;
+        range("materials.tile_size_m", m.tile_size_m, 1e-3, 10.0)?;
+        range(
+            "materials.noise_features_per_m",
+            m.noise_features_per_m,
+            0.0,
+            1000.0,
+        )?;
+        range("materials.stripes_per_m", m.stripes_per_m, 0.0, 1000.0)?;
+        triple(
+            "materials.glass_absorption_per_m",
+            m.glass_absorption_per_m,
+            0.0,
+            1000.0,
+        )?;
+        triple(
+            "materials.plastic_absorption_per_m",
+            m.plastic_absorption_per_m,
+            0.0,
+            1000.0,
+        )?;
+        range("materials.absorption_scale", m.absorption_scale, 0.0, 100.0)?;
         if !(1..=64).contains(&self.render.max_bounces) {
             return bad("render.max_bounces", "must be within 1..=64".into());
         }
@@ -485,5 +768,48 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("camera.elevation_deg"), "{e}");
+    }
+
+    /// Issue #16: the room, lights and materials keys are validated like the others.
+    #[test]
+    fn test_bad_room_lights_and_materials_values_are_named() {
+        for (text, key) in [
+            ("[lights]\nintensity = [1.1, 0.5]\n", "lights.intensity"),
+            (
+                "[lights]\nwindow_tint = [1.0, -1.0, 1.0]\n",
+                "lights.window_tint",
+            ),
+            ("[lights]\nheight_m = [0.5, 2.0]\n", "lights.height_m"),
+            ("[room]\nmargin_y_m = [0.0, 1.0]\n", "room.margin_y_m"),
+            (
+                "[room]\nwindow_bottom_m = [1.0, 1.5]\n",
+                "room.window_bottom_m",
+            ),
+            (
+                "[materials]\ntile_size_m = [0.0, 0.1]\n",
+                "materials.tile_size_m",
+            ),
+            (
+                "[materials]\ntable_colour = [[0.2, 0.7], [0.2, 1.6], [0.1, 0.5]]\n",
+                "materials.table_colour (g)",
+            ),
+            (
+                "[camera]\nlook_at_height_fraction = 1.5\n",
+                "camera.look_at_height_fraction",
+            ),
+            (
+                "[materials]\nwood_colour = [0.5, 0.3, 0.2]\n",
+                "wood_colour",
+            ),
+        ] {
+            let e = SynthConfig::from_toml(text, "r.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("r.toml") && e.contains(key), "{text}: {e}");
+        }
+        let e = SynthConfig::from_toml("[lights]\nheight_m = [0.5, 2.0]\n", "r.toml")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("room.ceiling_height_m"), "{e}");
     }
 }

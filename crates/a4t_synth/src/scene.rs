@@ -5,7 +5,7 @@
 //! room is the inside of the box `|x| ≤ rx, |y| ≤ ry, z_floor ≤ z ≤ z_ceiling`; the table
 //! top is the rectangle `|x| ≤ hx, |y| ≤ hy` at `z = 0`, seen from above.
 
-use crate::config::SynthConfig;
+use crate::config::{MaterialsConfig, SynthConfig};
 use crate::math::{Ray, Rigid, SceneRng, V3, fbm, hash01, value_noise};
 use crate::mesh::{Mesh, container_mesh, ray_hits_box};
 use crate::shape::{ContainerSpec, Part};
@@ -99,44 +99,45 @@ impl Texture {
         }
     }
 
-    /// A random texture of one of the four families, with colours near `base`.
-    pub fn random(rng: &mut SceneRng, base: V3, allow_wood: bool) -> Self {
+    /// A random texture of one of the four families, with colours near `base`; its
+    /// ranges are `[materials]`'s.
+    pub fn random(rng: &mut SceneRng, base: V3, allow_wood: bool, m: &MaterialsConfig) -> Self {
         let key = rng.u64();
         let jitter = |rng: &mut SceneRng, c: V3| {
             V3::new(
-                c.x * rng.range(0.7, 1.3),
-                c.y * rng.range(0.7, 1.3),
-                c.z * rng.range(0.7, 1.3),
+                c.x * rng.in_range(m.colour_jitter),
+                c.y * rng.in_range(m.colour_jitter),
+                c.z * rng.in_range(m.colour_jitter),
             )
-            .min(V3::splat(0.9))
+            .min(V3::splat(m.max_albedo))
         };
         let a = jitter(rng, base);
-        let dim = rng.range(0.3, 0.7);
+        let dim = rng.in_range(m.second_colour_dim);
         let b = jitter(rng, base * dim);
         let pick = rng.int(if allow_wood { 0 } else { 1 }, 3);
         match pick {
             0 => Texture::Wood {
-                a: V3::new(0.55, 0.36, 0.2) * rng.range(0.7, 1.2),
-                b: V3::new(0.3, 0.17, 0.08) * rng.range(0.6, 1.1),
-                freq: rng.range(15.0, 40.0),
+                a: V3::from_arr(m.wood_light) * rng.in_range(m.wood_light_scale),
+                b: V3::from_arr(m.wood_dark) * rng.in_range(m.wood_dark_scale),
+                freq: rng.in_range(m.wood_rings_per_m),
                 key,
             },
             1 => Texture::Tiles {
                 a,
-                grout: V3::splat(rng.range(0.2, 0.8)),
-                size: rng.range(0.03, 0.15),
+                grout: V3::splat(rng.in_range(m.tile_grout_grey)),
+                size: rng.in_range(m.tile_size_m),
                 key,
             },
             2 => Texture::Noise {
                 a,
                 b,
-                freq: rng.range(5.0, 40.0),
+                freq: rng.in_range(m.noise_features_per_m),
                 key,
             },
             _ => Texture::Stripes {
                 a,
                 b,
-                freq: rng.range(5.0, 30.0),
+                freq: rng.in_range(m.stripes_per_m),
             },
         }
     }
@@ -243,164 +244,232 @@ pub struct Scene {
 
 const EPS: f64 = 1e-7;
 
-impl Scene {
-    /// Draws a scene from `rng` following `cfg`.
-    pub fn random(cfg: &SynthConfig, rng: &mut SceneRng) -> Scene {
-        let sc = &cfg.scene;
-        let n_obj = rng.int(sc.objects[0], sc.objects[1]) as usize;
-        let mut objects: Vec<Object> = Vec::new();
-        let mut placed: Vec<(f64, f64, f64)> = Vec::new();
-        for _ in 0..n_obj {
-            let kind = sc.kinds[rng.int(0, sc.kinds.len() as u32 - 1) as usize];
-            let scale = rng.in_range(sc.size_scale);
-            let spec = ContainerSpec::random(
-                kind,
-                rng,
-                scale,
-                cfg.render.glass_ior,
-                cfg.render.plastic_ior,
-                sc.plastic_fraction,
+/// The table, the room box and their textures, as [`sample_room`] draws them.
+struct Room {
+    table_half: [f64; 2],
+    table_tex: Texture,
+    floor_tex: Texture,
+    wall_tex: Texture,
+    room_half: [f64; 2],
+    window: ([f64; 4], V3),
+}
+
+/// Stands `scene.objects` containers on the table, each at a spot drawn (up to 200 tries)
+/// within `scene.placement_radius_m` that keeps `scene.min_gap_m` to those placed before;
+/// a container without a spot is dropped. First, because the camera aims at them.
+fn place_containers(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Object> {
+    let sc = &cfg.scene;
+    let n_obj = rng.int(sc.objects[0], sc.objects[1]) as usize;
+    let mut objects: Vec<Object> = Vec::new();
+    let mut placed: Vec<(f64, f64, f64)> = Vec::new();
+    for _ in 0..n_obj {
+        let kind = sc.kinds[rng.int(0, sc.kinds.len() as u32 - 1) as usize];
+        let scale = rng.in_range(sc.size_scale);
+        let spec = ContainerSpec::random(
+            kind,
+            rng,
+            scale,
+            cfg.render.glass_ior,
+            cfg.render.plastic_ior,
+            sc.plastic_fraction,
+        );
+        let r = spec.footprint_radius();
+        let mut spot = None;
+        for _ in 0..200 {
+            let (a, d) = (rng.range(0.0, std::f64::consts::TAU), rng.f64().sqrt());
+            let (x, y) = (
+                sc.placement_radius_m * d * a.cos(),
+                sc.placement_radius_m * d * a.sin(),
             );
-            let r = spec.footprint_radius();
-            let mut spot = None;
-            for _ in 0..200 {
-                let (a, d) = (rng.range(0.0, std::f64::consts::TAU), rng.f64().sqrt());
-                let (x, y) = (
-                    sc.placement_radius_m * d * a.cos(),
-                    sc.placement_radius_m * d * a.sin(),
-                );
-                if placed.iter().all(|&(px, py, pr)| {
-                    ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + sc.min_gap_m
-                }) {
-                    spot = Some((x, y));
-                    break;
-                }
+            if placed.iter().all(|&(px, py, pr)| {
+                ((x - px).powi(2) + (y - py).powi(2)).sqrt() >= r + pr + sc.min_gap_m
+            }) {
+                spot = Some((x, y));
+                break;
             }
-            let Some((x, y)) = spot else { continue };
-            placed.push((x, y, r));
-            let yaw = rng.range(0.0, std::f64::consts::TAU);
-            let (s, c) = yaw.sin_cos();
-            let world_from_obj = Rigid {
-                r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-                t: V3::new(x, y, 0.0),
-            };
-            let mesh = container_mesh(&spec, cfg.render.mesh_segments);
-            let (lo, hi) = mesh.bounds();
-            let absorption = if spec.glass {
-                // Soda-lime glass: iron gives a faint green-blue (more red absorbed).
-                V3::new(3.0, 0.9, 1.8) * rng.range(0.5, 1.5)
-            } else {
-                V3::new(0.6, 0.5, 0.4) * rng.range(0.5, 1.5)
-            };
-            objects.push(Object {
-                spec,
-                mesh,
-                obj_from_world: world_from_obj.inverse(),
-                world_from_obj,
-                absorption,
-                lo: lo - V3::splat(1e-6),
-                hi: hi + V3::splat(1e-6),
-            });
         }
-
-        let table_half = [
-            rng.in_range(sc.table_half_x_m),
-            rng.in_range(sc.table_half_y_m),
-        ];
-        let base = V3::new(
-            rng.range(0.2, 0.7),
-            rng.range(0.2, 0.6),
-            rng.range(0.15, 0.5),
-        );
-        let table_tex = Texture::random(rng, base, true);
-        let base = V3::splat(rng.range(0.1, 0.4));
-        let floor_tex = Texture::random(rng, base, true);
-        let base = V3::new(
-            rng.range(0.4, 0.8),
-            rng.range(0.4, 0.8),
-            rng.range(0.4, 0.8),
-        );
-        let wall_tex = Texture::random(rng, base, false);
-        let room_half = [
-            table_half[0] + rng.range(0.8, 2.0),
-            table_half[1] + rng.range(0.8, 2.0),
-        ];
-        let wy = rng.range(-room_half[1] * 0.6, room_half[1] * 0.3);
-        let window = (
-            [
-                wy,
-                wy + rng.range(0.6, 1.4),
-                rng.range(0.1, 0.4),
-                rng.range(0.9, 1.4),
-            ],
-            V3::new(1.0, 1.0, 1.05) * rng.range(2.0, 5.0),
-        );
-        let n_lights = rng.int(cfg.render.lights[0], cfg.render.lights[1]);
-        let lights = (0..n_lights)
-            .map(|_| {
-                let warm = rng.range(-0.15, 0.15);
-                Light {
-                    pos: V3::new(
-                        rng.range(-0.9, 0.9),
-                        rng.range(-0.9, 0.9),
-                        rng.range(0.5, 1.3),
-                    ),
-                    intensity: V3::new(1.0 + warm, 1.0, 1.0 - warm)
-                        * (rng.range(0.5, 1.1) / n_lights as f64 * 1.6),
-                }
-            })
-            .collect();
-
-        // Camera: look at the objects' centre from the configured elevation and distance.
-        let (mut cx, mut cy, mut ch) = (0.0, 0.0, 0.0);
-        for o in &objects {
-            cx += o.world_from_obj.t.x;
-            cy += o.world_from_obj.t.y;
-            ch += o.spec.height;
-        }
-        let n = objects.len().max(1) as f64;
-        let j = cfg.camera.look_at_jitter_m;
-        let look = V3::new(
-            cx / n + rng.range(-j, j),
-            cy / n + rng.range(-j, j),
-            0.4 * ch / n + rng.range(-j, j).max(-0.4 * ch / n),
-        );
-        let el = rng.in_range(cfg.camera.elevation_deg).to_radians();
-        let az = rng.range(0.0, std::f64::consts::TAU);
-        let dist = rng.in_range(cfg.camera.distance_m);
-        let fwd = V3::new(-el.cos() * az.cos(), -el.cos() * az.sin(), -el.sin());
-        let eye = look - fwd * dist;
-        let right0 = fwd.cross(V3::new(0.0, 0.0, 1.0)).norm();
-        let down0 = fwd.cross(right0);
-        let roll = rng
-            .range(-cfg.camera.max_roll_deg, cfg.camera.max_roll_deg)
-            .to_radians();
-        let (sr, cr) = roll.sin_cos();
-        let right = right0 * cr + down0 * sr;
-        let down = down0 * cr - right0 * sr;
-        let world_from_cam = Rigid {
-            r: [
-                [right.x, down.x, fwd.x],
-                [right.y, down.y, fwd.y],
-                [right.z, down.z, fwd.z],
-            ],
-            t: eye,
+        let Some((x, y)) = spot else { continue };
+        placed.push((x, y, r));
+        let yaw = rng.range(0.0, std::f64::consts::TAU);
+        let (s, c) = yaw.sin_cos();
+        let world_from_obj = Rigid {
+            r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
+            t: V3::new(x, y, 0.0),
         };
+        let mesh = container_mesh(&spec, cfg.render.mesh_segments);
+        let (lo, hi) = mesh.bounds();
+        let m = &cfg.materials;
+        let absorption = if spec.glass {
+            V3::from_arr(m.glass_absorption_per_m) * rng.in_range(m.absorption_scale)
+        } else {
+            V3::from_arr(m.plastic_absorption_per_m) * rng.in_range(m.absorption_scale)
+        };
+        objects.push(Object {
+            spec,
+            mesh,
+            obj_from_world: world_from_obj.inverse(),
+            world_from_obj,
+            absorption,
+            lo: lo - V3::splat(1e-6),
+            hi: hi + V3::splat(1e-6),
+        });
+    }
+    objects
+}
+
+/// Draws the table top, the textures of table, floor and walls (walls are never wood) and
+/// the room's extent around the table, then the window on the wall `x = +rx`: the table
+/// first, because the room is sized from it and the window placed along the room's wall.
+fn sample_room(cfg: &SynthConfig, rng: &mut SceneRng) -> Room {
+    let (sc, rm, m) = (&cfg.scene, &cfg.room, &cfg.materials);
+    let table_half = [
+        rng.in_range(sc.table_half_x_m),
+        rng.in_range(sc.table_half_y_m),
+    ];
+    let channels = |rng: &mut SceneRng, c: [[f64; 2]; 3]| {
+        V3::new(rng.in_range(c[0]), rng.in_range(c[1]), rng.in_range(c[2]))
+    };
+    let base = channels(rng, m.table_colour);
+    let table_tex = Texture::random(rng, base, true, m);
+    let base = V3::splat(rng.in_range(m.floor_grey));
+    let floor_tex = Texture::random(rng, base, true, m);
+    let base = channels(rng, m.wall_colour);
+    let wall_tex = Texture::random(rng, base, false, m);
+    let room_half = [
+        table_half[0] + rng.in_range(rm.margin_x_m),
+        table_half[1] + rng.in_range(rm.margin_y_m),
+    ];
+    let f = rm.window_y_start_fraction;
+    let wy = rng.range(room_half[1] * f[0], room_half[1] * f[1]);
+    let window = (
+        [
+            wy,
+            wy + rng.in_range(rm.window_width_m),
+            rng.in_range(rm.window_bottom_m),
+            rng.in_range(rm.window_top_m),
+        ],
+        V3::from_arr(cfg.lights.window_tint) * rng.in_range(cfg.lights.window_radiance),
+    );
+    Room {
+        table_half,
+        table_tex,
+        floor_tex,
+        wall_tex,
+        room_half,
+        window,
+    }
+}
+
+/// Draws `render.lights` point lights from `[lights]`. Each light's intensity is shared
+/// by their count so that a scene with three lights is about as bright as one with one.
+fn sample_lights(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Light> {
+    let l = &cfg.lights;
+    let n_lights = rng.int(cfg.render.lights[0], cfg.render.lights[1]);
+    (0..n_lights)
+        .map(|_| {
+            let warm = rng.in_range(l.warmth);
+            Light {
+                pos: V3::new(
+                    rng.in_range(l.position_x_m),
+                    rng.in_range(l.position_y_m),
+                    rng.in_range(l.height_m),
+                ),
+                intensity: V3::new(1.0 + warm, 1.0, 1.0 - warm)
+                    * (rng.in_range(l.intensity) / n_lights as f64 * l.intensity_gain),
+            }
+        })
+        .collect()
+}
+
+/// Aims the camera at the containers' centre (`camera.look_at_height_fraction` of their
+/// mean height up, jittered, never below the table) from the configured elevation,
+/// distance and roll, at a uniform azimuth; returns `world_from_camera` (OpenCV camera
+/// axes) and the elevation in radians. After the containers, because it looks at them.
+fn place_camera(cfg: &SynthConfig, objects: &[Object], rng: &mut SceneRng) -> (Rigid, f64) {
+    let cam = &cfg.camera;
+    let (mut cx, mut cy, mut ch) = (0.0, 0.0, 0.0);
+    for o in objects {
+        cx += o.world_from_obj.t.x;
+        cy += o.world_from_obj.t.y;
+        ch += o.spec.height;
+    }
+    let n = objects.len().max(1) as f64;
+    let j = cam.look_at_jitter_m;
+    let f = cam.look_at_height_fraction;
+    let look = V3::new(
+        cx / n + rng.range(-j, j),
+        cy / n + rng.range(-j, j),
+        f * ch / n + rng.range(-j, j).max(-f * ch / n),
+    );
+    let el = rng.in_range(cam.elevation_deg).to_radians();
+    let az = rng.range(0.0, std::f64::consts::TAU);
+    let dist = rng.in_range(cam.distance_m);
+    let fwd = V3::new(-el.cos() * az.cos(), -el.cos() * az.sin(), -el.sin());
+    let eye = look - fwd * dist;
+    let right0 = fwd.cross(V3::new(0.0, 0.0, 1.0)).norm();
+    let down0 = fwd.cross(right0);
+    let roll = rng.range(-cam.max_roll_deg, cam.max_roll_deg).to_radians();
+    let (sr, cr) = roll.sin_cos();
+    let right = right0 * cr + down0 * sr;
+    let down = down0 * cr - right0 * sr;
+    let world_from_cam = Rigid {
+        r: [
+            [right.x, down.x, fwd.x],
+            [right.y, down.y, fwd.y],
+            [right.z, down.z, fwd.z],
+        ],
+        t: eye,
+    };
+    (world_from_cam, el)
+}
+
+/// Floor and ceiling heights `(z_floor, z_ceiling)`. They belong to the room but are drawn
+/// after the camera: that is where the generator has always drawn them, and moving a draw
+/// would change every scene of a seed.
+fn sample_room_heights(cfg: &SynthConfig, rng: &mut SceneRng) -> (f64, f64) {
+    let rm = &cfg.room;
+    (
+        -rng.in_range(rm.floor_depth_m),
+        rng.in_range(rm.ceiling_height_m),
+    )
+}
+
+/// Ceiling radiance, ambient factor and exposure `(ceiling_emission, ambient, exposure)`,
+/// drawn last for the same reason as [`sample_room_heights`].
+fn sample_light_levels(cfg: &SynthConfig, rng: &mut SceneRng) -> (V3, f64, f64) {
+    let ceiling_emission = V3::splat(rng.in_range(cfg.lights.ceiling_radiance));
+    let ambient = rng.in_range(cfg.lights.ambient);
+    let exposure = rng.in_range(cfg.render.exposure);
+    (ceiling_emission, ambient, exposure)
+}
+
+impl Scene {
+    /// Draws a scene from `rng` following `cfg`, phase by phase. The phases run in the
+    /// order in which they consume the scene's random stream; that order is part of the
+    /// output (the same seed gives byte-identical files), so reordering a draw changes
+    /// every scene.
+    pub fn random(cfg: &SynthConfig, rng: &mut SceneRng) -> Scene {
+        let objects = place_containers(cfg, rng);
+        let room = sample_room(cfg, rng);
+        let lights = sample_lights(cfg, rng);
+        let (world_from_cam, el) = place_camera(cfg, &objects, rng);
+        let (z_floor, z_ceiling) = sample_room_heights(cfg, rng);
+        let (ceiling_emission, ambient, exposure) = sample_light_levels(cfg, rng);
         let intrinsics = Intrinsics::d415_like(ImageSize::new(cfg.image.width, cfg.image.height));
         Scene {
             objects,
-            table_half,
-            table_tex,
-            floor_tex,
-            wall_tex,
-            room_half,
-            z_floor: -rng.range(0.7, 0.8),
-            z_ceiling: rng.range(1.6, 2.2),
-            ceiling_emission: V3::splat(rng.range(0.4, 1.0)),
-            window,
+            table_half: room.table_half,
+            table_tex: room.table_tex,
+            floor_tex: room.floor_tex,
+            wall_tex: room.wall_tex,
+            room_half: room.room_half,
+            z_floor,
+            z_ceiling,
+            ceiling_emission,
+            window: room.window,
             lights,
-            ambient: rng.range(0.15, 0.35),
-            exposure: rng.in_range(cfg.render.exposure),
+            ambient,
+            exposure,
             cam_from_world: world_from_cam.inverse(),
             world_from_cam,
             intrinsics,
@@ -583,4 +652,58 @@ impl Scene {
 fn aabb_hit(lo: V3, hi: V3, r: &Ray, tmax: f64) -> bool {
     let inv = V3::new(1.0 / r.d.get(0), 1.0 / r.d.get(1), 1.0 / r.d.get(2));
     ray_hits_box(lo, hi, r, inv, 0.0, tmax)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draw(cfg: &SynthConfig) -> Scene {
+        Scene::random(cfg, &mut SceneRng::new(7, 3))
+    }
+
+    /// Issue #16: `[lights]`, `[room]` and `[materials]` keys reach the scene, and a
+    /// changed range changes only what it names (every range is still one draw).
+    #[test]
+    fn test_room_lights_and_materials_keys_change_the_scene() {
+        let base = SynthConfig::default();
+        let s0 = draw(&base);
+        let cfg = SynthConfig::from_toml("[lights]\nintensity = [2.0, 2.0]\n", "t.toml").unwrap();
+        let s = draw(&cfg);
+        assert_eq!(s.lights.len(), s0.lights.len());
+        let n = s.lights.len() as f64;
+        for (l, l0) in s.lights.iter().zip(&s0.lights) {
+            assert_eq!(l.pos, l0.pos);
+            assert_ne!(l.intensity, l0.intensity);
+            assert_eq!(l.intensity.y, 2.0 / n * base.lights.intensity_gain);
+        }
+        assert_eq!(s.world_from_cam.t, s0.world_from_cam.t);
+
+        let mut cfg = base.clone();
+        cfg.room.margin_x_m = [3.0, 3.0];
+        cfg.room.ceiling_height_m = [2.5, 2.5];
+        let s = draw(&cfg);
+        assert_eq!(s.room_half[0], s0.table_half[0] + 3.0);
+        assert_eq!(s.z_ceiling, 2.5);
+        assert_eq!(s.z_floor, s0.z_floor);
+
+        let mut cfg = base.clone();
+        cfg.materials.absorption_scale = [1.0, 1.0];
+        cfg.materials.glass_absorption_per_m = [0.1, 0.2, 0.3];
+        let s = draw(&cfg);
+        for o in &s.objects {
+            let want = if o.spec.glass {
+                [0.1, 0.2, 0.3]
+            } else {
+                base.materials.plastic_absorption_per_m
+            };
+            assert_eq!(o.absorption, V3::from_arr(want));
+        }
+        let mut cfg = base.clone();
+        cfg.materials.floor_grey = [0.05, 0.05];
+        let s = draw(&cfg);
+        let p = (0.37, -0.21);
+        assert_ne!(s.floor_tex.albedo(p.0, p.1), s0.floor_tex.albedo(p.0, p.1));
+        assert_eq!(s.table_tex.albedo(p.0, p.1), s0.table_tex.albedo(p.0, p.1));
+    }
 }

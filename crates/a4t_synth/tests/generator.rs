@@ -510,6 +510,40 @@ fn test_shipped_config_holds_the_defaults() {
         SynthConfig::load(Path::new(p)).unwrap(),
         SynthConfig::default()
     );
+    // Every key is written out (none is left to its default), so the file documents all.
+    let written: toml::Value = toml::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
+    assert_eq!(
+        written,
+        toml::Value::try_from(SynthConfig::default()).unwrap()
+    );
+}
+
+/// Issue #16: a `[lights]` key read from a file changes the rendered image and nothing of
+/// the geometry (the ranges are drawn in the same order whatever their values).
+#[test]
+fn test_a_lights_key_changes_the_image_not_the_geometry() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bright.toml");
+    std::fs::write(
+        &p,
+        "[image]\nwidth = 96\nheight = 54\n[lights]\nintensity = [3.0, 3.5]\n",
+    )
+    .unwrap();
+    let bright = SynthConfig::load(&p).unwrap();
+    assert_eq!(bright.lights.intensity, [3.0, 3.5]);
+    let a = generate_scene(&small_config(96, 54), 5, 1).sample;
+    let b = generate_scene(&bright, 5, 1).sample;
+    assert_ne!(a.rgb.as_slice(), b.rgb.as_slice());
+    assert_eq!(a.gt_depth.as_slice(), b.gt_depth.as_slice());
+    assert_eq!(a.instances.as_slice(), b.instances.as_slice());
+    assert_eq!(
+        a.annotation.camera_from_table,
+        b.annotation.camera_from_table
+    );
+    for (la, lb) in a.annotation.lights.iter().zip(&b.annotation.lights) {
+        assert_eq!(la.position_table_m, lb.position_table_m);
+        assert_ne!(la.intensity, lb.intensity);
+    }
 }
 
 #[test]
