@@ -33,7 +33,11 @@
 //! - **Occlusion links cut.** Links between a target pixel and a pixel across an
 //!   occlusion boundary (either labelled occlusion) are cut by leaving that pixel out of
 //!   the step: the depth jumps there, so the link can only pull the object onto the
-//!   surface behind it (ClearGrasp damps the same links with B = (1 − P_occ)³).
+//!   surface behind it (ClearGrasp damps the same links with B = (1 − P_occ)³). So are
+//!   links to a pixel observed more than a container's depth extent behind the object's
+//!   front (its nearest raw readings), labelled or not
+//!   ([`MultistepParams::silhouette_extent_m`]): predicted boundaries miss most occlusion
+//!   edges, and that pixel is the background past the object's silhouette.
 //! - **Continuous regions solved together.** The first step solves the contact regions
 //!   with every region joined to them by continuous edges
 //!   ([`regions::RegionParams::merge_continuous`]); the literal one-region-per-step order
