@@ -33,6 +33,7 @@ use a4t_geom::{TrimmedCircle, fit_circle_trimmed, fit_plane_ransac, fit_plane_wi
 
 /// The pour pose over `object`'s opening.
 pub(crate) fn pour(ctx: &Context<'_>, object: &ObjectPixels) -> Result<Pour, NoProposal> {
+    let _span = tracing::trace_span!("pour", object = object.id).entered();
     let region = Affordance::Contain;
     if object.class(region).is_empty() {
         return Err(NoProposal::NoRegion { region });
@@ -185,6 +186,14 @@ fn round_rim(points: &[[f64; 2]], config: &ProposalConfig) -> Option<TrimmedCirc
         kept.iter()
             .any(|p| kept.iter().any(|q| (p[0] - q[0]).hypot(p[1] - q[1]) >= r))
     };
+    // `--log trace`: how round each rim is (max_rim_circle_rms_ratio decides).
+    tracing::trace!(
+        points = points.len(),
+        kept_fraction = fit.kept_fraction(),
+        radius_m = r,
+        rms_ratio = fit.rms / r,
+        "rim circle"
+    );
     (fit.kept_fraction() >= 0.7
         && fit.rms <= config.max_rim_circle_rms_ratio * r
         && spans_a_radius())
