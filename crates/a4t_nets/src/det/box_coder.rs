@@ -8,6 +8,9 @@ use tch::Tensor;
 
 use crate::error::{NetsError, Result};
 
+/// Smooth-L1 β of both box losses (torchvision's `rpn.py` and `roi_heads.py`: 1/9).
+pub(crate) const SMOOTH_L1_BETA: f64 = 1.0 / 9.0;
+
 /// Encodes boxes relative to reference boxes (anchors or proposals) and back.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

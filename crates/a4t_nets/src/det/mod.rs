@@ -15,6 +15,7 @@ pub mod mask_features;
 pub mod model;
 pub mod nms;
 pub mod postprocess;
+mod roi_heads;
 pub mod rpn;
 pub mod targets;
 

@@ -8,7 +8,10 @@
 //! CPU models, whose images are small. Optionally the mask head pools instead from that
 //! level merged top-down with C2 (stride 4; [`crate::det::mask_features`]), for thin
 //! affordance bands. The training pass follows torchvision 0.26
-//! (`models/detection/{generalized_rcnn,rpn,roi_heads}.py`):
+//! (`models/detection/{generalized_rcnn,rpn,roi_heads}.py`), and as there each part owns its
+//! losses: `forward_train` only composes the RPN's ([`crate::det::rpn`]: anchor sampling and
+//! `rpn_losses`) and the RoI heads' (`det/roi_heads.rs`: RoI sampling, box, AFF-C and mask
+//! losses):
 //!
 //! - RPN: anchors matched at IoU 0.7 / 0.3 (plus each ground truth's best anchors), 256
 //!   sampled per image at most half positive; binary cross-entropy on the sampled
@@ -36,13 +39,10 @@
 use a4t_core::ImageSize;
 use serde::{Deserialize, Serialize};
 use tch::nn;
-use tch::{Device, Kind, Reduction, Tensor};
+use tch::{Device, Kind, Tensor};
 
 use crate::backbone::{FeatureSpec, ResNet, ResNetConfig};
-use crate::det::affordance::{
-    AffordanceHeads, AffordanceHeadsConfig, AffordanceMode, affordance_class_loss, mask_loss,
-    mask_target,
-};
+use crate::det::affordance::{AffordanceHeads, AffordanceHeadsConfig, AffordanceMode, mask_loss};
 use crate::det::anchors::AnchorGenerator;
 use crate::det::box_coder::BoxCoder;
 use crate::det::mask_features::{MaskFeatures, MaskFpn};
@@ -50,8 +50,12 @@ use crate::det::nms::boxes_from_tensor;
 use crate::det::postprocess::{
     DetectionParams, DetectionScore, ScoredBox, detection_scores, paste_mask, select_detections,
 };
-use crate::det::rpn::{Match, Matcher, ProposalParams, RpnHead, select_proposals};
-use crate::det::targets::{match_boxes, random_subset, sample_balanced};
+use crate::det::roi_heads::{
+    RoiSampling, affordance_presence_loss, box_losses, mask_positives, mask_targets, sample_rois,
+};
+use crate::det::rpn::{
+    Matcher, ProposalParams, RpnHead, RpnSampling, rpn_losses, select_proposals,
+};
 use crate::error::{NetsError, Result};
 use crate::roi_align::{RoiAlignParams, roi_align};
 
@@ -62,9 +66,6 @@ pub use crate::det::targets::DetTarget;
 pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
 /// ImageNet standard deviation of RGB in [0, 1] (torchvision's `image_std`).
 pub const IMAGENET_STD: [f32; 3] = [0.229, 0.224, 0.225];
-
-/// Smooth-L1 β of both box losses (torchvision's `rpn.py` and `roi_heads.py`: 1/9).
-const SMOOTH_L1_BETA: f64 = 1.0 / 9.0;
 
 /// The backbone stage whose output feeds the RPN and RoIAlign.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -442,17 +443,6 @@ impl DetLosses {
     }
 }
 
-/// The RoIs sampled for the head losses of a batch.
-#[derive(Debug, Default)]
-struct RoiSamples {
-    /// `(batch index, x1, y1, x2, y2)` of every sampled RoI, positives of each image first.
-    rois: Vec<f32>,
-    /// Object class of every sampled RoI (0 = background).
-    labels: Vec<i64>,
-    /// Positives: (row in the sampled RoIs, image, ground-truth index, proposal box).
-    positives: Vec<(usize, usize, usize, [f32; 4])>,
-}
-
 /// The hierarchical AffordanceNet. See the module docs.
 #[derive(Debug)]
 pub struct AffordanceNet {
@@ -582,49 +572,26 @@ impl AffordanceNet {
             .anchors
             .grid_anchors(fsize[2], fsize[3], self.device)?; // [A, 4]
         let anchor_boxes = boxes_from_tensor(&anchors)?;
-        let (rpn_objectness, rpn_box) = self.rpn_losses(
-            &rpn.objectness,
-            &rpn.deltas,
-            &anchors,
-            &anchor_boxes,
+        let rpn_sampling = RpnSampling {
+            matcher: &self.config.rpn_matcher,
+            batch_size_per_image: self.config.rpn_batch_size_per_image,
+            positive_fraction: self.config.rpn_positive_fraction,
+        };
+        let (rpn_objectness, rpn_box) = rpn_losses(
+            (&rpn.objectness, &rpn.deltas),
+            (&anchors, &anchor_boxes),
             targets,
+            &rpn_sampling,
+            self.device,
         )?;
 
-        let mut samples = RoiSamples::default();
-        for (i, t) in targets.iter().enumerate() {
-            let i64_i = i as i64;
-            let proposals = select_proposals(
-                &rpn.objectness.get(i64_i),
-                &rpn.deltas.get(i64_i),
-                &anchors,
-                [h, w],
-                &self.config.proposals_train,
-            )?;
-            let mut boxes = boxes_from_tensor(&proposals.boxes)?;
-            boxes.extend_from_slice(&t.boxes);
-            let matches = match_boxes(&t.boxes, &boxes, &self.config.roi_matcher)?;
-            let (pos, neg) = sample_balanced(
-                &matches,
-                self.config.roi_batch_size_per_image,
-                self.config.roi_positive_fraction,
-            )?;
-            for (j, is_pos) in pos
-                .iter()
-                .map(|&j| (j, true))
-                .chain(neg.iter().map(|&j| (j, false)))
-            {
-                let row = samples.labels.len();
-                let b = boxes[j];
-                samples.rois.extend([i as f32, b[0], b[1], b[2], b[3]]);
-                match (is_pos, matches[j]) {
-                    (true, Match::Gt(g)) => {
-                        samples.labels.push(t.classes[g]);
-                        samples.positives.push((row, i, g, b));
-                    }
-                    _ => samples.labels.push(0),
-                }
-            }
-        }
+        let roi_sampling = RoiSampling {
+            proposals: &self.config.proposals_train,
+            matcher: &self.config.roi_matcher,
+            batch_size_per_image: self.config.roi_batch_size_per_image,
+            positive_fraction: self.config.roi_positive_fraction,
+        };
+        let samples = sample_rois(&rpn, &anchors, [h, w], targets, &roi_sampling)?;
         let k = samples.labels.len() as i64;
         if k == 0 {
             let affordance_class = (heads.mode != AffordanceMode::NoAffC).then(zero);
@@ -642,40 +609,16 @@ impl AffordanceNet {
             .to_device(self.device);
         let box_features = roi_align(&features, &rois, &self.box_roi_params())?;
         let out = self.heads.forward_boxes(&box_features)?;
-        let labels = Tensor::from_slice(&samples.labels).to_device(self.device);
-        let classifier = out.class_logits.cross_entropy_for_logits(&labels);
+        let (classifier, box_reg) = box_losses(
+            &out,
+            &samples,
+            targets,
+            heads.num_object_classes,
+            self.device,
+        )?;
 
         let p = samples.positives.len() as i64;
-        let c = heads.num_object_classes;
-        let pos_rows: Vec<i64> = samples.positives.iter().map(|s| s.0 as i64).collect();
-        let pos_rows = Tensor::from_slice(&pos_rows).to_device(self.device);
-        // Class-specific deltas of the positives: row r, class l is r·C + l of [K·C, 4].
-        let delta_rows: Vec<i64> = samples
-            .positives
-            .iter()
-            .map(|s| s.0 as i64 * c + samples.labels[s.0])
-            .collect();
-        let flat = |v: Vec<[f32; 4]>| {
-            Tensor::from_slice(&v.concat())
-                .view([-1, 4])
-                .to_device(self.device)
-        };
-        let gt_boxes = flat(
-            samples
-                .positives
-                .iter()
-                .map(|&(_, i, g, _)| targets[i].boxes[g])
-                .collect(),
-        );
-        let pos_boxes = flat(samples.positives.iter().map(|s| s.3).collect());
-        let box_targets = BoxCoder::roi_heads().encode(&gt_boxes, &pos_boxes)?;
-        let box_reg = out
-            .box_deltas
-            .reshape([k * c, 4])
-            .index_select(0, &Tensor::from_slice(&delta_rows).to_device(self.device))
-            .smooth_l1_loss(&box_targets, Reduction::Sum, SMOOTH_L1_BETA)
-            / k as f64;
-
+        let pos_rows = samples.positive_rows(self.device);
         let pos_affordance = out
             .affordance_logits
             .as_ref()
@@ -683,32 +626,19 @@ impl AffordanceNet {
         let affordance_class = match &pos_affordance {
             None => None,
             Some(_) if p == 0 => Some(zero()),
-            Some(logits) => {
-                let presence: Vec<f32> = samples
-                    .positives
-                    .iter()
-                    .flat_map(|&(_, i, g, _)| targets[i].affordance_presence[g].iter().copied())
-                    .collect();
-                let presence = Tensor::from_slice(&presence)
-                    .view([p, heads.num_affordances])
-                    .to_device(self.device);
-                Some(affordance_class_loss(logits, &presence)?)
-            }
+            Some(logits) => Some(affordance_presence_loss(
+                logits,
+                &samples,
+                targets,
+                heads.num_affordances,
+                self.device,
+            )?),
         };
 
         let mask = if p == 0 {
             zero()
         } else {
-            let s = 8 * heads.mask_pool;
-            // At most `mask_rois_per_image` positives of each image (indices into positives).
-            let mut chosen = Vec::new();
-            for i in 0..targets.len() {
-                let of_image: Vec<usize> = (0..samples.positives.len())
-                    .filter(|&q| samples.positives[q].1 == i)
-                    .collect();
-                chosen.extend(random_subset(&of_image, self.config.mask_rois_per_image)?);
-            }
-            let m = chosen.len() as i64;
+            let chosen = mask_positives(&samples, targets.len(), self.config.mask_rois_per_image)?;
             let chosen_t =
                 Tensor::from_slice(&chosen.iter().map(|&q| q as i64).collect::<Vec<_>>())
                     .to_device(self.device);
@@ -720,19 +650,11 @@ impl AffordanceNet {
             let logits = self
                 .heads
                 .forward_masks(&mask_features, mask_affordance.as_ref())?; // [M, N+1, S, S]
-            // Each instance's own affordance ids, built once per instance that has positives.
-            let mut instance_maps = std::collections::HashMap::new();
-            let mut ids = Vec::with_capacity((m * s * s) as usize);
-            for &(_, i, g, b) in chosen.iter().map(|&q| &samples.positives[q]) {
-                let labels = instance_maps
-                    .entry((i, g))
-                    .or_insert_with(|| targets[i].instance_affordance(g));
-                ids.extend(mask_target(labels, b, targets[i].boxes[g], s as usize));
-            }
-            let ids = Tensor::from_slice(&ids)
-                .view([m, s, s])
-                .to_device(self.device);
-            mask_loss(&logits, &ids)?
+            let s = (8 * heads.mask_pool) as usize;
+            mask_loss(
+                &logits,
+                &mask_targets(&samples, &chosen, targets, s, self.device),
+            )?
         };
         Ok(DetLosses {
             rpn_objectness,
@@ -742,63 +664,6 @@ impl AffordanceNet {
             affordance_class,
             mask,
         })
-    }
-
-    /// RPN objectness and box losses over the sampled anchors of all images.
-    fn rpn_losses(
-        &self,
-        objectness: &Tensor,
-        deltas: &Tensor,
-        anchors: &Tensor,
-        anchor_boxes: &[[f32; 4]],
-        targets: &[DetTarget],
-    ) -> Result<(Tensor, Tensor)> {
-        let a = anchor_boxes.len();
-        let mut sampled: Vec<i64> = Vec::new();
-        let mut labels: Vec<f32> = Vec::new();
-        let mut positives: Vec<i64> = Vec::new();
-        let mut pos_anchor: Vec<i64> = Vec::new();
-        let mut pos_gt: Vec<[f32; 4]> = Vec::new();
-        for (i, t) in targets.iter().enumerate() {
-            let matches = match_boxes(&t.boxes, anchor_boxes, &self.config.rpn_matcher)?;
-            let (pos, neg) = sample_balanced(
-                &matches,
-                self.config.rpn_batch_size_per_image,
-                self.config.rpn_positive_fraction,
-            )?;
-            for &j in &pos {
-                let Match::Gt(g) = matches[j] else {
-                    continue;
-                };
-                sampled.push((i * a + j) as i64);
-                labels.push(1.0);
-                positives.push((i * a + j) as i64);
-                pos_anchor.push(j as i64);
-                pos_gt.push(t.boxes[g]);
-            }
-            for &j in &neg {
-                sampled.push((i * a + j) as i64);
-                labels.push(0.0);
-            }
-        }
-        let device = self.device;
-        let index = |v: &[i64]| Tensor::from_slice(v).to_device(device);
-        let logits = objectness.reshape([-1]).index_select(0, &index(&sampled));
-        let labels = Tensor::from_slice(&labels).to_device(device);
-        let objectness_loss = if sampled.is_empty() {
-            objectness.sum(Kind::Float) * 0.0
-        } else {
-            logits.binary_cross_entropy_with_logits::<Tensor>(&labels, None, None, Reduction::Mean)
-        };
-        let pred = deltas.reshape([-1, 4]).index_select(0, &index(&positives));
-        let gt = Tensor::from_slice(&pos_gt.concat())
-            .view([-1, 4])
-            .to_device(device);
-        let reference = anchors.index_select(0, &index(&pos_anchor));
-        let box_targets = BoxCoder::rpn().encode(&gt, &reference)?;
-        let box_loss = pred.smooth_l1_loss(&box_targets, Reduction::Sum, SMOOTH_L1_BETA)
-            / sampled.len().max(1) as f64;
-        Ok((objectness_loss, box_loss))
     }
 
     /// Detections of one image, best first (inference: batch norm in eval mode, no grad).

@@ -5,10 +5,11 @@
 
 use serde::{Deserialize, Serialize};
 use tch::nn::{self, Module};
-use tch::{Device, Kind, Tensor};
+use tch::{Device, Kind, Reduction, Tensor};
 
-use crate::det::box_coder::BoxCoder;
+use crate::det::box_coder::{BoxCoder, SMOOTH_L1_BETA};
 use crate::det::nms::{boxes_from_tensor, nms};
+use crate::det::targets::{DetTarget, match_boxes, sample_balanced};
 use crate::error::{NetsError, Result};
 use crate::layers::nchw;
 
@@ -264,6 +265,76 @@ pub fn select_proposals(
         boxes: boxes.index_select(0, &keep),
         scores: scores.index_select(0, &keep),
     })
+}
+
+/// How anchors are sampled for the RPN losses.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RpnSampling<'a> {
+    /// Anchor ↔ ground-truth matching.
+    pub matcher: &'a Matcher,
+    /// Anchors sampled per image.
+    pub batch_size_per_image: usize,
+    /// Largest positive share of them.
+    pub positive_fraction: f64,
+}
+
+/// The RPN's objectness and box losses over the sampled anchors of all images
+/// (torchvision's `rpn.py`): binary cross-entropy on the sampled objectness logits (mean),
+/// smooth L1 (β = 1/9) on the positives' deltas, summed and divided by the number of
+/// sampled anchors. `objectness` `[N, A]`, `deltas` `[N, A, 4]`, `anchors` `[A, 4]` (and
+/// the same as `anchor_boxes`).
+pub(crate) fn rpn_losses(
+    (objectness, deltas): (&Tensor, &Tensor),
+    (anchors, anchor_boxes): (&Tensor, &[[f32; 4]]),
+    targets: &[DetTarget],
+    sampling: &RpnSampling<'_>,
+    device: Device,
+) -> Result<(Tensor, Tensor)> {
+    let a = anchor_boxes.len();
+    let mut sampled: Vec<i64> = Vec::new();
+    let mut labels: Vec<f32> = Vec::new();
+    let mut positives: Vec<i64> = Vec::new();
+    let mut pos_anchor: Vec<i64> = Vec::new();
+    let mut pos_gt: Vec<[f32; 4]> = Vec::new();
+    for (i, t) in targets.iter().enumerate() {
+        let matches = match_boxes(&t.boxes, anchor_boxes, sampling.matcher)?;
+        let (pos, neg) = sample_balanced(
+            &matches,
+            sampling.batch_size_per_image,
+            sampling.positive_fraction,
+        )?;
+        for &j in &pos {
+            let Match::Gt(g) = matches[j] else {
+                continue;
+            };
+            sampled.push((i * a + j) as i64);
+            labels.push(1.0);
+            positives.push((i * a + j) as i64);
+            pos_anchor.push(j as i64);
+            pos_gt.push(t.boxes[g]);
+        }
+        for &j in &neg {
+            sampled.push((i * a + j) as i64);
+            labels.push(0.0);
+        }
+    }
+    let index = |v: &[i64]| Tensor::from_slice(v).to_device(device);
+    let logits = objectness.reshape([-1]).index_select(0, &index(&sampled));
+    let labels = Tensor::from_slice(&labels).to_device(device);
+    let objectness_loss = if sampled.is_empty() {
+        objectness.sum(Kind::Float) * 0.0
+    } else {
+        logits.binary_cross_entropy_with_logits::<Tensor>(&labels, None, None, Reduction::Mean)
+    };
+    let pred = deltas.reshape([-1, 4]).index_select(0, &index(&positives));
+    let gt = Tensor::from_slice(&pos_gt.concat())
+        .view([-1, 4])
+        .to_device(device);
+    let reference = anchors.index_select(0, &index(&pos_anchor));
+    let box_targets = BoxCoder::rpn().encode(&gt, &reference)?;
+    let box_loss = pred.smooth_l1_loss(&box_targets, Reduction::Sum, SMOOTH_L1_BETA)
+        / sampled.len().max(1) as f64;
+    Ok((objectness_loss, box_loss))
 }
 
 #[cfg(test)]
