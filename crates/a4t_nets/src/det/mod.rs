@@ -11,6 +11,7 @@
 pub mod affordance;
 pub mod anchors;
 pub mod box_coder;
+pub mod config;
 pub mod mask_features;
 pub mod model;
 pub mod nms;
@@ -25,10 +26,9 @@ pub use affordance::{
 };
 pub use anchors::AnchorGenerator;
 pub use box_coder::BoxCoder;
+pub use config::{AffordanceNetConfig, FeatureLevel};
 pub use mask_features::{MaskFeatures, MaskFpn};
-pub use model::{
-    AffordanceNet, AffordanceNetConfig, DetLosses, FeatureLevel, IMAGENET_MEAN, IMAGENET_STD,
-};
+pub use model::{AffordanceNet, DetLosses, IMAGENET_MEAN, IMAGENET_STD};
 pub use nms::{batched_nms, box_iou, nms};
 pub use postprocess::{
     Detection, DetectionParams, DetectionScore, ScoredBox, affordance_map, detection_scores,
