@@ -222,25 +222,28 @@ fn rim_locates_the_axis(rim: &Pour, base_width_m: f64) -> bool {
     matches!(rim.rim_shape, RimShape::Round { .. }) || rim.opening_width_m >= base_width_m
 }
 
-/// `pose` moved across the jaws (along its x, horizontal) onto the vertical line through
-/// `axis`, with how far it moved.
-fn centred_on_axis(pose: Pose, axis: [f64; 3]) -> (f64, Pose) {
+/// `pose` moved by `d` across the jaws (along its x, horizontal); `None` if that pose is
+/// not valid (a non-finite translation).
+fn moved_across_jaws(pose: &Pose, d: f64) -> Option<Pose> {
     let x = pose.axis(0);
-    let mid = dot(sub(axis, pose.translation_m), x);
-    let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + mid * x[k]);
-    match Pose::try_new(pose.rotation, t, &pose.frame_id) {
-        Ok(centred) => (mid, centred),
-        Err(_) => (0.0, pose),
+    let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + d * x[k]);
+    Pose::try_new(pose.rotation, t, &pose.frame_id).ok()
+}
+
+/// `pose` moved across the jaws onto the vertical line through `axis`, with how far it
+/// moved.
+fn centred_on_axis(pose: Pose, axis: [f64; 3]) -> (f64, Pose) {
+    let mid = dot(sub(axis, pose.translation_m), pose.axis(0));
+    match moved_across_jaws(&pose, mid) {
+        Some(centred) => (mid, centred),
+        None => (0.0, pose),
     }
 }
 
 /// `pose` moved across the jaws to the middle of the extent `(lo, hi)` (along its x), with
 /// the width and the opening the centred jaws need (both `hi − lo`).
 fn centred_on_extent(pose: Pose, (lo, hi): (f64, f64)) -> (f64, f64, Pose) {
-    let mid = 0.5 * (lo + hi);
-    let x = pose.axis(0);
-    let t: [f64; 3] = std::array::from_fn(|k| pose.translation_m[k] + mid * x[k]);
-    let centred = Pose::try_new(pose.rotation, t, &pose.frame_id).unwrap_or(pose);
+    let centred = moved_across_jaws(&pose, 0.5 * (lo + hi)).unwrap_or(pose);
     (hi - lo, hi - lo, centred)
 }
 

@@ -8,7 +8,9 @@ mod common;
 use a4t_core::labels::Affordance;
 use a4t_core::pose::{dot, sub};
 use a4t_core::{DepthMap, ImageSize, Pose};
-use a4t_manip::eval::{CriteriaConfig, TrueContainer, Truth, check_pick, check_pour, score_frame};
+use a4t_manip::eval::{
+    CriteriaConfig, PickCheck, TrueContainer, Truth, check_pick, check_pour, score_frame,
+};
 use a4t_manip::proposal::ApproachPoint;
 use a4t_manip::{FrameProposals, NoProposal, ProposalConfig, SceneInputs, UpSource, propose};
 use common::{Cylinder, Scene, angle_deg, annotation, camera, invert, render, to_table};
@@ -34,6 +36,33 @@ fn run(scene: &Scene, depth: &DepthMap, table: bool, robot: Option<&Pose>) -> Fr
         robot_from_camera: robot,
     };
     propose(&inputs, &ProposalConfig::default()).unwrap()
+}
+
+/// The leftmost and rightmost column of the scene's pixels labelled `region` (an id).
+fn column_span(scene: &Scene, region: u8) -> (usize, usize) {
+    let w = scene.affordance.width();
+    let cols = (0..scene.affordance.as_slice().len())
+        .filter(|&i| scene.affordance.as_slice()[i] == region)
+        .map(|i| i % w);
+    let (lo, hi) = cols.fold((usize::MAX, 0), |(lo, hi), x| (lo.min(x), hi.max(x)));
+    assert!(lo <= hi, "no pixel of region {region}");
+    (lo, hi)
+}
+
+/// The scene's one cup as the criteria see it.
+fn true_cup(scene: &Scene) -> TrueContainer {
+    let cup = scene.cylinders[0];
+    TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None)).unwrap()
+}
+
+/// The pick criterion with the default gripper and tolerances.
+fn pick_check(pose: &Pose, truth: &TrueContainer) -> PickCheck {
+    check_pick(
+        pose,
+        truth,
+        &ProposalConfig::default().gripper,
+        &CriteriaConfig::default().pick,
+    )
 }
 
 #[test]
@@ -89,9 +118,7 @@ fn test_one_cup_pour_pick_and_support_grasp_match_the_geometry() {
     assert!(t[2] > 0.0 && t[2] <= cup.band, "support centre {t:?}");
 
     // The criteria on the true solid agree.
-    let solid =
-        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
-            .unwrap();
+    let solid = true_cup(&scene);
     let cfg = CriteriaConfig::default();
     let gripper = ProposalConfig::default().gripper;
     assert!(check_pour(&pour.pose.camera, &solid, &cfg.pour).success());
@@ -362,13 +389,9 @@ fn test_a_mask_spilling_onto_the_table_is_ignored() {
 fn test_pick_centres_the_jaws_on_a_partly_labelled_wall() {
     let mut scene = one_cup(0.035);
     let cup = scene.cylinders[0];
-    let (w, h) = (scene.affordance.width(), scene.affordance.height());
+    let h = scene.affordance.height();
     let wrap = Affordance::WrapGrasp.id();
-    let cols: Vec<usize> = (0..w * h)
-        .filter(|&i| scene.affordance.as_slice()[i] == wrap)
-        .map(|i| i % w)
-        .collect();
-    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let (x0, x1) = column_span(&scene, wrap);
     let cut = x0 + (x1 - x0) * 2 / 5;
     for y in 0..h {
         for x in x0..cut {
@@ -391,15 +414,8 @@ fn test_pick_centres_the_jaws_on_a_partly_labelled_wall() {
         grasp.width_across_jaws_m,
         2.0 * cup.radius
     );
-    let truth =
-        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
-            .unwrap();
-    let check = check_pick(
-        &grasp.pose.camera,
-        &truth,
-        &ProposalConfig::default().gripper,
-        &CriteriaConfig::default().pick,
-    );
+    let truth = true_cup(&scene);
+    let check = pick_check(&grasp.pose.camera, &truth);
     assert!(check.success(), "{check:?}");
 }
 
@@ -410,13 +426,9 @@ fn test_support_grasp_centres_the_jaws_only_when_the_mean_would_need_more_than_t
     // it would need more than the stroke: they are centred on the base instead.
     let mut scene = one_cup(0.041);
     let cup = scene.cylinders[0];
-    let (w, h) = (scene.affordance.width(), scene.affordance.height());
+    let h = scene.affordance.height();
     let support = Affordance::Support.id();
-    let cols: Vec<usize> = (0..w * h)
-        .filter(|&i| scene.affordance.as_slice()[i] == support)
-        .map(|i| i % w)
-        .collect();
-    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let (x0, x1) = column_span(&scene, support);
     let whole = run(&scene, &scene.depth, true, None);
     let centred = whole.objects[0]
         .support_grasp
@@ -460,14 +472,9 @@ fn test_support_grasp_centres_the_jaws_only_when_the_mean_would_need_more_than_t
 #[test]
 fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden() {
     let mut scene = one_cup(0.025);
-    let cup = scene.cylinders[0];
     let (w, h) = (scene.affordance.width(), scene.affordance.height());
     let support = Affordance::Support.id();
-    let cols: Vec<usize> = (0..w * h)
-        .filter(|&i| scene.affordance.as_slice()[i] == support)
-        .map(|i| i % w)
-        .collect();
-    let (x0, x1) = (*cols.iter().min().unwrap(), *cols.iter().max().unwrap());
+    let (x0, x1) = column_span(&scene, support);
     let front_row = (0..h)
         .find(|&y| scene.affordance.get(y, (x0 + x1) / 2) == support)
         .unwrap();
@@ -483,9 +490,7 @@ fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden(
             }
         }
     }
-    let truth =
-        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
-            .unwrap();
+    let truth = true_cup(&scene);
     // The grasp centre's offset from the true axis along the jaws, m.
     let off_axis = |p: &FrameProposals| {
         let g = p.objects[0]
@@ -504,12 +509,7 @@ fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden(
         off_axis(&with_rim)
     );
     let grasp = with_rim.objects[0].support_grasp.proposed().unwrap();
-    let check = check_pick(
-        &grasp.pose.camera,
-        &truth,
-        &ProposalConfig::default().gripper,
-        &CriteriaConfig::default().pick,
-    );
+    let check = pick_check(&grasp.pose.camera, &truth);
     assert!(check.success(), "{check:?}");
     let contain = Affordance::Contain.id();
     for i in 0..w * h {
@@ -532,7 +532,6 @@ fn test_support_grasp_is_centred_on_the_rim_axis_when_its_band_is_partly_hidden(
 #[test]
 fn test_held_grasp_falls_back_to_the_wall_when_the_support_band_is_not_seen() {
     let mut scene = one_cup(0.035);
-    let cup = scene.cylinders[0];
     for a in scene.affordance.as_mut_slice() {
         if *a == Affordance::Support.id() {
             *a = 0;
@@ -543,15 +542,8 @@ fn test_held_grasp_falls_back_to_the_wall_when_the_support_band_is_not_seen() {
     let pick = p.objects[0].pick.proposed().expect("a pick");
     assert_eq!(held.region, Affordance::WrapGrasp);
     assert_eq!(held, pick);
-    let truth =
-        TrueContainer::from_annotation(&annotation(&cup, 1, &scene.camera_from_table, None))
-            .unwrap();
-    let check = check_pick(
-        &held.pose.camera,
-        &truth,
-        &ProposalConfig::default().gripper,
-        &CriteriaConfig::default().pick,
-    );
+    let truth = true_cup(&scene);
+    let check = pick_check(&held.pose.camera, &truth);
     assert!(check.success(), "{check:?}");
     // No wall either: the support band's own reason.
     for a in scene.affordance.as_mut_slice() {

@@ -195,18 +195,14 @@ fn add_plausible_raw_readings(
     remaining: &[bool],
     o: &mut [f32],
 ) -> bool {
-    let (w, n) = (ev.mask.width(), remaining.len());
+    let n = remaining.len();
     let raw = ev.raw_depth.as_slice();
     let mut any = false;
     for p in 0..n {
         if !(remaining[p] && o[p] <= 0.0 && raw[p] > 0.0) {
             continue;
         }
-        let (y, x) = ((p / w) as f64, (p % w) as f64);
-        let in_front = table
-            .and_then(|t| t.intersect_pixel(&ev.intrinsics, x, y))
-            .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m);
-        if in_front {
+        if table.is_some_and(|t| reads_in_front_of(t, ev, params, p)) {
             o[p] = raw[p];
             any = true;
         }
@@ -417,6 +413,22 @@ pub(super) fn occlusion_cut(target: &[bool], occl: &[bool], w: usize, h: usize) 
     cut
 }
 
+/// Whether the raw reading of crop pixel `p` lies more than `raw_margin_m` in front of
+/// the `table` plane along its ray (else it saw the table, or what lies behind it, through
+/// the glass; a ray that misses the plane says nothing, and counts as not in front).
+fn reads_in_front_of(
+    table: &Plane,
+    ev: &ObjectEvidence,
+    params: &MultistepParams,
+    p: usize,
+) -> bool {
+    let w = ev.mask.width();
+    let (y, x) = ((p / w) as f64, (p % w) as f64);
+    table
+        .intersect_pixel(&ev.intrinsics, x, y)
+        .is_some_and(|(zt, _)| (ev.raw_depth.as_slice()[p] as f64) < zt - params.raw_margin_m)
+}
+
 /// The depth of the object's front: the nearest tenth of its raw readings in front of the
 /// table plane (the sensor almost never reads glass too near, DESIGN.md "Details worth
 /// knowing"; readings at or behind the table saw it through the glass). `None` without
@@ -426,17 +438,10 @@ pub(super) fn object_front_depth(
     params: &MultistepParams,
     table: Option<&Plane>,
 ) -> Option<f32> {
-    let w = ev.mask.width();
     let (mask, raw) = (ev.mask.as_slice(), ev.raw_depth.as_slice());
     let mut zs: Vec<f32> = (0..mask.len())
         .filter(|&p| mask[p] != 0 && raw[p] > 0.0)
-        .filter(|&p| {
-            let (y, x) = ((p / w) as f64, (p % w) as f64);
-            table.is_none_or(|t| {
-                t.intersect_pixel(&ev.intrinsics, x, y)
-                    .is_some_and(|(zt, _)| (raw[p] as f64) < zt - params.raw_margin_m)
-            })
-        })
+        .filter(|&p| table.is_none_or(|t| reads_in_front_of(t, ev, params, p)))
         .map(|p| raw[p])
         .collect();
     if zs.is_empty() {
@@ -447,21 +452,21 @@ pub(super) fn object_front_depth(
     Some(*near)
 }
 
-/// The non-target pixels next to a target pixel whose observation lies more than
-/// `extent_m` behind the object's front `front`: the background seen past the object's
-/// silhouette, which no surface of the object reaches (a container's depth extent is
-/// under `extent_m`), so a link to it is an occlusion edge whether or not a boundary label
-/// says so (predicted boundaries miss most of them: the top of a tall cup linked to the
-/// wall 2 m behind came out 0.5 m deep, `a4t eval depth --inputs predicted`, scene 000022).
-pub(super) fn behind_the_object_cut(
+/// Adds to `cut` the non-target pixels next to a target pixel whose observation lies more
+/// than `extent_m` behind the object's front `front`: the background seen past the
+/// object's silhouette, which no surface of the object reaches (a container's depth extent
+/// is under `extent_m`), so a link to it is an occlusion edge whether or not a boundary
+/// label says so (predicted boundaries miss most of them: the top of a tall cup linked to
+/// the wall 2 m behind came out 0.5 m deep, `a4t eval depth --inputs predicted`, scene
+/// 000022).
+pub(super) fn cut_behind_the_object(
+    cut: &mut [bool],
     target: &[bool],
     obs: &[f32],
-    front: f32,
-    extent_m: f64,
+    (front, extent_m): (f32, f64),
     (w, h): (usize, usize),
-) -> Vec<bool> {
+) {
     let far = front as f64 + extent_m;
-    let mut cut = vec![false; w * h];
     for p in (0..w * h).filter(|&p| target[p]) {
         for q in neighbours(p, w, h) {
             if !target[q] && obs[q] as f64 > far {
@@ -469,7 +474,6 @@ pub(super) fn behind_the_object_cut(
             }
         }
     }
-    cut
 }
 
 /// One masked global optimisation on the crop.

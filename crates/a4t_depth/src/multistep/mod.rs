@@ -88,7 +88,7 @@ use plausibility::{PlausibilityParams, assess};
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
 pub use attempts::{RawLocalFilter, RawTrim};
-use attempts::{behind_the_object_cut, object_front_depth, occlusion_cut};
+use attempts::{cut_behind_the_object, object_front_depth, occlusion_cut};
 
 /// A rectangle of the full frame (the object's crop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -675,21 +675,15 @@ pub fn reconstruct_object(
         };
         // Pixels left out of this step: pinned or hole pixels across an occlusion
         // boundary from a target pixel (module doc).
-        let mut cut = if params.cut_occlusion_links {
-            occlusion_cut(&target, &occl, w, h)
+        let cut = if params.cut_occlusion_links {
+            let mut cut = occlusion_cut(&target, &occl, w, h);
+            if let (Some(extent), Some(front)) = (params.silhouette_extent_m, front) {
+                cut_behind_the_object(&mut cut, &target, &obs, (front, extent), (w, h));
+            }
+            cut
         } else {
             vec![false; n]
         };
-        if let (true, Some(extent), Some(front)) = (
-            params.cut_occlusion_links,
-            params.silhouette_extent_m,
-            front,
-        ) {
-            let behind = behind_the_object_cut(&target, &obs, front, extent, (w, h));
-            for (c, b) in cut.iter_mut().zip(behind) {
-                *c |= b;
-            }
-        }
         let solved = attempts::solve_step(
             ev,
             params,
