@@ -294,3 +294,45 @@ fn test_stack_lands_the_held_axis_in_the_clearance_or_fails() {
     );
     assert!(c.failures.contains(&StackFailure::NoClearance), "{c:?}");
 }
+
+#[test]
+fn test_wall_tilt_of_a_flared_foot_matches_the_closed_form_and_a_level_grasp_there_fails() {
+    let cam = camera([0.0, 0.0, 0.05], 0.6, 30.0);
+    let cy = Cylinder::cup([0.0, 0.0], 0.05);
+    let mut ann = annotation(&cy, 1, &cam, None);
+    // A bowl-like foot: radius 0.03 m at the base to 0.05 m at 0.02 m (45° from vertical),
+    // then a vertical wall to the rim.
+    let ring = |z_m: f64, r: f64| CrossSection {
+        z_m,
+        half_x_m: r,
+        half_y_m: r,
+        corner_radius_m: r,
+    };
+    ann.shape.outer = vec![ring(0.0, 0.03), ring(0.02, 0.05), ring(cy.height, 0.05)];
+    let bowl = TrueContainer::from_annotation(&ann).unwrap();
+    let foot = bowl.steepest_wall_tilt_deg(0.0, 0.016);
+    assert!((foot - 45.0).abs() < 0.1, "{foot}");
+    // Above the foot the wall is vertical.
+    let wall = bowl.steepest_wall_tilt_deg(0.03, 0.09);
+    assert!(wall < 0.1, "{wall}");
+    // Across the knee, the steeper piece counts.
+    let knee = bowl.steepest_wall_tilt_deg(0.01, 0.05);
+    assert!((knee - 45.0).abs() < 0.1, "{knee}");
+    // The camera-side point of the foot at 1 cm (radius 0.04), approached level from the
+    // camera's side, 5 mm deep: off the normal by the tilt.
+    let dir = bowl.dir_to_object([0.0, 0.0, 1.0]);
+    let h = dir[0].hypot(dir[1]);
+    let (ux, uy) = (dir[0] / h, dir[1] / h);
+    let t_obj = [-0.035 * ux, -0.035 * uy, 0.01];
+    let t_table = [t_obj[0], t_obj[1], t_obj[2]];
+    let grasp = pose(&cam, [ux, uy, 0.0], t_table);
+    let c = check_pick(&grasp, &bowl, &gripper(), &CriteriaConfig::default().pick);
+    assert!((c.approach_error_deg - 45.0).abs() < 0.5, "{c:?}");
+    assert!(
+        c.failures.contains(&PickFailure::ApproachOffNormal),
+        "{c:?}"
+    );
+    // A straight cylinder is vertical everywhere.
+    let straight = container(&cy, &cam);
+    assert!(straight.steepest_wall_tilt_deg(0.0, cy.height) < 0.1);
+}

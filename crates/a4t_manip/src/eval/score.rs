@@ -7,13 +7,16 @@
 //!   which fits the gripper on its whole wrap-grasp band: its widest true section there
 //!   (support band to rim), across the jaws of a horizontal approach from the camera's
 //!   side, leaves `min_jaw_clearance_m` of the stroke free (a bowl wider than 85 mm is no
-//!   attempt for a 2F-85, nor is a tapered cup that fits only near its base);
+//!   attempt for a 2F-85, nor is a tapered cup that fits only near its base), and whose
+//!   wall there is nowhere steeper than the approach tolerance
+//!   ([`TrueContainer::steepest_wall_tilt_deg`]);
 //! - pour: every visible object whose contain region is visible in the true labels;
 //! - stack: every ordered pair of distinct visible objects that can nest — the held cup's
 //!   base fits through the target's opening with at least `min_clearance_m` to spare
 //!   ([`super::criteria::StackTolerances`]) — with the held cup's
 //!   support region and the target's contain region visible, and the held cup as narrow
-//!   on its whole support band. The paper stacks a cup into one "of the
+//!   and as upright on its whole support band (a bowl's foot, 40–60° from vertical, holds
+//!   no level grasp, and a grasp tilted to its normal comes up through the table). The paper stacks a cup into one "of the
 //!   same kind" because such cups nest; the generator rarely puts two of a kind in a scene,
 //!   so nesting itself defines the pairs.
 //!
@@ -307,10 +310,14 @@ fn pick_is_posed(
     criteria: &CriteriaConfig,
 ) -> Result<(), &'static str> {
     visible_with(ann, Affordance::WrapGrasp)?;
-    let widest = widest_on_band(solid, solid.support_band_height_m, solid.height_m);
-    fits_jaws(widest, gripper, criteria)
-        .then_some(())
-        .ok_or("wider_than_the_stroke")
+    let (lo, hi) = (solid.support_band_height_m, solid.height_m);
+    if !fits_jaws(widest_on_band(solid, lo, hi), gripper, criteria) {
+        return Err("wider_than_the_stroke");
+    }
+    if solid.steepest_wall_tilt_deg(lo, hi) > criteria.pick.max_approach_error_deg {
+        return Err("wall_too_steep");
+    }
+    Ok(())
 }
 
 fn pour_is_posed(ann: &ObjectAnnotation) -> Result<(), &'static str> {
@@ -330,9 +337,14 @@ fn stack_is_posed(
         return Err("does_not_nest");
     }
     let widest = widest_on_band(held, 0.0, held.support_band_height_m);
-    fits_jaws(widest, gripper, criteria)
-        .then_some(())
-        .ok_or("held_wider_than_the_stroke")
+    if !fits_jaws(widest, gripper, criteria) {
+        return Err("held_wider_than_the_stroke");
+    }
+    let steepest = held.steepest_wall_tilt_deg(0.0, held.support_band_height_m);
+    if steepest > criteria.pick.max_approach_error_deg {
+        return Err("held_support_too_steep");
+    }
+    Ok(())
 }
 
 fn failure_names<T: Copy>(failures: &[T], name: fn(T) -> &'static str) -> String {

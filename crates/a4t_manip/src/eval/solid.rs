@@ -225,6 +225,41 @@ impl TrueContainer {
         Some((lo, at(lo)))
     }
 
+    /// Steepest tilt from vertical of the outer wall between heights `lo` and `hi`, degrees,
+    /// where a horizontal approach from the camera's side meets it: the angle of the
+    /// outward normal ([`TrueContainer::outer_normal`], by which
+    /// [`super::criteria::check_pick`] judges an approach) below or above the horizontal,
+    /// at the middle of each piece between the listed section heights (the wall is linear
+    /// in between). A level approach is off the normal by this tilt, and one tilted to
+    /// match would come up through the table when the wall leans out towards the top, so a
+    /// band steeper than the approach tolerance holds no grasp: a bowl's foot curves out at
+    /// 40–60°.
+    pub fn steepest_wall_tilt_deg(&self, lo: f64, hi: f64) -> f64 {
+        let c = self.camera_in_object();
+        let len = c[0].hypot(c[1]);
+        let (ux, uy) = if len > 1e-9 {
+            (c[0] / len, c[1] / len)
+        } else {
+            (1.0, 0.0)
+        };
+        let mut heights: Vec<f64> = self
+            .section_heights()
+            .filter(|z| *z > lo && *z < hi)
+            .chain([lo, hi])
+            .collect();
+        heights.sort_by(f64::total_cmp);
+        heights
+            .windows(2)
+            .filter(|w| w[1] - w[0] > 1e-6)
+            .filter_map(|w| {
+                let z = 0.5 * (w[0] + w[1]);
+                let [x, y] = self.outer_at(z).boundary_point(ux, uy);
+                self.outer_normal([x, y, z])
+            })
+            .map(|n| n[2].abs().min(1.0).asin().to_degrees())
+            .fold(0.0, f64::max)
+    }
+
     /// The heights at which the outer sections are listed (the solid is linear between).
     pub fn section_heights(&self) -> impl Iterator<Item = f64> + '_ {
         self.shape.outer.iter().map(|s| s.z_m)
