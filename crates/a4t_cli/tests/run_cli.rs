@@ -302,3 +302,97 @@ fn test_eval_manipulation_prints_table_iii_with_attempts() {
         "JSON and Markdown written"
     );
 }
+
+/// `a4t eval normals|affordance --cleargrasp`: the table's glass angle of frame 080 against
+/// the same network's prediction scored here by the plain acos of the normalised dot
+/// product over the transparent mask, the mean row against its two frames, the detection
+/// IoU within [0, 1]; boundaries are refused (the real frames have no boundary labels).
+#[cfg(feature = "nets")]
+#[test]
+fn test_eval_normals_and_detections_on_the_real_cleargrasp_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let real = repo_file("../shared/data/cleargrasp-real-d435");
+    let weights = repo_file("weights/normals-small.safetensors");
+    let out = tmp.path().join("tables");
+    let o = a4t(&[
+        "eval",
+        "normals",
+        "--cleargrasp",
+        &real,
+        "--weights",
+        &weights,
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("normals_cleargrasp_real.json")).unwrap())
+            .unwrap();
+    let mean_of = |row: &str| -> f64 {
+        let rows = table["rows"].as_array().unwrap();
+        let r = rows.iter().find(|r| r["name"] == row).unwrap_or_else(|| {
+            panic!("no row {row}: {table}");
+        });
+        r["values"][0].as_f64().unwrap()
+    };
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(Path::new(&real)).unwrap();
+    let s = ds.load("000000080").unwrap();
+    let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
+    let net =
+        a4t_nets::infer::NormalsPredictor::load(&weights, a4t_nets::default_device()).unwrap();
+    let pred = net.predict(&s.rgb.resize_nearest(size)).unwrap();
+    let (gt, mask) = (s.normals.resize_nearest(size), s.mask.resize_nearest(size));
+    let (mut sum, mut count) = (0.0f64, 0usize);
+    for y in 0..size.height {
+        for x in 0..size.width {
+            let g = gt.at(y, x).map(f64::from);
+            let gn = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+            if mask.at(y, x)[0] == 0 || gn == 0.0 {
+                continue;
+            }
+            let p = pred.at(y, x).map(f64::from);
+            let pn = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+            let c = (p[0] * g[0] + p[1] * g[1] + p[2] * g[2]) / (pn * gn);
+            sum += c.clamp(-1.0, 1.0).acos().to_degrees();
+            count += 1;
+        }
+    }
+    assert!(count > 1000, "{count} glass pixels");
+    let glass_080 = mean_of("000000080, transparent");
+    assert!((glass_080 - sum / count as f64).abs() < 0.01, "{glass_080}");
+    let both = 0.5 * (glass_080 + mean_of("000000123, transparent"));
+    assert!((mean_of("mean, transparent") - both).abs() < 1e-9);
+
+    let o = a4t(&[
+        "eval",
+        "affordance",
+        "--cleargrasp",
+        &real,
+        "--weights",
+        &repo_file("weights/affordance-small.safetensors"),
+        "--out",
+        &out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let det: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("affordance_cleargrasp_real.json")).unwrap(),
+    )
+    .unwrap();
+    let rows = det["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3, "{det}");
+    for r in rows {
+        let iou = r["values"][1].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&iou), "{r}");
+    }
+
+    let o = a4t(&[
+        "eval",
+        "boundaries",
+        "--cleargrasp",
+        &real,
+        "--weights",
+        &repo_file("weights/boundaries-small.safetensors"),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("no boundary labels"), "{}", stderr(&o));
+}

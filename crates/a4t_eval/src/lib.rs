@@ -8,6 +8,7 @@
 //!   exact Euclidean distance transform and MATLAB-`imfilter` Gaussian it needs, per
 //!   affordance class: the paper's Table I.
 //! - [`boundary`]: per-class IoU of boundary label maps.
+//! - [`region`]: IoU of a predicted region with a mask (detections against the glass).
 //! - [`table`]: a small generic table printed to the terminal and written as JSON and Markdown.
 //!
 //! ```
@@ -32,6 +33,7 @@ pub mod depth;
 pub mod error;
 pub mod fmeasure;
 pub mod normals;
+pub mod region;
 pub mod table;
 
 pub use error::EvalError;

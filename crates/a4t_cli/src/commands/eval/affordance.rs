@@ -8,6 +8,11 @@
 //! weighted F-measure of Margolin et al. (CVPR 2014) per class on binary maps, averaged over
 //! the images whose ground truth has the class, then over classes (DESIGN.md "Metrics",
 //! `a4t_eval::fmeasure`).
+//!
+//! `--cleargrasp DIR`: on ClearGrasp's real frames, which have a transparent-object mask
+//! but no affordance labels, how much of the glass the detector finds: the detections kept
+//! and the IoU of the union of their masks with the mask (`a4t_eval::region`), per frame
+//! and averaged (issue #15).
 
 use std::path::PathBuf;
 
@@ -34,10 +39,16 @@ impl From<ScoreArg> for a4t_nets::det::DetectionScore {
 
 /// Arguments of `a4t eval affordance`.
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("frames").required(true).multiple(true).args(["data", "cleargrasp"])))]
 pub struct Args {
     /// An `a4t synth` dataset folder.
     #[arg(long)]
-    pub data: PathBuf,
+    pub data: Option<PathBuf>,
+    /// ClearGrasp's real frames in this folder (real layout), at 640x360 as `a4t eval
+    /// depth` reads them: per frame, the detections kept and the IoU of their masks' union
+    /// with the transparent-object mask (the frames carry no affordance labels).
+    #[arg(long)]
+    pub cleargrasp: Option<PathBuf>,
     /// Which split to evaluate.
     #[arg(long, value_enum, default_value = "test")]
     pub split: SplitArg,
@@ -70,16 +81,9 @@ pub struct Args {
 /// Runs `a4t eval affordance`.
 #[cfg(feature = "nets")]
 pub fn run(args: Args) -> anyhow::Result<()> {
-    use a4t_eval::fmeasure::AffordanceFwAccumulator;
-    use a4t_eval::table::Table;
-    use a4t_nets::det::AffordanceMode;
-    use a4t_nets::det::DetectionScore;
     use a4t_nets::infer::{AffordancePredictor, DetectionOverrides};
     use anyhow::Context;
-    use indicatif::ProgressBar;
-    use std::time::Instant;
 
-    let (ds, split, ids) = crate::commands::args::open_split(&args.data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     // Load every network first, so that a bad checkpoint fails before any work.
     let nets = args
@@ -94,9 +98,101 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("loading AffordanceNet checkpoint {}", p.display()))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    if let Some(data) = &args.data {
+        table_i(&args, data, &nets)?;
+    }
+    if let Some(dir) = &args.cleargrasp {
+        detections_on_cleargrasp(&args, dir, &nets)?;
+    }
+    Ok(())
+}
+
+/// The detector on ClearGrasp's real frames (module doc).
+#[cfg(feature = "nets")]
+fn detections_on_cleargrasp(
+    args: &Args,
+    dir: &std::path::Path,
+    nets: &[a4t_nets::infer::AffordancePredictor],
+) -> anyhow::Result<()> {
+    use a4t_eval::region::RegionIouAccumulator;
+    use a4t_eval::table::{Column, Table};
+    use anyhow::Context;
+
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(dir)
+        .with_context(|| format!("opening {}", dir.display()))?;
+    let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
+    let mut table = Table::new(
+        &format!(
+            "Detections on real frames: {} ({} frames at {size}); IoU of the detection masks' union with ClearGrasp's transparent mask",
+            dir.display(),
+            ds.ids().len()
+        ),
+        "checkpoint, frame",
+        &[],
+        vec![Column::new("detections", 0), Column::new("IoU", 3)],
+    );
+    let frames = ds
+        .ids()
+        .iter()
+        .map(|id| {
+            let s = ds
+                .load(id)
+                .with_context(|| format!("loading ClearGrasp frame {id}"))?;
+            Ok((
+                id.clone(),
+                s.rgb.resize_nearest(size),
+                s.mask.resize_nearest(size),
+            ))
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    for (net, path) in nets.iter().zip(&args.weights) {
+        let name = path
+            .file_stem()
+            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let mut acc = RegionIouAccumulator::new();
+        let mut count = 0usize;
+        for (id, rgb, mask) in &frames {
+            let detections = net.detect(rgb)?;
+            let union = a4t_nets::det::affordance_map(&detections, size);
+            let iou = acc.add_image(&union, mask)?;
+            count += detections.len();
+            table.push_row(
+                &format!("{name}, {id}"),
+                vec![Some(detections.len() as f64), iou],
+            )?;
+        }
+        table.push_row(
+            &format!("{name}, mean"),
+            vec![Some(count as f64 / frames.len().max(1) as f64), acc.mean()],
+        )?;
+    }
+    print!("{table}");
+    if let Some(out) = &args.out {
+        super::write_table(&table, out, "affordance_cleargrasp_real")?;
+    }
+    Ok(())
+}
+
+/// The paper's Table I on a synthetic split (module doc).
+#[cfg(feature = "nets")]
+fn table_i(
+    args: &Args,
+    data: &std::path::Path,
+    nets: &[a4t_nets::infer::AffordancePredictor],
+) -> anyhow::Result<()> {
+    use a4t_eval::fmeasure::AffordanceFwAccumulator;
+    use a4t_eval::table::Table;
+    use a4t_nets::det::AffordanceMode;
+    use a4t_nets::det::DetectionScore;
+    use anyhow::Context;
+    use indicatif::ProgressBar;
+    use std::time::Instant;
+
+    let (ds, split, ids) = crate::commands::args::open_split(data, args.split, args.limit)?;
+    let device = a4t_nets::default_device();
     let mut table = Table::affordance_table_i(&format!(
         "Affordance F^w_β ({split:?} split of {}, {} scenes at {})",
-        args.data.display(),
+        data.display(),
         ids.len(),
         ds.manifest().intrinsics.size(),
     ));
@@ -194,6 +290,7 @@ fn ground_truth_boxes(
 pub fn run(args: Args) -> anyhow::Result<()> {
     let _ = (
         args.data,
+        args.cleargrasp,
         args.split,
         args.weights,
         args.score_threshold,

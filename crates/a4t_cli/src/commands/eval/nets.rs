@@ -10,8 +10,12 @@
 //! - Boundaries: per-class IoU (`a4t_eval::boundary`, pooled over the split) and the mean
 //!   over the two boundary classes.
 //!
+//! - `--cleargrasp DIR` (normals): ClearGrasp's real frames, per frame and averaged, on the
+//!   transparent mask and over every valid pixel (issue #15: how far synthetic training
+//!   carries to real glass).
+//!
 //! The table is printed and, with `--out`, written as `normals.json`/`normals.md` (or
-//! `boundaries.*`).
+//! `boundaries.*`; `normals_cleargrasp_real.*` for the real frames).
 
 use std::path::PathBuf;
 
@@ -19,10 +23,16 @@ use crate::commands::args::SplitArg;
 
 /// Arguments of `a4t eval normals` and `a4t eval boundaries`.
 #[derive(clap::Args)]
+#[command(group(clap::ArgGroup::new("frames").required(true).multiple(true).args(["data", "cleargrasp"])))]
 pub struct Args {
     /// An `a4t synth` dataset folder.
     #[arg(long)]
-    pub data: PathBuf,
+    pub data: Option<PathBuf>,
+    /// ClearGrasp's real frames in this folder (real layout, e.g.
+    /// ../shared/data/cleargrasp-real-d435), at 640x360 as `a4t eval depth` reads them:
+    /// normals only (the frames carry no boundary labels).
+    #[arg(long)]
+    pub cleargrasp: Option<PathBuf>,
     /// Which split to evaluate.
     #[arg(long, value_enum, default_value = "test")]
     pub split: SplitArg,
@@ -49,6 +59,109 @@ pub enum Which {
 /// Runs `a4t eval normals` or `a4t eval boundaries`.
 #[cfg(feature = "nets")]
 pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
+    if args.cleargrasp.is_some() && which == Which::Boundaries {
+        anyhow::bail!(
+            "--cleargrasp: ClearGrasp's real frames carry no boundary labels; real frames are scored for normals (a4t eval normals) and detections (a4t eval affordance)"
+        );
+    }
+    if let Some(data) = &args.data {
+        run_synthetic(which, &args, data)?;
+    }
+    if let Some(dir) = &args.cleargrasp {
+        normals_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
+    }
+    Ok(())
+}
+
+/// The normals network on ClearGrasp's real frames (module doc).
+#[cfg(feature = "nets")]
+fn normals_on_cleargrasp(
+    weights: &std::path::Path,
+    dir: &std::path::Path,
+    out: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    use a4t_eval::normals::AngularAccumulator;
+    use a4t_nets::infer::NormalsPredictor;
+    use anyhow::Context;
+
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(dir)
+        .with_context(|| format!("opening {}", dir.display()))?;
+    let net = NormalsPredictor::load(weights, a4t_nets::default_device())?;
+    let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
+    let mut table = angle_table(&format!(
+        "Surface normals on real frames: {} on {} ({} frames at {size}, ClearGrasp's normals and transparent mask)",
+        weights.display(),
+        dir.display(),
+        ds.ids().len()
+    ));
+    let (mut all, mut glass) = (AngularAccumulator::new(), AngularAccumulator::new());
+    for id in ds.ids() {
+        let s = ds
+            .load(id)
+            .with_context(|| format!("loading ClearGrasp frame {id}"))?;
+        let (rgb, gt, mask) = (
+            s.rgb.resize_nearest(size),
+            s.normals.resize_nearest(size),
+            s.mask.resize_nearest(size),
+        );
+        let pred = net.predict(&rgb)?;
+        let (mut frame_all, mut frame_glass) =
+            (AngularAccumulator::new(), AngularAccumulator::new());
+        for (acc, frame_acc, m) in [
+            (&mut glass, &mut frame_glass, Some(&mask)),
+            (&mut all, &mut frame_all, None),
+        ] {
+            acc.add_image(&pred, &gt, m)?;
+            frame_acc.add_image(&pred, &gt, m)?;
+        }
+        push_angle_row(&mut table, &format!("{id}, transparent"), &frame_glass)?;
+        push_angle_row(&mut table, &format!("{id}, all valid"), &frame_all)?;
+    }
+    push_angle_row(&mut table, "mean, transparent", &glass)?;
+    push_angle_row(&mut table, "mean, all valid", &all)?;
+    print!("{table}");
+    if let Some(out) = out {
+        super::write_table(&table, out, "normals_cleargrasp_real")?;
+    }
+    Ok(())
+}
+
+/// The normals table's layout (DESIGN.md "Metrics").
+#[cfg(feature = "nets")]
+fn angle_table(title: &str) -> a4t_eval::table::Table {
+    use a4t_eval::table::{Column, Table};
+    Table::new(
+        title,
+        "pixels",
+        &[],
+        vec![
+            Column::new("mean °", 2),
+            Column::new("median °", 2),
+            Column::new("< 11.25° %", 1),
+            Column::new("< 22.5° %", 1),
+            Column::new("< 30° %", 1),
+        ],
+    )
+}
+
+/// One row of [`angle_table`]: the accumulator's mean over its images.
+#[cfg(feature = "nets")]
+fn push_angle_row(
+    table: &mut a4t_eval::table::Table,
+    row: &str,
+    acc: &a4t_eval::normals::AngularAccumulator,
+) -> anyhow::Result<()> {
+    let values = match acc.mean() {
+        Some(m) => m.values().map(Some).to_vec(),
+        None => vec![None; 5],
+    };
+    table.push_row(row, values)?;
+    Ok(())
+}
+
+/// `a4t eval normals|boundaries --data DIR`.
+#[cfg(feature = "nets")]
+fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::Result<()> {
     use a4t_core::labels::Boundary;
     use a4t_eval::boundary::BoundaryIouAccumulator;
     use a4t_eval::normals::AngularAccumulator;
@@ -58,7 +171,7 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
     use indicatif::ProgressBar;
     use std::time::Instant;
 
-    let (ds, split, ids) = crate::commands::args::open_split(&args.data, args.split, args.limit)?;
+    let (ds, split, ids) = crate::commands::args::open_split(data, args.split, args.limit)?;
     let device = a4t_nets::default_device();
     let size = ds.manifest().intrinsics.size();
     let name = match which {
@@ -81,30 +194,14 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
                 pb.inc(1);
             }
             let [w, h] = net.config().model.input_size;
-            let mut table = Table::new(
-                &format!(
-                    "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
-                    args.weights.display(),
-                    args.data.display(),
-                    ids.len()
-                ),
-                "pixels",
-                &[],
-                vec![
-                    Column::new("mean °", 2),
-                    Column::new("median °", 2),
-                    Column::new("< 11.25° %", 1),
-                    Column::new("< 22.5° %", 1),
-                    Column::new("< 30° %", 1),
-                ],
-            );
-            for (row, acc) in [("all valid", &all), ("transparent objects", &transparent)] {
-                let values = match acc.mean() {
-                    Some(m) => m.values().map(Some).to_vec(),
-                    None => vec![None; 5],
-                };
-                table.push_row(row, values)?;
-            }
+            let mut table = angle_table(&format!(
+                "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
+                args.weights.display(),
+                data.display(),
+                ids.len()
+            ));
+            push_angle_row(&mut table, "all valid", &all)?;
+            push_angle_row(&mut table, "transparent objects", &transparent)?;
             table
         }
         Which::Boundaries => {
@@ -123,7 +220,7 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
                 &format!(
                     "Boundaries IoU: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
                     args.weights.display(),
-                    args.data.display(),
+                    data.display(),
                     ids.len()
                 ),
                 "metric",
@@ -173,6 +270,7 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
     let _ = (
         which,
         args.data,
+        args.cleargrasp,
         args.split,
         args.weights,
         args.limit,
