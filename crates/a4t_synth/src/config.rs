@@ -30,6 +30,8 @@ pub struct SynthConfig {
     pub lights: LightsConfig,
     /// Surface textures of the room and the containers' absorption.
     pub materials: MaterialsConfig,
+    /// Opaque boxes and cylinders on the table (none by default).
+    pub distractors: DistractorsConfig,
     /// Ray tracer.
     pub render: RenderConfig,
     /// Active-stereo sensor model.
@@ -111,6 +113,42 @@ pub struct RoomConfig {
     pub window_bottom_m: [f64; 2],
     /// Height of the window's upper edge above the table top, metres.
     pub window_top_m: [f64; 2],
+}
+
+/// Opaque distractors on the table around the containers ([`crate::distractor`]): boxes
+/// and upright cylinders with their own textures. None by default, so the default
+/// datasets stay as they were; training sets for real frames turn them on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DistractorsConfig {
+    /// How many per scene.
+    pub count: [u32; 2],
+    /// Distance of a distractor's centre from the table's origin, metres.
+    pub placement_radius_m: [f64; 2],
+    /// Probability that a distractor is a box (else a cylinder).
+    pub box_fraction: f64,
+    /// A box's half extent along each of its two horizontal axes, metres.
+    pub box_half_m: [f64; 2],
+    /// A cylinder's radius, metres.
+    pub cylinder_radius_m: [f64; 2],
+    /// Height, metres.
+    pub height_m: [f64; 2],
+    /// Base albedo per channel (r, g, b), jittered by the texture as `[materials]` says.
+    pub colour: [[f64; 2]; 3],
+}
+
+impl Default for DistractorsConfig {
+    fn default() -> Self {
+        Self {
+            count: [0, 0],
+            placement_radius_m: [0.12, 0.35],
+            box_fraction: 0.5,
+            box_half_m: [0.02, 0.07],
+            cylinder_radius_m: [0.015, 0.05],
+            height_m: [0.01, 0.12],
+            colour: [[0.02, 0.9], [0.02, 0.9], [0.02, 0.9]],
+        }
+    }
 }
 
 /// What lights the scene: point lights (their count is `render.lights`), a uniform ambient
@@ -291,6 +329,7 @@ impl Default for SynthConfig {
             room: RoomConfig::default(),
             lights: LightsConfig::default(),
             materials: MaterialsConfig::default(),
+            distractors: DistractorsConfig::default(),
             render: RenderConfig::default(),
             sensor: SensorConfig::default(),
             labels: LabelConfig::default(),
@@ -545,6 +584,43 @@ impl SynthConfig {
         )?;
         range("scene.table_half_x_m", self.scene.table_half_x_m, 0.2, 5.0)?;
         range("scene.table_half_y_m", self.scene.table_half_y_m, 0.2, 5.0)?;
+        let dc = &self.distractors;
+        if !(dc.count[0] <= dc.count[1] && dc.count[1] <= 16) {
+            return bad(
+                "distractors.count",
+                format!(
+                    "= [{}, {}] must be [min, max] with min ≤ max ≤ 16",
+                    dc.count[0], dc.count[1]
+                ),
+            );
+        }
+        range(
+            "distractors.placement_radius_m",
+            dc.placement_radius_m,
+            0.0,
+            5.0,
+        )?;
+        scalar("distractors.box_fraction", dc.box_fraction, 0.0, 1.0)?;
+        range("distractors.box_half_m", dc.box_half_m, 0.002, 1.0)?;
+        range(
+            "distractors.cylinder_radius_m",
+            dc.cylinder_radius_m,
+            0.002,
+            1.0,
+        )?;
+        range("distractors.height_m", dc.height_m, 0.002, 2.0)?;
+        for (k, c) in dc.colour.iter().enumerate() {
+            range(
+                [
+                    "distractors.colour[r]",
+                    "distractors.colour[g]",
+                    "distractors.colour[b]",
+                ][k],
+                *c,
+                0.0,
+                1.0,
+            )?;
+        }
         let rm = &self.room;
         range("room.margin_x_m", rm.margin_x_m, 0.05, 10.0)?;
         range("room.margin_y_m", rm.margin_y_m, 0.05, 10.0)?;

@@ -50,6 +50,7 @@
 //!   but decides from exact geometry instead of a Sobel filter.
 
 pub mod config;
+pub mod distractor;
 pub mod error;
 pub mod generate;
 pub mod labels;

@@ -6,6 +6,7 @@
 //! top is the rectangle `|x| ≤ hx, |y| ≤ hy` at `z = 0`, seen from above.
 
 use crate::config::{MaterialsConfig, SynthConfig};
+use crate::distractor::{Distractor, place_distractors};
 use crate::math::{Ray, Rigid, SceneRng, V3, fbm, hash01, value_noise};
 use crate::mesh::{Mesh, container_mesh, ray_hits_box};
 use crate::shape::{ContainerSpec, Part};
@@ -182,6 +183,8 @@ pub enum Surface {
     Ceiling,
     /// Container `k` (0-based index into `Scene::objects`).
     Object(usize),
+    /// Opaque distractor `k` (0-based index into `Scene::distractors`).
+    Distractor(usize),
 }
 
 /// A ray hit.
@@ -208,6 +211,8 @@ pub struct Hit {
 pub struct Scene {
     /// Containers; instance id = index + 1.
     pub objects: Vec<Object>,
+    /// Opaque distractors on the table (background in the labels).
+    pub distractors: Vec<Distractor>,
     /// Table top half extents (x, y), metres.
     pub table_half: [f64; 2],
     /// Table albedo.
@@ -455,9 +460,33 @@ impl Scene {
         let (world_from_cam, el) = place_camera(cfg, &objects, rng);
         let (z_floor, z_ceiling) = sample_room_heights(cfg, rng);
         let (ceiling_emission, ambient, exposure) = sample_light_levels(cfg, rng);
+        // Last, and only when configured: without distractors the stream is drawn as before.
+        let distractors = if cfg.distractors.count[1] > 0 {
+            let footprints: Vec<(f64, f64, f64)> = objects
+                .iter()
+                .map(|o| {
+                    (
+                        o.world_from_obj.t.x,
+                        o.world_from_obj.t.y,
+                        o.spec.footprint_radius(),
+                    )
+                })
+                .collect();
+            place_distractors(
+                &cfg.distractors,
+                &cfg.materials,
+                &footprints,
+                room.table_half,
+                cfg.scene.min_gap_m,
+                rng,
+            )
+        } else {
+            Vec::new()
+        };
         let intrinsics = Intrinsics::d415_like(ImageSize::new(cfg.image.width, cfg.image.height));
         Scene {
             objects,
+            distractors,
             table_half: room.table_half,
             table_tex: room.table_tex,
             floor_tex: room.floor_tex,
@@ -577,6 +606,14 @@ impl Scene {
                 V3::new(0.0, 0.0, -1.0),
             );
         }
+        let mut local = V3::default();
+        for (k, dist) in self.distractors.iter().enumerate() {
+            let tmax = best.map_or(f64::INFINITY, |b| b.0);
+            if let Some((t, n, l)) = dist.intersect(ray, EPS, tmax) {
+                best = Some((t, Surface::Distractor(k), n));
+                local = l;
+            }
+        }
         best.map(|(t, surface, n)| Hit {
             t,
             p: o + d * t,
@@ -584,7 +621,11 @@ impl Scene {
             ng: n,
             surface,
             part: None,
-            local: V3::default(),
+            local: if matches!(surface, Surface::Distractor(_)) {
+                local
+            } else {
+                V3::default()
+            },
         })
     }
 
@@ -599,6 +640,10 @@ impl Scene {
             }
             Surface::Ceiling => V3::splat(0.8),
             Surface::Object(_) => V3::splat(0.85),
+            Surface::Distractor(k) => {
+                let d = &self.distractors[k];
+                d.albedo(h.local, d.obj_from_world.vector(h.n))
+            }
         }
     }
 
@@ -626,8 +671,9 @@ impl Scene {
         }
     }
 
-    /// Light transmitted from `p` to light `l`: 1 unblocked, 0.72 per container crossed
-    /// (clear glass passes most light; caustics and the thin paint marks are ignored).
+    /// Light transmitted from `p` to light `l`: 0 behind a distractor, else 1 unblocked and
+    /// 0.72 per container crossed (clear glass passes most light; caustics and the thin
+    /// paint marks are ignored).
     pub fn visibility(&self, p: V3, l: &Light) -> f64 {
         let to = l.pos - p;
         let dist = to.len();
@@ -635,6 +681,13 @@ impl Scene {
             o: p,
             d: to * (1.0 / dist),
         };
+        if self
+            .distractors
+            .iter()
+            .any(|d| d.intersect(&ray, 1e-6, dist).is_some())
+        {
+            return 0.0;
+        }
         let mut vis = 1.0;
         for o in &self.objects {
             let lr = Ray {
@@ -705,5 +758,67 @@ mod tests {
         let p = (0.37, -0.21);
         assert_ne!(s.floor_tex.albedo(p.0, p.1), s0.floor_tex.albedo(p.0, p.1));
         assert_eq!(s.table_tex.albedo(p.0, p.1), s0.table_tex.albedo(p.0, p.1));
+    }
+
+    /// Issue #15: distractors are drawn last, so turning them on leaves the containers,
+    /// room and camera as they were; they stand on the table clear of every container,
+    /// are hit by rays (as background surfaces with their own albedo) and cast shadows.
+    #[test]
+    fn test_distractors_stand_clear_of_the_containers_and_leave_the_rest_alone() {
+        let base = SynthConfig::default();
+        let s0 = draw(&base);
+        assert!(s0.distractors.is_empty());
+        let cfg = SynthConfig::from_toml("[distractors]\ncount = [4, 4]\n", "t.toml").unwrap();
+        let s = draw(&cfg);
+        assert_eq!(s.objects.len(), s0.objects.len());
+        assert_eq!(s.world_from_cam.t, s0.world_from_cam.t);
+        assert_eq!(s.lights.len(), s0.lights.len());
+        assert!(!s.distractors.is_empty() && s.distractors.len() <= 4);
+        for d in &s.distractors {
+            let (x, y) = (d.world_from_obj.t.x, d.world_from_obj.t.y);
+            let r = d.shape.footprint_radius();
+            assert!(x.abs() + r <= s.table_half[0] && y.abs() + r <= s.table_half[1]);
+            for o in &s.objects {
+                let gap = (x - o.world_from_obj.t.x).hypot(y - o.world_from_obj.t.y)
+                    - r
+                    - o.spec.footprint_radius();
+                assert!(gap >= base.scene.min_gap_m - 1e-12, "gap {gap}");
+            }
+            // A ray straight down onto its footprint centre meets its top.
+            let top = match d.shape {
+                crate::distractor::DistractorShape::Box { height, .. }
+                | crate::distractor::DistractorShape::Cylinder { height, .. } => height,
+            };
+            let ray = Ray {
+                o: V3::new(x, y, 1.5),
+                d: V3::new(0.0, 0.0, -1.0),
+            };
+            let h = s.intersect(&ray).unwrap();
+            if matches!(h.surface, Surface::Distractor(_)) {
+                assert!((h.p.z - top).abs() < 1e-9);
+                assert_eq!(h.n, V3::new(0.0, 0.0, 1.0));
+                let a = s.albedo(&h);
+                assert!(a.max_comp() > 0.0 && a.max_comp() <= 1.0);
+            }
+            // A light low on its far side: the table just beside it lies in its shadow,
+            // and not once the light is high above that point.
+            let beside = V3::new(x + r + 0.01, y, 1e-4);
+            let low = Light {
+                pos: V3::new(x - 1.0, y, 0.004),
+                intensity: V3::splat(1.0),
+            };
+            assert_eq!(s.visibility(beside, &low), 0.0);
+            let high = Light {
+                pos: V3::new(x + r + 0.01, y, 2.0),
+                intensity: V3::splat(1.0),
+            };
+            let blocked_by_glass = s.objects.iter().any(|o| {
+                (o.world_from_obj.t.x - beside.x).hypot(o.world_from_obj.t.y - beside.y)
+                    < o.spec.footprint_radius() + 0.05
+            });
+            if !blocked_by_glass {
+                assert_eq!(s.visibility(beside, &high), 1.0);
+            }
+        }
     }
 }

@@ -11,6 +11,13 @@
 //!   each clamped to [0, 1]. torchvision draws the order of the three at random; here it
 //!   is fixed (brightness, contrast, saturation), which keeps one draw per image.
 //!
+//! - Camera effects, each off unless configured (and then drawn after the four above, so
+//!   configurations without them draw exactly as before): white balance (a gain per
+//!   channel), Gaussian blur (σ in pixels, a normalised separable kernel, reflected
+//!   borders) and Gaussian sensor noise, applied in that order after the jitter, the
+//!   result clamped to [0, 1]. They stand in for what differs between rendered and real
+//!   frames (issue #15): colour casts, defocus, noise.
+//!
 //! Random numbers come from a ChaCha8 stream (keyed by the run's seed, stream = epoch), so
 //! an epoch sees the same flips and factors whether the run was resumed or not.
 
@@ -45,6 +52,12 @@ pub struct SampleAugment {
     pub contrast: f64,
     /// Saturation factor.
     pub saturation: f64,
+    /// Gain per channel (white balance).
+    pub gains: [f64; 3],
+    /// Gaussian blur σ, pixels (0 = none).
+    pub blur_sigma: f64,
+    /// Standard deviation of the added Gaussian noise (0 = none).
+    pub noise_std: f64,
 }
 
 impl SampleAugment {
@@ -54,23 +67,40 @@ impl SampleAugment {
         brightness: 1.0,
         contrast: 1.0,
         saturation: 1.0,
+        gains: [1.0; 3],
+        blur_sigma: 0.0,
+        noise_std: 0.0,
     };
 
-    /// Draws the choices for one image (always four draws, so streams stay aligned
-    /// whatever the configuration).
+    /// Draws the choices for one image: always four draws for the flip and the jitter,
+    /// then three for the white balance, two for the blur and one for the noise, each
+    /// only where configured (so configurations without camera effects draw as before).
     pub fn draw(config: &AugmentConfig, rng: &mut ChaCha8Rng) -> Self {
         let flip = uniform(rng) < config.hflip_prob;
-        let mut factor = |b: f64| {
+        let factor = |b: f64, rng: &mut ChaCha8Rng| {
             let u = uniform(rng);
             let lo = (1.0 - b).max(0.0);
             lo + (1.0 + b - lo) * u
         };
-        SampleAugment {
+        let mut aug = SampleAugment {
             flip,
-            brightness: factor(config.brightness),
-            contrast: factor(config.contrast),
-            saturation: factor(config.saturation),
+            brightness: factor(config.brightness, rng),
+            contrast: factor(config.contrast, rng),
+            saturation: factor(config.saturation, rng),
+            ..Self::IDENTITY
+        };
+        if config.white_balance > 0.0 {
+            aug.gains = std::array::from_fn(|_| factor(config.white_balance, rng));
         }
+        if config.blur_prob > 0.0 {
+            let blur = uniform(rng) < config.blur_prob;
+            let sigma = 0.5 + (config.blur_sigma.clamp(0.5, 2.0) - 0.5) * uniform(rng);
+            aug.blur_sigma = if blur { sigma } else { 0.0 };
+        }
+        if config.noise_std > 0.0 {
+            aug.noise_std = config.noise_std * uniform(rng);
+        }
+        aug
     }
 
     /// Applies the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
@@ -87,8 +117,41 @@ impl SampleAugment {
             let gray = grayscale(&x);
             x = (x * self.saturation + gray * (1.0 - self.saturation)).clamp(0.0, 1.0);
         }
+        if self.gains != [1.0; 3] {
+            let g = self.gains.map(|v| v as f32);
+            let g = Tensor::from_slice(&g).to_device(x.device()).view([3, 1, 1]);
+            x = (x * g).clamp(0.0, 1.0);
+        }
+        if self.blur_sigma > 0.0 {
+            x = gaussian_blur(&x, self.blur_sigma);
+        }
+        if self.noise_std > 0.0 {
+            x = (&x + x.randn_like() * self.noise_std).clamp(0.0, 1.0);
+        }
         if self.flip { hflip(&x) } else { x }
     }
+}
+
+/// Gaussian blur of an image `[3, H, W]` with σ in pixels: a normalised kernel of radius
+/// 2 (σ ≤ 1) or 4, applied along x then y to each channel, borders reflected (as
+/// torchvision's `gaussian_blur`).
+fn gaussian_blur(image: &Tensor, sigma: f64) -> Tensor {
+    let radius: i64 = if sigma <= 1.0 { 2 } else { 4 };
+    let taps: Vec<f32> = (-radius..=radius)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
+    let total: f32 = taps.iter().sum();
+    let taps: Vec<f32> = taps.iter().map(|t| t / total).collect();
+    let k = Tensor::from_slice(&taps).to_device(image.device());
+    let n = 2 * radius + 1;
+    let kx = k.view([1, 1, 1, n]).repeat([3, 1, 1, 1]);
+    let ky = k.view([1, 1, n, 1]).repeat([3, 1, 1, 1]);
+    let x = image
+        .unsqueeze(0)
+        .reflection_pad2d([radius, radius, radius, radius]);
+    let x = x.conv2d(&kx, None::<Tensor>, [1, 1], [0, 0], [1, 1], 3);
+    let x = x.conv2d(&ky, None::<Tensor>, [1, 1], [0, 0], [1, 1], 3);
+    x.squeeze_dim(0)
 }
 
 /// BT.601 luma of an image `[3, H, W]` (or `[N, 3, H, W]`), keeping a channel of size 1.
@@ -155,10 +218,10 @@ mod tests {
         // Two pixels, gray levels (BT.601) 0.5 and 0.25 of pure-gray colours.
         let img = Tensor::from_slice(&[0.5f32, 0.25, 0.5, 0.25, 0.5, 0.25]).view([3, 1, 2]);
         let aug = |brightness, contrast, saturation| SampleAugment {
-            flip: false,
             brightness,
             contrast,
             saturation,
+            ..SampleAugment::IDENTITY
         };
         let v = |t: Tensor| Vec::<f32>::try_from(t.flatten(0, -1)).unwrap();
         assert_eq!(v(aug(2.0, 1.0, 1.0).apply_image(&img))[..2], [1.0, 0.5]);
@@ -197,5 +260,88 @@ mod tests {
         sorted.sort();
         assert_eq!(sorted, (0..10).collect::<Vec<_>>());
         assert_ne!(v, sorted);
+    }
+
+    #[test]
+    fn test_camera_effects_by_hand() {
+        // White balance: each channel times its gain, clamped.
+        let img = Tensor::from_slice(&[0.5f32, 0.5, 0.5, 0.5, 0.5, 0.5]).view([3, 1, 2]);
+        let v = |t: Tensor| Vec::<f32>::try_from(t.flatten(0, -1)).unwrap();
+        let wb = SampleAugment {
+            gains: [0.5, 1.0, 3.0],
+            ..SampleAugment::IDENTITY
+        };
+        assert_eq!(v(wb.apply_image(&img)), [0.25, 0.25, 0.5, 0.5, 1.0, 1.0]);
+        // Blur: a constant image stays constant (normalised kernel, reflected borders);
+        // a unit impulse spreads by the kernel's taps, exp(−i²/2σ²) normalised.
+        let flat = Tensor::full([3, 9, 9], 0.4, (Kind::Float, tch::Device::Cpu));
+        let b = SampleAugment {
+            blur_sigma: 0.8,
+            ..SampleAugment::IDENTITY
+        };
+        assert!((b.apply_image(&flat) - &flat).abs().max().double_value(&[]) < 1e-6);
+        let imp = Tensor::zeros([3, 9, 9], (Kind::Float, tch::Device::Cpu));
+        let _ = imp.get(0).get(4).get(4).fill_(1.0);
+        let out = b.apply_image(&imp);
+        let t: Vec<f64> = (-2i32..=2)
+            .map(|i| (-(i * i) as f64 / (2.0 * 0.64)).exp())
+            .collect();
+        let sum: f64 = t.iter().sum();
+        let centre = (t[2] / sum).powi(2);
+        let side = t[2] * t[3] / (sum * sum);
+        assert!((out.double_value(&[0, 4, 4]) - centre).abs() < 1e-6);
+        assert!((out.double_value(&[0, 4, 5]) - side).abs() < 1e-6);
+        assert!((out.sum(Kind::Float).double_value(&[]) - 1.0).abs() < 1e-5);
+        assert_eq!(out.double_value(&[1, 4, 4]), 0.0);
+        // Noise: zero-mean, the configured spread, clamped.
+        tch::manual_seed(3);
+        let n = SampleAugment {
+            noise_std: 0.05,
+            ..SampleAugment::IDENTITY
+        }
+        .apply_image(&Tensor::full(
+            [3, 64, 64],
+            0.5,
+            (Kind::Float, tch::Device::Cpu),
+        ));
+        let d = n - 0.5;
+        assert!(d.mean(Kind::Float).double_value(&[]).abs() < 0.005);
+        assert!((d.std(true).double_value(&[]) - 0.05).abs() < 0.005);
+    }
+
+    #[test]
+    fn test_camera_effects_off_draw_as_before() {
+        let base = AugmentConfig::default();
+        let cam = AugmentConfig {
+            white_balance: 0.1,
+            noise_std: 0.03,
+            blur_prob: 0.5,
+            blur_sigma: 1.5,
+            ..base.clone()
+        };
+        let mut a = ChaCha8Rng::seed_from_u64(9);
+        let mut b = ChaCha8Rng::seed_from_u64(9);
+        let plain = SampleAugment::draw(&base, &mut a);
+        // Four draws without camera effects: the next value of the stream is the fifth.
+        let mut c = ChaCha8Rng::seed_from_u64(9);
+        for _ in 0..4 {
+            uniform(&mut c);
+        }
+        assert_eq!(uniform(&mut a), uniform(&mut c));
+        assert_eq!(plain.gains, [1.0; 3]);
+        assert_eq!((plain.blur_sigma, plain.noise_std), (0.0, 0.0));
+        let with = SampleAugment::draw(&cam, &mut b);
+        assert_eq!(
+            (with.flip, with.brightness, with.contrast, with.saturation),
+            (
+                plain.flip,
+                plain.brightness,
+                plain.contrast,
+                plain.saturation
+            )
+        );
+        assert!(with.gains.iter().all(|g| (0.9..=1.1).contains(g)));
+        assert!(with.blur_sigma == 0.0 || (0.5..=1.5).contains(&with.blur_sigma));
+        assert!((0.0..=0.03).contains(&with.noise_std));
     }
 }

@@ -256,6 +256,27 @@ pub struct AugmentConfig {
     pub contrast: f64,
     /// Saturation jitter, same convention.
     pub saturation: f64,
+    /// White-balance jitter w: each channel times its own factor uniform in [1 − w, 1 + w]
+    /// (a camera's colour temperature and auto white balance; 0 = off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub white_balance: f64,
+    /// Sensor noise: Gaussian noise of a standard deviation uniform in [0, noise_std] per
+    /// image, on [0, 1] intensities (0 = off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub noise_std: f64,
+    /// Probability of a Gaussian blur (defocus, motion) with σ uniform in [0.5, blur_sigma]
+    /// pixels (0 = off).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub blur_prob: f64,
+    /// Largest blur σ, pixels (at most 2: the kernel is 5 wide at σ ≤ 1, else 9).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub blur_sigma: f64,
+}
+
+/// Whether an optional jitter is off (kept out of the serialised config, so configs and
+/// checkpoints written before it existed stay byte for byte the same).
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for AugmentConfig {
@@ -266,6 +287,10 @@ impl Default for AugmentConfig {
             brightness: 0.2,
             contrast: 0.2,
             saturation: 0.2,
+            white_balance: 0.0,
+            noise_std: 0.0,
+            blur_prob: 0.0,
+            blur_sigma: 0.0,
         }
     }
 }
@@ -278,6 +303,7 @@ impl AugmentConfig {
             brightness: 0.0,
             contrast: 0.0,
             saturation: 0.0,
+            ..Self::default()
         }
     }
 }
