@@ -119,8 +119,8 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     assert!(fw > FW_MIN, "affordance F^w {fw:.3}");
 }
 
-// Measured here (8 scenes, seed 9001): normals 9.1° over all valid pixels, 34.4° on the
-// objects against 84.6° for the table normal; occlusion IoU 0.368; F^w 0.765 (stage 1 of the
+// Measured here (8 scenes, seed 9001): normals 11.4° over all valid pixels, 33.2° on the
+// objects against 84.6° for the table normal (the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
 // shipped detector alone: 0.746; the one shipped before it, 12 epochs with per-class
 // scoring at 0.15: 0.473).
 
@@ -133,3 +133,42 @@ const OCCLUSION_IOU_MIN: f64 = 0.18;
 /// README: 0.758 on the test split; an empty map scores 0. Above the 12-epoch detector's
 /// 0.473 here, so that stale file fails too (stage 1 alone, at 0.746, would pass).
 const FW_MIN: f64 = 0.6;
+
+/// ClearGrasp's real D435 frames (issue #15), at the pipeline's 640x360 (nearest, as
+/// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the
+/// glass, mean over the transparent mask, averaged over the frames, against ClearGrasp's
+/// own normals. Scored here with the library's angle.
+#[test]
+fn test_shipped_normals_on_real_glass() {
+    tch::set_num_threads(2);
+    let real =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(&real).unwrap();
+    let normals =
+        NormalsPredictor::load(weights("normals-small.safetensors"), Device::Cpu).unwrap();
+    let size = a4t_core::ImageSize::new(640, 360);
+    let mut glass = AngularAccumulator::new();
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let pred = normals.predict(&s.rgb.resize_nearest(size)).unwrap();
+        glass
+            .add_image(
+                &pred,
+                &s.normals.resize_nearest(size),
+                Some(&s.mask.resize_nearest(size)),
+            )
+            .unwrap();
+    }
+    assert_eq!(glass.num_images(), 2);
+    let mean = glass.mean().unwrap().mean_deg;
+    eprintln!("normals on real glass: {mean:.1}°");
+    assert!(
+        mean < REAL_GLASS_MEAN_DEG_MAX,
+        "normals on real glass {mean:.1}°"
+    );
+}
+
+/// The weights trained on the default scenes alone scored 53.5° here; those fine-tuned
+/// for real frames (configs/train/normals-real.toml) 38.2°. About halfway, so the older
+/// file fails.
+const REAL_GLASS_MEAN_DEG_MAX: f64 = 46.0;
