@@ -14,7 +14,7 @@ use a4t_nets::checkpoint::{Checkpoint, LoadMode};
 use a4t_nets::infer::{BoundaryPredictor, NormalsPredictor};
 use a4t_nets::train::log::files;
 use a4t_nets::train::tasks::{BoundariesTask, NormalsTask};
-use a4t_nets::train::{Task, TrainConfig, Trainer, load_caches};
+use a4t_nets::train::{Task, TrainConfig, Trainer, load_caches, load_caches_from};
 use a4t_synth::{SynthConfig, generate_dataset};
 use tch::Device;
 
@@ -332,4 +332,30 @@ fn test_diverged_training_saves_nothing_and_nan_checkpoints_are_refused() {
         err.contains("nan.safetensors") && err.contains(name.as_str()) && err.contains("NaN"),
         "{err}"
     );
+}
+
+/// `a4t train --data A B`: B's train and val scenes follow A's, exactly as each loads alone;
+/// a dataset cached at another size is refused by name.
+#[test]
+fn test_several_datasets_train_as_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let cfg = config("ci-normals.toml");
+    let (train, val) = load_caches(&cfg, &data, true, false).unwrap();
+    let (train2, val2) =
+        load_caches_from(&cfg, &data, std::slice::from_ref(&data), true, false).unwrap();
+    assert_eq!(train2.len(), 2 * train.len());
+    assert_eq!(val2.len(), 2 * val.len());
+    let first = &train.samples()[0].image;
+    assert!(train2.samples()[train.len()].image.equal(first));
+    assert!(train2.samples()[0].image.equal(first));
+    let (mut small, _) = load_caches(&cfg, &data, true, false).unwrap();
+    let mut other = cfg.clone();
+    other.model.input_size = [32, 24];
+    let (t32, _) = load_caches(&other, &data, true, false).unwrap();
+    let e = small
+        .append(t32, Path::new("/data/other"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/data/other") && e.contains("32x24"), "{e}");
 }

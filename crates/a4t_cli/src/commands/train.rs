@@ -1,4 +1,4 @@
-//! `a4t train normals|boundaries|affordance --data DIR --config FILE --out DIR`: trains a
+//! `a4t train normals|boundaries|affordance --data DIR [DIR...] --config FILE --out DIR`: trains a
 //! network on an `a4t synth` dataset (library: `a4t_nets::train`). The run directory gets
 //! `last.safetensors`, `best.safetensors` (the whole configuration embedded),
 //! `metrics.csv`, `metrics.json`, `loss_curve.png` and `config.json`.
@@ -31,9 +31,10 @@ pub struct Args {
     /// What to train.
     #[arg(value_enum)]
     pub task: TaskArg,
-    /// An `a4t synth` dataset folder (its train and val splits are used).
-    #[arg(long)]
-    pub data: PathBuf,
+    /// `a4t synth` dataset folders (their train and val splits are used, one after the
+    /// other: e.g. the default scenes and scenes randomised for real frames together).
+    #[arg(long, num_args = 1.., required = true)]
+    pub data: Vec<PathBuf>,
     /// The training configuration (TOML, see configs/train/). Optional with --resume.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -88,8 +89,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         init: args.init.clone(),
         epochs: args.epochs,
         max_scenes: args.max_scenes,
+        more_data: args.data[1..].to_vec(),
         progress: true,
-        ..TrainOptions::new(&args.data, &args.out)
+        ..TrainOptions::new(&args.data[0], &args.out)
     };
     let summary = train::train(config, &options)
         .with_context(|| format!("training {wanted} into {}", args.out.display()))?;

@@ -134,6 +134,22 @@ impl SampleCache {
         }
     }
 
+    /// Appends the scenes of `other` (read from `path`, named in the error), which must be
+    /// at the same input size.
+    pub fn append(&mut self, other: SampleCache, path: &std::path::Path) -> TrainResult<()> {
+        if other.size != self.size {
+            return Err(TrainError::Data {
+                path: path.to_path_buf(),
+                reason: format!(
+                    "its scenes are cached at {}, the first dataset's at {}",
+                    other.size, self.size
+                ),
+            });
+        }
+        self.samples.extend(other.samples);
+        Ok(())
+    }
+
     /// Number of scenes.
     pub fn len(&self) -> usize {
         self.samples.len()

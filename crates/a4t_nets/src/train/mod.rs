@@ -43,6 +43,9 @@ pub use trainer::{Task, TrainSummary, Trainer, Validation};
 pub struct TrainOptions {
     /// The `a4t synth` dataset.
     pub data_dir: PathBuf,
+    /// Further datasets whose train and val splits are appended to `data_dir`'s (each
+    /// capped by `data.max_*_scenes` on its own).
+    pub more_data: Vec<PathBuf>,
     /// The run directory (checkpoints, logs, resolved configuration).
     pub out_dir: PathBuf,
     /// Continue from this checkpoint (weights, epoch counter, history).
@@ -65,6 +68,7 @@ impl TrainOptions {
     pub fn new(data_dir: impl Into<PathBuf>, out_dir: impl Into<PathBuf>) -> Self {
         Self {
             data_dir: data_dir.into(),
+            more_data: Vec::new(),
             out_dir: out_dir.into(),
             resume: None,
             init: None,
@@ -123,6 +127,24 @@ fn split_ids(dataset: &Dataset, split: Split, max: Option<usize>) -> Vec<SceneId
     ids
 }
 
+/// Loads the training and validation caches of `config` from `data_dir` and then each of
+/// `more`, appended in that order.
+pub fn load_caches_from(
+    config: &TrainConfig,
+    data_dir: &Path,
+    more: &[PathBuf],
+    with_normals: bool,
+    progress: bool,
+) -> TrainResult<(SampleCache, SampleCache)> {
+    let (mut train, mut val) = load_caches(config, data_dir, with_normals, progress)?;
+    for dir in more {
+        let (t, v) = load_caches(config, dir, with_normals, progress)?;
+        train.append(t, dir)?;
+        val.append(v, dir)?;
+    }
+    Ok((train, val))
+}
+
 /// Loads the training and validation caches of `config` from `data_dir`.
 pub fn load_caches(
     config: &TrainConfig,
@@ -174,9 +196,10 @@ fn run_task<T: Task>(
     config: TrainConfig,
     options: &TrainOptions,
 ) -> TrainResult<TrainSummary> {
-    let (train, val) = load_caches(
+    let (train, val) = load_caches_from(
         &config,
         &options.data_dir,
+        &options.more_data,
         task.needs_normals(),
         options.progress,
     )?;
