@@ -323,9 +323,9 @@ fn test_wall_tilt_of_a_flared_foot_matches_the_closed_form_and_a_level_grasp_the
     let dir = bowl.dir_to_object([0.0, 0.0, 1.0]);
     let h = dir[0].hypot(dir[1]);
     let (ux, uy) = (dir[0] / h, dir[1] / h);
-    let t_obj = [-0.035 * ux, -0.035 * uy, 0.01];
-    let t_table = [t_obj[0], t_obj[1], t_obj[2]];
-    let grasp = pose(&cam, [ux, uy, 0.0], t_table);
+    // The cup stands at the table's origin unrotated: its frame is the table's.
+    let t = [-0.035 * ux, -0.035 * uy, 0.01];
+    let grasp = pose(&cam, [ux, uy, 0.0], t);
     let c = check_pick(&grasp, &bowl, &gripper(), &CriteriaConfig::default().pick);
     assert!((c.approach_error_deg - 45.0).abs() < 0.5, "{c:?}");
     assert!(

@@ -16,9 +16,9 @@
 //!   ([`super::criteria::StackTolerances`]) — with the held cup's
 //!   support region and the target's contain region visible, and the held cup as narrow
 //!   and as upright on its whole support band (a bowl's foot, 40–60° from vertical, holds
-//!   no level grasp, and a grasp tilted to its normal comes up through the table). The paper stacks a cup into one "of the
-//!   same kind" because such cups nest; the generator rarely puts two of a kind in a scene,
-//!   so nesting itself defines the pairs.
+//!   no level grasp, and a grasp tilted to its normal comes up through the table). The
+//!   paper stacks a cup into one "of the same kind" because such cups nest; the generator
+//!   rarely puts two of a kind in a scene, so nesting itself defines the pairs.
 //!
 //! A perceived instance answers the true object it overlaps most
 //! ([`match_instances`]); a true object that no perceived instance overlaps fails its
@@ -278,13 +278,10 @@ fn visible_with(ann: &ObjectAnnotation, region: Affordance) -> Result<(), &'stat
 /// True width across the jaws of a horizontal approach from the camera's side, at height
 /// `z`, twice the section's reach along the jaw axis.
 fn camera_side_width(solid: &TrueContainer, z: f64) -> f64 {
-    let c = solid.camera_in_object();
-    let len = c[0].hypot(c[1]);
-    let (ux, uy) = if len > 1e-9 {
-        (-c[1] / len, c[0] / len)
-    } else {
-        (1.0, 0.0)
-    };
+    // The jaws close across the direction towards the camera.
+    let (ux, uy) = solid
+        .towards_camera_xy()
+        .map_or((1.0, 0.0), |(x, y)| (-y, x));
     2.0 * solid.outer_at(z).reach(ux, uy)
 }
 
@@ -292,15 +289,33 @@ fn camera_side_width(solid: &TrueContainer, z: f64) -> f64 {
 /// the band's ends.
 fn widest_on_band(solid: &TrueContainer, lo: f64, hi: f64) -> f64 {
     solid
-        .section_heights()
-        .filter(|z| *z > lo && *z < hi)
-        .chain([lo, hi])
+        .band_heights(lo, hi)
+        .into_iter()
         .map(|z| camera_side_width(solid, z))
         .fold(0.0, f64::max)
 }
 
-fn fits_jaws(width_m: f64, gripper: &GripperConfig, criteria: &CriteriaConfig) -> bool {
-    width_m + criteria.pick.min_jaw_clearance_m <= gripper.stroke_m
+/// Why a band between `lo` and `hi` holds no level grasp of the gripper from the camera's
+/// side: too wide for the stroke with the clearance, or steeper than the approach
+/// tolerance somewhere.
+#[derive(Clone, Copy)]
+enum BandFault {
+    TooWide,
+    TooSteep,
+}
+
+fn band_fault(
+    solid: &TrueContainer,
+    (lo, hi): (f64, f64),
+    gripper: &GripperConfig,
+    criteria: &CriteriaConfig,
+) -> Option<BandFault> {
+    let widest = widest_on_band(solid, lo, hi);
+    if widest + criteria.pick.min_jaw_clearance_m > gripper.stroke_m {
+        return Some(BandFault::TooWide);
+    }
+    (solid.steepest_wall_tilt_deg(lo, hi) > criteria.pick.max_approach_error_deg)
+        .then_some(BandFault::TooSteep)
 }
 
 fn pick_is_posed(
@@ -310,14 +325,12 @@ fn pick_is_posed(
     criteria: &CriteriaConfig,
 ) -> Result<(), &'static str> {
     visible_with(ann, Affordance::WrapGrasp)?;
-    let (lo, hi) = (solid.support_band_height_m, solid.height_m);
-    if !fits_jaws(widest_on_band(solid, lo, hi), gripper, criteria) {
-        return Err("wider_than_the_stroke");
+    let band = (solid.support_band_height_m, solid.height_m);
+    match band_fault(solid, band, gripper, criteria) {
+        Some(BandFault::TooWide) => Err("wider_than_the_stroke"),
+        Some(BandFault::TooSteep) => Err("wall_too_steep"),
+        None => Ok(()),
     }
-    if solid.steepest_wall_tilt_deg(lo, hi) > criteria.pick.max_approach_error_deg {
-        return Err("wall_too_steep");
-    }
-    Ok(())
 }
 
 fn pour_is_posed(ann: &ObjectAnnotation) -> Result<(), &'static str> {
@@ -336,15 +349,11 @@ fn stack_is_posed(
     if clearance < criteria.stack.min_clearance_m {
         return Err("does_not_nest");
     }
-    let widest = widest_on_band(held, 0.0, held.support_band_height_m);
-    if !fits_jaws(widest, gripper, criteria) {
-        return Err("held_wider_than_the_stroke");
+    match band_fault(held, (0.0, held.support_band_height_m), gripper, criteria) {
+        Some(BandFault::TooWide) => Err("held_wider_than_the_stroke"),
+        Some(BandFault::TooSteep) => Err("held_support_too_steep"),
+        None => Ok(()),
     }
-    let steepest = held.steepest_wall_tilt_deg(0.0, held.support_band_height_m);
-    if steepest > criteria.pick.max_approach_error_deg {
-        return Err("held_support_too_steep");
-    }
-    Ok(())
 }
 
 fn failure_names<T: Copy>(failures: &[T], name: fn(T) -> &'static str) -> String {

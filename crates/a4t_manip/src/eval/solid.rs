@@ -235,20 +235,8 @@ impl TrueContainer {
     /// band steeper than the approach tolerance holds no grasp: a bowl's foot curves out at
     /// 40–60°.
     pub fn steepest_wall_tilt_deg(&self, lo: f64, hi: f64) -> f64 {
-        let c = self.camera_in_object();
-        let len = c[0].hypot(c[1]);
-        let (ux, uy) = if len > 1e-9 {
-            (c[0] / len, c[1] / len)
-        } else {
-            (1.0, 0.0)
-        };
-        let mut heights: Vec<f64> = self
-            .section_heights()
-            .filter(|z| *z > lo && *z < hi)
-            .chain([lo, hi])
-            .collect();
-        heights.sort_by(f64::total_cmp);
-        heights
+        let (ux, uy) = self.towards_camera_xy().unwrap_or((1.0, 0.0));
+        self.band_heights(lo, hi)
             .windows(2)
             .filter(|w| w[1] - w[0] > 1e-6)
             .filter_map(|w| {
@@ -258,6 +246,26 @@ impl TrueContainer {
             })
             .map(|n| n[2].abs().min(1.0).asin().to_degrees())
             .fold(0.0, f64::max)
+    }
+
+    /// The unit horizontal direction from the axis towards the camera, object frame
+    /// (`None` when the camera is on the axis).
+    pub fn towards_camera_xy(&self) -> Option<(f64, f64)> {
+        let c = self.camera_in_object();
+        let len = c[0].hypot(c[1]);
+        (len > 1e-9).then(|| (c[0] / len, c[1] / len))
+    }
+
+    /// `lo`, `hi` and the listed section heights between them, ascending: where the solid,
+    /// linear in between, can change across a band.
+    pub fn band_heights(&self, lo: f64, hi: f64) -> Vec<f64> {
+        let mut heights: Vec<f64> = self
+            .section_heights()
+            .filter(|z| *z > lo && *z < hi)
+            .chain([lo, hi])
+            .collect();
+        heights.sort_by(f64::total_cmp);
+        heights
     }
 
     /// The heights at which the outer sections are listed (the solid is linear between).
