@@ -606,6 +606,7 @@ impl Scene {
                 V3::new(0.0, 0.0, -1.0),
             );
         }
+        // The distractors come last, so `local` stays the origin unless one is nearest.
         let mut local = V3::default();
         for (k, dist) in self.distractors.iter().enumerate() {
             let tmax = best.map_or(f64::INFINITY, |b| b.0);
@@ -621,11 +622,7 @@ impl Scene {
             ng: n,
             surface,
             part: None,
-            local: if matches!(surface, Surface::Distractor(_)) {
-                local
-            } else {
-                V3::default()
-            },
+            local,
         })
     }
 
