@@ -140,6 +140,11 @@ impl AngularAccumulator {
         Ok(())
     }
 
+    /// Adds the images of `other` (e.g. one frame's, already scored for its own row).
+    pub fn merge(&mut self, other: &AngularAccumulator) {
+        self.per_image.extend_from_slice(&other.per_image);
+    }
+
     /// Images that contributed.
     pub fn num_images(&self) -> usize {
         self.per_image.len()

@@ -11,6 +11,7 @@
 use crate::EvalError;
 use crate::depth::{DepthAccumulator, DepthRegion};
 use crate::fmeasure::AffordanceFwAccumulator;
+use crate::normals::AngularAccumulator;
 use a4t_core::labels::Affordance;
 use serde::{Deserialize, Serialize};
 
@@ -153,6 +154,36 @@ impl Table {
             acc.class_mean(Affordance::WrapGrasp),
             acc.average(),
         ];
+        self.push_row(name, values)
+    }
+
+    /// The layout of the normals tables: rows of pixels × mean and median angle (2
+    /// decimals) and % within 11.25°, 22.5°, 30° (1 decimal).
+    pub fn normals_table(title: &str) -> Self {
+        Self::new(
+            title,
+            "pixels",
+            &[],
+            vec![
+                Column::new("mean °", 2),
+                Column::new("median °", 2),
+                Column::new("< 11.25° %", 1),
+                Column::new("< 22.5° %", 1),
+                Column::new("< 30° %", 1),
+            ],
+        )
+    }
+
+    /// Appends the mean over `acc`'s images to a [`Table::normals_table`] table.
+    pub fn push_normals_row(
+        &mut self,
+        name: &str,
+        acc: &AngularAccumulator,
+    ) -> Result<(), EvalError> {
+        let values = match acc.mean() {
+            Some(m) => m.values().map(Some).to_vec(),
+            None => vec![None; 5],
+        };
         self.push_row(name, values)
     }
 

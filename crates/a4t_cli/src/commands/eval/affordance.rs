@@ -116,43 +116,28 @@ fn detections_on_cleargrasp(
 ) -> anyhow::Result<()> {
     use a4t_eval::region::RegionIouAccumulator;
     use a4t_eval::table::{Column, Table};
-    use anyhow::Context;
 
-    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(dir)
-        .with_context(|| format!("opening {}", dir.display()))?;
+    let frames = super::cleargrasp_frames(dir)?;
     let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
     let mut table = Table::new(
         &format!(
             "Detections on real frames: {} ({} frames at {size}); IoU of the detection masks' union with ClearGrasp's transparent mask",
             dir.display(),
-            ds.ids().len()
+            frames.len()
         ),
         "checkpoint, frame",
         &[],
         vec![Column::new("detections", 0), Column::new("IoU", 3)],
     );
-    let frames = ds
-        .ids()
-        .iter()
-        .map(|id| {
-            let s = ds
-                .load(id)
-                .with_context(|| format!("loading ClearGrasp frame {id}"))?;
-            Ok((
-                id.clone(),
-                s.rgb.resize_nearest(size),
-                s.mask.resize_nearest(size),
-            ))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
     for (net, path) in nets.iter().zip(&args.weights) {
-        let name = path
-            .file_stem()
-            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let name = checkpoint_name(path);
         let mut acc = RegionIouAccumulator::new();
         let mut count = 0usize;
-        for (id, rgb, mask) in &frames {
-            let detections = net.detect(rgb)?;
+        for (id, (frame, truth)) in &frames {
+            let Some(mask) = truth.transparent.as_ref() else {
+                anyhow::bail!("ClearGrasp frame {id} without a transparent mask");
+            };
+            let detections = net.detect(&frame.rgb)?;
             let union = a4t_nets::det::affordance_map(&detections, size);
             let iou = acc.add_image(&union, mask)?;
             count += detections.len();
@@ -171,6 +156,13 @@ fn detections_on_cleargrasp(
         super::write_table(&table, out, "affordance_cleargrasp_real")?;
     }
     Ok(())
+}
+
+/// A checkpoint's row name: its file stem.
+#[cfg(feature = "nets")]
+fn checkpoint_name(path: &std::path::Path) -> String {
+    path.file_stem()
+        .map_or_else(String::new, |s| s.to_string_lossy().into_owned())
 }
 
 /// The paper's Table I on a synthetic split (module doc).
@@ -227,9 +219,7 @@ fn table_i(
             AffordanceMode::AffCLoss => "AFF-C loss only",
             AffordanceMode::AffCFusion => "AFF-C + fusion",
         };
-        let name = path
-            .file_stem()
-            .map_or_else(String::new, |s| s.to_string_lossy().into_owned());
+        let name = checkpoint_name(path);
         let det = net.net().config();
         let score = match det.detection_score {
             DetectionScore::Class => "class",

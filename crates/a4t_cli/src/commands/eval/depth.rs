@@ -26,7 +26,6 @@ use a4t_depth::baselines::{self, FrameInput};
 use a4t_depth::multistep::{MultistepParams, RawReadings, panel};
 use a4t_eval::depth::DepthAccumulator;
 use a4t_eval::table::Table;
-use a4t_io::cleargrasp::ClearGraspDataset;
 use a4t_io::dataset::{SceneId, Shard};
 use a4t_pipeline::eval::{DepthEvaluation, EvaluatedFrame, FrameScores, evaluate_depth};
 use a4t_pipeline::{MixedPerception, OraclePerception, Perceive, PipelineError, frames};
@@ -367,18 +366,7 @@ fn eval_cleargrasp(
     params: &MultistepParams,
     networks: Option<&dyn Perceive>,
 ) -> anyhow::Result<()> {
-    let ds = ClearGraspDataset::open(dir).with_context(|| format!("opening {}", dir.display()))?;
-    let size = frames::CLEARGRASP_FRAME_SIZE;
-    let mut loaded = Vec::new();
-    for id in ds.ids() {
-        let s = ds
-            .load(id)
-            .with_context(|| format!("loading ClearGrasp frame {id}"))?;
-        let frame = frames::cleargrasp_frame(&s, size)?.with_context(|| {
-            format!("frame {id} has no raw depth or no intrinsics (synthetic layout?)")
-        })?;
-        loaded.push((id.clone(), frame));
-    }
+    let loaded = super::cleargrasp_frames(dir)?;
     let methods = [Method::RawDepth, Method::DeepCompletion, Method::ClearGrasp];
     let mut accs: Vec<DepthAccumulator> = methods.iter().map(|_| DepthAccumulator::new()).collect();
     for (_, (frame, truth)) in &loaded {

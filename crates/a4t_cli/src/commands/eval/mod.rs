@@ -53,3 +53,26 @@ pub fn write_table(table: &Table, out: &Path, stem: &str) -> anyhow::Result<()> 
     )?;
     Ok(())
 }
+
+/// ClearGrasp's real frames in `dir` at the pipeline's 640x360, under ClearGrasp's
+/// protocol (`a4t_pipeline::frames::cleargrasp_frame`): every `eval … --cleargrasp` reads
+/// them this way. Fails on a frame without raw depth or intrinsics (the synthetic layout).
+pub fn cleargrasp_frames(
+    dir: &Path,
+) -> anyhow::Result<Vec<(String, (a4t_core::RgbdFrame, a4t_pipeline::GroundTruth))>> {
+    use anyhow::Context;
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(dir)
+        .with_context(|| format!("opening {}", dir.display()))?;
+    let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
+    let mut loaded = Vec::new();
+    for id in ds.ids() {
+        let s = ds
+            .load(id)
+            .with_context(|| format!("loading ClearGrasp frame {id}"))?;
+        let frame = a4t_pipeline::frames::cleargrasp_frame(&s, size)?.with_context(|| {
+            format!("frame {id} has no raw depth or no intrinsics (synthetic layout?)")
+        })?;
+        loaded.push((id.clone(), frame));
+    }
+    Ok(loaded)
+}

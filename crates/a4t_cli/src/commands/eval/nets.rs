@@ -81,81 +81,42 @@ fn normals_on_cleargrasp(
     out: Option<&std::path::Path>,
 ) -> anyhow::Result<()> {
     use a4t_eval::normals::AngularAccumulator;
+    use a4t_eval::table::Table;
     use a4t_nets::infer::NormalsPredictor;
     use anyhow::Context;
 
-    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(dir)
-        .with_context(|| format!("opening {}", dir.display()))?;
+    let frames = super::cleargrasp_frames(dir)?;
     let net = NormalsPredictor::load(weights, a4t_nets::default_device())?;
-    let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
-    let mut table = angle_table(&format!(
-        "Surface normals on real frames: {} on {} ({} frames at {size}, ClearGrasp's normals and transparent mask)",
+    let mut table = Table::normals_table(&format!(
+        "Surface normals on real frames: {} on {} ({} frames at {}, ClearGrasp's normals and transparent mask)",
         weights.display(),
         dir.display(),
-        ds.ids().len()
+        frames.len(),
+        a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE
     ));
     let (mut all, mut glass) = (AngularAccumulator::new(), AngularAccumulator::new());
-    for id in ds.ids() {
-        let s = ds
-            .load(id)
-            .with_context(|| format!("loading ClearGrasp frame {id}"))?;
-        let (rgb, gt, mask) = (
-            s.rgb.resize_nearest(size),
-            s.normals.resize_nearest(size),
-            s.mask.resize_nearest(size),
-        );
-        let pred = net.predict(&rgb)?;
-        let (mut frame_all, mut frame_glass) =
-            (AngularAccumulator::new(), AngularAccumulator::new());
-        for (acc, frame_acc, m) in [
-            (&mut glass, &mut frame_glass, Some(&mask)),
-            (&mut all, &mut frame_all, None),
+    for (id, (frame, truth)) in &frames {
+        let (Some(gt), Some(mask)) = (truth.normals.as_ref(), truth.transparent.as_ref()) else {
+            anyhow::bail!("ClearGrasp frame {id} without normals or transparent mask");
+        };
+        let pred = net.predict(&frame.rgb)?;
+        for (acc, m, what) in [
+            (&mut glass, Some(mask), "transparent"),
+            (&mut all, None, "all valid"),
         ] {
-            acc.add_image(&pred, &gt, m)?;
-            frame_acc.add_image(&pred, &gt, m)?;
+            let mut one = AngularAccumulator::new();
+            one.add_image(&pred, gt, m)
+                .with_context(|| format!("scoring frame {id}"))?;
+            table.push_normals_row(&format!("{id}, {what}"), &one)?;
+            acc.merge(&one);
         }
-        push_angle_row(&mut table, &format!("{id}, transparent"), &frame_glass)?;
-        push_angle_row(&mut table, &format!("{id}, all valid"), &frame_all)?;
     }
-    push_angle_row(&mut table, "mean, transparent", &glass)?;
-    push_angle_row(&mut table, "mean, all valid", &all)?;
+    table.push_normals_row("mean, transparent", &glass)?;
+    table.push_normals_row("mean, all valid", &all)?;
     print!("{table}");
     if let Some(out) = out {
         super::write_table(&table, out, "normals_cleargrasp_real")?;
     }
-    Ok(())
-}
-
-/// The normals table's layout (DESIGN.md "Metrics").
-#[cfg(feature = "nets")]
-fn angle_table(title: &str) -> a4t_eval::table::Table {
-    use a4t_eval::table::{Column, Table};
-    Table::new(
-        title,
-        "pixels",
-        &[],
-        vec![
-            Column::new("mean °", 2),
-            Column::new("median °", 2),
-            Column::new("< 11.25° %", 1),
-            Column::new("< 22.5° %", 1),
-            Column::new("< 30° %", 1),
-        ],
-    )
-}
-
-/// One row of [`angle_table`]: the accumulator's mean over its images.
-#[cfg(feature = "nets")]
-fn push_angle_row(
-    table: &mut a4t_eval::table::Table,
-    row: &str,
-    acc: &a4t_eval::normals::AngularAccumulator,
-) -> anyhow::Result<()> {
-    let values = match acc.mean() {
-        Some(m) => m.values().map(Some).to_vec(),
-        None => vec![None; 5],
-    };
-    table.push_row(row, values)?;
     Ok(())
 }
 
@@ -194,14 +155,14 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 pb.inc(1);
             }
             let [w, h] = net.config().model.input_size;
-            let mut table = angle_table(&format!(
+            let mut table = Table::normals_table(&format!(
                 "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
                 args.weights.display(),
                 data.display(),
                 ids.len()
             ));
-            push_angle_row(&mut table, "all valid", &all)?;
-            push_angle_row(&mut table, "transparent objects", &transparent)?;
+            table.push_normals_row("all valid", &all)?;
+            table.push_normals_row("transparent objects", &transparent)?;
             table
         }
         Which::Boundaries => {
