@@ -67,7 +67,7 @@ use problem::Problem;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 pub use system::SymbolicCache;
-use system::{Factor, Roles, Stencil};
+use system::{CgOperator, Factor, Roles, Stencil};
 
 /// The inputs of one completion. All images must have the observed depth's size.
 #[derive(Debug, Clone, Copy)]
@@ -387,37 +387,44 @@ fn decomposed_solve(
     }
     let t = Instant::now();
     // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
-    // so each sweep contracts the error by the decay across the whole ring twice.
-    let roles_o = Roles::new(n, |p| problem.obs[p] > 0.0, |_| true);
-    let stencil_o = Stencil::assemble(problem, &roles_o);
+    // so each sweep contracts the error by the decay across the whole ring twice. The two
+    // assemblies are independent: built side by side.
+    let (stencil_o, parts) = rayon::join(
+        || Stencil::assemble(problem, &Roles::new(n, |p| problem.obs[p] > 0.0, |_| true)),
+        || {
+            (u_count > 0).then(|| {
+                Stencil::assemble(problem, &Roles::new(n, |p| in_u[p], |_| true)).split_components()
+            })
+        },
+    );
+    info.timings.assembly_s += t.elapsed().as_secs_f64();
     // U splits into independent blocks (one per connected group of holes with its ring):
-    // factored and solved in parallel, each with its own (smaller) AMD ordering.
-    let blocks: Vec<(Stencil, Factor)> = if u_count > 0 {
-        let roles_u = Roles::new(n, |p| in_u[p], |_| true);
-        let s = Stencil::assemble(problem, &roles_u);
-        let parts = s.split_components();
-        drop(s);
-        info.timings.assembly_s += t.elapsed().as_secs_f64();
-        let factored: Result<Vec<(Stencil, Factor)>, DepthError> = {
-            use rayon::prelude::*;
-            parts
-                .into_par_iter()
-                .map(|s| Factor::new(&s, par, cache).map(|f| (s, f)))
-                .collect()
-        };
-        let blocks = factored?;
-        for (s, f) in &blocks {
-            info.factored_unknowns += s.len();
-            info.nonzeros += s.nonzeros();
-            info.factor_nonzeros += f.factor_nonzeros();
-            info.timings.symbolic_s += f.symbolic_s;
-            info.timings.numeric_s += f.numeric_s;
+    // factored and solved in parallel, each with its own (smaller) AMD ordering. O's CG
+    // operator is built beside them.
+    let (blocks, operator_o) = match parts {
+        Some(parts) => {
+            let (factored, operator_o) = rayon::join(
+                || {
+                    use rayon::prelude::*;
+                    parts
+                        .into_par_iter()
+                        .map(|s| Factor::new(&s, par, cache).map(|f| (s, f)))
+                        .collect::<Result<Vec<(Stencil, Factor)>, DepthError>>()
+                },
+                || CgOperator::new(&stencil_o),
+            );
+            let blocks = factored?;
+            for (s, f) in &blocks {
+                info.factored_unknowns += s.len();
+                info.nonzeros += s.nonzeros();
+                info.factor_nonzeros += f.factor_nonzeros();
+                info.timings.symbolic_s += f.symbolic_s;
+                info.timings.numeric_s += f.numeric_s;
+            }
+            solve_blocks(&blocks, x, par, info);
+            (blocks, operator_o)
         }
-        solve_blocks(&blocks, x, par, info);
-        blocks
-    } else {
-        info.timings.assembly_s += t.elapsed().as_secs_f64();
-        Vec::new()
+        None => (Vec::new(), CgOperator::new(&stencil_o)),
     };
     let mut xo: Vec<f64> = stencil_o.pixels.iter().map(|p| x[*p as usize]).collect();
     for _ in 0..max_sweeps.max(1) {
@@ -426,7 +433,7 @@ fn decomposed_solve(
         // A residual r on this block (every pixel observed) means an error of ≈ r / w_D²,
         // spread over a few pixels: aim 10× below the tolerance.
         let residual_tol = 0.1 * tolerance_m * problem.data_w2;
-        let iterations = stencil_o.cg(&b, &mut xo, residual_tol, MAX_CG_ITERATIONS);
+        let iterations = operator_o.cg(&b, &mut xo, residual_tol, MAX_CG_ITERATIONS);
         info.cg_iterations += iterations;
         info.not_converged |= iterations >= MAX_CG_ITERATIONS;
         // Only O's values outside U feed the U solve: if they did not move, U is converged.

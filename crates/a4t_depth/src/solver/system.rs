@@ -156,78 +156,12 @@ impl Stencil {
         b
     }
 
-    /// `y = H x` through the symmetric 4-neighbour lists (gather form, parallel).
-    fn matvec(&self, nb: &Neighbours, x: &[f64], y: &mut [f64]) {
-        use rayon::prelude::*;
-        const CHUNK: usize = 8192;
-        y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| {
-            let base = c * CHUNK;
-            for (k, yj) in ys.iter_mut().enumerate() {
-                let j = base + k;
-                let mut acc = self.diag[j] * x[j];
-                for s in 0..4 {
-                    let i = nb.idx[4 * j + s];
-                    if i != NONE {
-                        acc += nb.val[4 * j + s] * x[i as usize];
-                    }
-                }
-                *yj = acc;
-            }
-        });
-    }
-
     /// The first unknown (as pixel) whose diagonal is zero: no term determines it.
     pub fn zero_diagonal(&self) -> Option<usize> {
         self.diag
             .iter()
             .position(|d| *d <= 0.0)
             .map(|j| self.pixels[j] as usize)
-    }
-
-    /// Jacobi-preconditioned conjugate gradients from `x` (warm start), until
-    /// `‖b − Hx‖∞ ≤ residual_tol` or `max_iter`. Returns the iterations used.
-    /// Meant for blocks where every unknown carries the data weight: then
-    /// `H = w_D² I + K` with K ⪰ 0 coupling only neighbours, so a residual r causes a
-    /// local error of about `r / w_D²` (the caller sets the tolerance from that), and the
-    /// condition number is small (≈ 1 + 8(t·fx)²|r|²/w_D², about 10 at 1280x720).
-    pub fn cg(&self, b: &[f64], x: &mut [f64], residual_tol: f64, max_iter: usize) -> usize {
-        let m = self.len();
-        let inv_d: Vec<f64> = self.diag.iter().map(|d| 1.0 / d).collect();
-        let nb = self.neighbours();
-        let mut r = vec![0.0; m];
-        self.matvec(&nb, x, &mut r);
-        for (ri, bi) in r.iter_mut().zip(b) {
-            *ri = bi - *ri;
-        }
-        let mut p: Vec<f64> = r.iter().zip(&inv_d).map(|(a, d)| a * d).collect();
-        let mut rz: f64 = r.iter().zip(&p).map(|(a, b)| a * b).sum();
-        let mut ap = vec![0.0; m];
-        for it in 0..max_iter {
-            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-            if rmax <= residual_tol {
-                return it;
-            }
-            self.matvec(&nb, &p, &mut ap);
-            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
-            if pap.is_nan() || pap <= 0.0 {
-                return it;
-            }
-            let alpha = rz / pap;
-            let mut rz_new = 0.0;
-            for ((((xi, pi), ri), api), di) in
-                x.iter_mut().zip(&p).zip(r.iter_mut()).zip(&ap).zip(&inv_d)
-            {
-                *xi += alpha * pi;
-                *ri -= alpha * api;
-                rz_new += *ri * *ri * di;
-            }
-            let beta = rz_new / rz;
-            rz = rz_new;
-            for ((pi, ri), di) in p.iter_mut().zip(&r).zip(&inv_d) {
-                *pi = ri * di + beta * *pi;
-            }
-        }
-        max_iter
     }
 }
 
@@ -298,34 +232,114 @@ impl Stencil {
     }
 }
 
-/// The 4 neighbours of each unknown (up, left, right, down) and their coefficients.
-struct Neighbours {
+/// A [`Stencil`] prepared for conjugate gradients: the symmetric 4-neighbour lists (up,
+/// left, right, down) and the Jacobi preconditioner, built once and reused by every sweep
+/// of the decomposed solve.
+pub(crate) struct CgOperator {
+    diag: Vec<f64>,
+    inv_diag: Vec<f64>,
     idx: Vec<u32>,
     val: Vec<f64>,
 }
 
-impl Stencil {
-    fn neighbours(&self) -> Neighbours {
-        let m = self.len();
+impl CgOperator {
+    /// The operator of `stencil`.
+    pub fn new(stencil: &Stencil) -> Self {
+        let m = stencil.len();
         let mut idx = vec![NONE; 4 * m];
         let mut val = vec![0.0; 4 * m];
         for j in 0..m {
-            if self.up[j] != NONE {
-                let i = self.up[j] as usize;
+            if stencil.up[j] != NONE {
+                let i = stencil.up[j] as usize;
                 idx[4 * j] = i as u32;
-                val[4 * j] = self.up_val[j];
+                val[4 * j] = stencil.up_val[j];
                 idx[4 * i + 3] = j as u32;
-                val[4 * i + 3] = self.up_val[j];
+                val[4 * i + 3] = stencil.up_val[j];
             }
-            if self.left[j] != NONE {
-                let i = self.left[j] as usize;
+            if stencil.left[j] != NONE {
+                let i = stencil.left[j] as usize;
                 idx[4 * j + 1] = i as u32;
-                val[4 * j + 1] = self.left_val[j];
+                val[4 * j + 1] = stencil.left_val[j];
                 idx[4 * i + 2] = j as u32;
-                val[4 * i + 2] = self.left_val[j];
+                val[4 * i + 2] = stencil.left_val[j];
             }
         }
-        Neighbours { idx, val }
+        Self {
+            diag: stencil.diag.clone(),
+            inv_diag: stencil.diag.iter().map(|d| 1.0 / d).collect(),
+            idx,
+            val,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.diag.len()
+    }
+
+    /// `y = H x` (gather form, parallel over rows).
+    fn matvec(&self, x: &[f64], y: &mut [f64]) {
+        use rayon::prelude::*;
+        const CHUNK: usize = 8192;
+        y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| {
+            let base = c * CHUNK;
+            for (k, yj) in ys.iter_mut().enumerate() {
+                let j = base + k;
+                let mut acc = self.diag[j] * x[j];
+                for s in 0..4 {
+                    let i = self.idx[4 * j + s];
+                    if i != NONE {
+                        acc += self.val[4 * j + s] * x[i as usize];
+                    }
+                }
+                *yj = acc;
+            }
+        });
+    }
+
+    /// Jacobi-preconditioned conjugate gradients (Hestenes & Stiefel 1952; Saad, "Iterative
+    /// Methods for Sparse Linear Systems", Alg. 9.1) from `x` (warm start), until
+    /// `‖b − Hx‖∞ ≤ residual_tol` or `max_iter`. Returns the iterations used.
+    /// Meant for blocks where every unknown carries the data weight: then
+    /// `H = w_D² I + K` with K ⪰ 0 coupling only neighbours, so a residual r causes a
+    /// local error of about `r / w_D²` (the caller sets the tolerance from that), and the
+    /// condition number is small (≈ 1 + 8(t·fx)²|r|²/w_D², about 10 at 1280x720).
+    pub fn cg(&self, b: &[f64], x: &mut [f64], residual_tol: f64, max_iter: usize) -> usize {
+        let m = self.len();
+        let inv_d = &self.inv_diag;
+        let mut r = vec![0.0; m];
+        self.matvec(x, &mut r);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        let mut p: Vec<f64> = r.iter().zip(inv_d).map(|(a, d)| a * d).collect();
+        let mut rz: f64 = r.iter().zip(&p).map(|(a, b)| a * b).sum();
+        let mut ap = vec![0.0; m];
+        for it in 0..max_iter {
+            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
+            if rmax <= residual_tol {
+                return it;
+            }
+            self.matvec(&p, &mut ap);
+            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+            if pap.is_nan() || pap <= 0.0 {
+                return it;
+            }
+            let alpha = rz / pap;
+            let mut rz_new = 0.0;
+            for ((((xi, pi), ri), api), di) in
+                x.iter_mut().zip(&p).zip(r.iter_mut()).zip(&ap).zip(inv_d)
+            {
+                *xi += alpha * pi;
+                *ri -= alpha * api;
+                rz_new += *ri * *ri * di;
+            }
+            let beta = rz_new / rz;
+            rz = rz_new;
+            for ((pi, ri), di) in p.iter_mut().zip(&r).zip(inv_d) {
+                *pi = ri * di + beta * *pi;
+            }
+        }
+        max_iter
     }
 }
 
