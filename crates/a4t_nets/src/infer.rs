@@ -1,8 +1,8 @@
 //! Inference with trained normals, boundary and affordance networks at any frame size.
 //!
-//! A checkpoint written by [`crate::train`] embeds its [`TrainConfig`]; loading checks that
-//! it is a checkpoint of the expected task and that every tensor fits the network it
-//! describes ([`crate::checkpoint`] names the tensor and the shape it expected). A frame
+//! A checkpoint written by [`crate::train`] embeds its training configuration, of which
+//! loading reads the model part only ([`crate::model`]): it checks that it is a checkpoint
+//! of the expected task and that every tensor fits the network it describes ([`crate::checkpoint`] names the tensor and the shape it expected). A frame
 //! of any size is resized to the model's `input_size` (antialiased bilinear when shrinking,
 //! as torchvision's `antialias=True`; bilinear when enlarging; `align_corners=False`), run,
 //! and the output resized back bilinearly: normals are then renormalised to unit length,
@@ -22,9 +22,9 @@ use crate::checkpoint::{Checkpoint, LoadMode};
 use crate::det::{AffordanceNet, Detection, DetectionScore, ScoredBox, affordance_map};
 use crate::error::{NetsError, Result};
 use crate::layers::nchw;
+use crate::model::{ModelConfig, Network, TaskKind, checkpoint_network};
 use crate::seg::heads::l2_normalize;
 use crate::seg::{BoundaryNet, DeepLabConfig, NormalsNet};
-use crate::train::config::{TaskKind, TrainConfig};
 
 /// An 8-bit RGB image as a float tensor `[1, 3, H, W]` in [0, 1].
 pub fn rgb_to_tensor(rgb: &RgbImage) -> Tensor {
@@ -125,48 +125,32 @@ fn check_images(images: &Tensor) -> Result<[i64; 4]> {
     }
 }
 
-/// A checkpoint of a training run of task `expected`: the file and its embedded
-/// configuration, validated.
-fn load_task_checkpoint(path: &Path, expected: TaskKind) -> Result<(Checkpoint, TrainConfig)> {
+/// A checkpoint of task `expected`: the file, its model configuration and its network.
+fn load_checkpoint(path: &Path, expected: TaskKind) -> Result<(Checkpoint, ModelConfig, Network)> {
     let ckpt = Checkpoint::read(path)?;
-    let shown = path.display().to_string();
-    let config: TrainConfig = ckpt.config().map_err(|e| match e {
-        NetsError::CheckpointConfig { reason, .. } => NetsError::CheckpointConfig {
-            path: shown.clone(),
-            reason: format!("not an a4t training checkpoint ({reason})"),
-        },
-        other => other,
-    })?;
-    if config.task != expected {
-        return Err(NetsError::CheckpointConfig {
-            path: shown,
-            reason: format!(
-                "is a checkpoint of task `{}`, expected `{expected}`",
-                config.task
-            ),
-        });
-    }
-    config
-        .validate(&shown)
-        .map_err(|e| NetsError::CheckpointConfig {
-            path: shown.clone(),
-            reason: format!("embedded configuration: {e}"),
-        })?;
-    Ok((ckpt, config))
+    let (model, network) = checkpoint_network(&ckpt, expected)?;
+    Ok((ckpt, model, network))
 }
 
-/// A checkpoint of a normals or boundaries run: its configuration and the network's
-/// variables, checked against `expected`.
+/// The error of a checkpoint whose resolved network is not the kind its task builds (which
+/// [`checkpoint_network`] rules out; kept as an error rather than a panic).
+fn not_a(path: &Path, kind: &str) -> NetsError {
+    NetsError::CheckpointConfig {
+        path: path.display().to_string(),
+        reason: format!("the embedded network is not a {kind}"),
+    }
+}
+
+/// A checkpoint of a normals or boundaries network: its model configuration and DeepLabv3+.
 fn load_seg_checkpoint(
     path: &Path,
     expected: TaskKind,
-) -> Result<(Checkpoint, TrainConfig, DeepLabConfig)> {
-    let (ckpt, config) = load_task_checkpoint(path, expected)?;
-    let deeplab = config.deeplab().map_err(|e| NetsError::CheckpointConfig {
-        path: path.display().to_string(),
-        reason: e.to_string(),
-    })?;
-    Ok((ckpt, config, deeplab))
+) -> Result<(Checkpoint, ModelConfig, DeepLabConfig)> {
+    let (ckpt, model, network) = load_checkpoint(path, expected)?;
+    let (Network::Normals(deeplab) | Network::Boundaries(deeplab)) = network else {
+        return Err(not_a(path, "DeepLabv3+"));
+    };
+    Ok((ckpt, model, deeplab))
 }
 
 /// Runs `forward` on `images` resized to `input_size` and resizes its output back.
@@ -190,22 +174,22 @@ fn run_resized(
 pub struct NormalsPredictor {
     vs: VarStore,
     net: NormalsNet,
-    config: TrainConfig,
+    model: ModelConfig,
 }
 
 impl NormalsPredictor {
     /// Loads a `normals` checkpoint onto `device`.
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (ckpt, config, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Normals)?;
+        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Normals)?;
         let vs = VarStore::new(device);
         let net = NormalsNet::new(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
-        Ok(Self { vs, net, config })
+        Ok(Self { vs, net, model })
     }
 
-    /// The training configuration embedded in the checkpoint.
-    pub fn config(&self) -> &TrainConfig {
-        &self.config
+    /// The model configuration embedded in the checkpoint (presets spelt out).
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
     }
 
     /// The network's variables.
@@ -216,7 +200,7 @@ impl NormalsPredictor {
     /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
     /// `[N, 3, H, W]` in [0, 1], at the images' own size.
     pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
-        let size = self.config.model.input_image_size();
+        let size = self.model.input_image_size();
         let out = run_resized(images, size, self.vs.device(), |x| {
             self.net.forward_t(x, false)
         })?;
@@ -243,22 +227,22 @@ pub struct BoundaryPrediction {
 pub struct BoundaryPredictor {
     vs: VarStore,
     net: BoundaryNet,
-    config: TrainConfig,
+    model: ModelConfig,
 }
 
 impl BoundaryPredictor {
     /// Loads a `boundaries` checkpoint onto `device`.
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (ckpt, config, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Boundaries)?;
+        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Boundaries)?;
         let vs = VarStore::new(device);
         let net = BoundaryNet::new(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
-        Ok(Self { vs, net, config })
+        Ok(Self { vs, net, model })
     }
 
-    /// The training configuration embedded in the checkpoint.
-    pub fn config(&self) -> &TrainConfig {
-        &self.config
+    /// The model configuration embedded in the checkpoint (presets spelt out).
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
     }
 
     /// The network's variables.
@@ -268,7 +252,7 @@ impl BoundaryPredictor {
 
     /// Class logits `[N, 3, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
     pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
-        let size = self.config.model.input_image_size();
+        let size = self.model.input_image_size();
         run_resized(images, size, self.vs.device(), |x| {
             self.net.forward_t(x, false)
         })
@@ -311,7 +295,7 @@ pub struct DetectionOverrides {
 pub struct AffordancePredictor {
     vs: VarStore,
     net: AffordanceNet,
-    config: TrainConfig,
+    model: ModelConfig,
 }
 
 impl AffordancePredictor {
@@ -325,13 +309,11 @@ impl AffordancePredictor {
         overrides: DetectionOverrides,
     ) -> Result<Self> {
         let path = path.as_ref();
-        let (ckpt, config) = load_task_checkpoint(path, TaskKind::Affordance)?;
-        let mut det = config
-            .affordance_net()
-            .map_err(|e| NetsError::CheckpointConfig {
-                path: path.display().to_string(),
-                reason: e.to_string(),
-            })?;
+        let (ckpt, model, network) = load_checkpoint(path, TaskKind::Affordance)?;
+        let Network::Affordance(det) = network else {
+            return Err(not_a(path, "AffordanceNet"));
+        };
+        let mut det = *det;
         if let Some(score) = overrides.score {
             det.detection_score = score;
         }
@@ -341,12 +323,12 @@ impl AffordancePredictor {
         let vs = VarStore::new(device);
         let net = AffordanceNet::new(vs.root(), &det)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
-        Ok(Self { vs, net, config })
+        Ok(Self { vs, net, model })
     }
 
-    /// The training configuration embedded in the checkpoint.
-    pub fn config(&self) -> &TrainConfig {
-        &self.config
+    /// The model configuration embedded in the checkpoint (presets spelt out).
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
     }
 
     /// The network.
@@ -381,7 +363,7 @@ impl AffordancePredictor {
 
     /// Frame pixels per input pixel, per axis.
     fn frame_scale(&self, frame: ImageSize) -> (f32, f32) {
-        let input = self.config.model.input_image_size();
+        let input = self.model.input_image_size();
         (
             frame.width as f32 / input.width as f32,
             frame.height as f32 / input.height as f32,
@@ -390,7 +372,7 @@ impl AffordancePredictor {
 
     /// The frame as the network's input tensor, resized to its input size.
     fn input_image(&self, rgb: &RgbImage) -> Tensor {
-        let input = self.config.model.input_image_size();
+        let input = self.model.input_image_size();
         let image = rgb_to_tensor(rgb).to_device(self.vs.device());
         if rgb.size() == input {
             image
@@ -402,7 +384,7 @@ impl AffordancePredictor {
     /// Maps detections at the input size back to `frame` (boxes scaled per axis, mask
     /// labels resized nearest).
     fn to_frame(&self, mut detections: Vec<Detection>, frame: ImageSize) -> Vec<Detection> {
-        if frame != self.config.model.input_image_size() {
+        if frame != self.model.input_image_size() {
             let (sx, sy) = self.frame_scale(frame);
             for d in &mut detections {
                 let [x1, y1, x2, y2] = d.box_xyxy;

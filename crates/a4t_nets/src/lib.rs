@@ -8,6 +8,8 @@
 //! - [`det`]: anchors, box coding, NMS, RPN head, matcher and proposals, and the RoI heads of
 //!   the hierarchical AffordanceNet (box, affordance classification, masks, fusion).
 //! - [`checkpoint`]: safetensors checkpoints with the configuration embedded.
+//! - [`model`]: which network at what size ([`model::ModelConfig`], resolved per task into
+//!   a [`model::Network`]): all that inference reads of a checkpoint's configuration.
 //! - [`train`]: training of the three networks, normals, boundaries and the AffordanceNet
 //!   (TOML configuration with `base =`, seeded data pipeline and augmentation, SGD/AdamW,
 //!   validation, checkpoints, resume, logs; one task per network in `train/tasks/`).
@@ -27,6 +29,7 @@ pub mod device;
 pub mod error;
 pub mod infer;
 pub mod layers;
+pub mod model;
 pub mod roi_align;
 pub mod seg;
 pub mod train;

@@ -30,191 +30,19 @@
 
 use std::path::Path;
 
-/// The largest network input side (4096: a 4K frame), so that a config cannot ask libtorch
-/// for activations no machine holds.
-pub const MAX_INPUT_SIDE: usize = 4096;
-
 use serde::{Deserialize, Serialize};
 
-use crate::det::{AffordanceMode, AffordanceNetConfig, DetectionScore, MaskFeatures};
+use crate::det::AffordanceNetConfig;
+pub use crate::model::{
+    AffordancePreset, AffordancePresetSpec, AffordanceSpec, DeepLabPreset, DeepLabSpec,
+    MAX_INPUT_SIDE, ModelConfig, TaskKind,
+};
 use crate::seg::{BoundaryLoss, DeepLabConfig};
 use crate::train::error::{TrainError, TrainResult};
 use crate::train::optim::{LrSchedule, OptimConfig};
 
-/// Value of [`TrainConfig::version`] this build reads.
-pub const TRAIN_CONFIG_VERSION: u32 = 1;
-
-/// What a run trains.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum TaskKind {
-    /// Camera-frame surface normals (DeepLabv3+, cosine loss).
-    Normals,
-    /// Background / occlusion boundary / contact edge (DeepLabv3+, weighted cross-entropy).
-    Boundaries,
-    /// The hierarchical AffordanceNet (detection, affordance classes and masks).
-    Affordance,
-}
-
-impl TaskKind {
-    /// The snake_case name used in configs, file names and the CLI.
-    pub fn name(self) -> &'static str {
-        match self {
-            TaskKind::Normals => "normals",
-            TaskKind::Boundaries => "boundaries",
-            TaskKind::Affordance => "affordance",
-        }
-    }
-}
-
-impl std::fmt::Display for TaskKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-/// Named DeepLabv3+ sizes ([`DeepLabConfig::tiny`], [`DeepLabConfig::small`],
-/// [`DeepLabConfig::paper`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum DeepLabPreset {
-    /// Tests and CI.
-    Tiny,
-    /// ResNet-18 at width 16: the shipped CPU models.
-    Small,
-    /// ResNet-50, as the paper and ClearGrasp.
-    Paper,
-}
-
-impl DeepLabPreset {
-    /// The configuration of the preset.
-    pub fn config(self) -> DeepLabConfig {
-        match self {
-            DeepLabPreset::Tiny => DeepLabConfig::tiny(),
-            DeepLabPreset::Small => DeepLabConfig::small(),
-            DeepLabPreset::Paper => DeepLabConfig::paper(),
-        }
-    }
-}
-
-/// A DeepLabv3+ given by preset name or spelt out in full.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum DeepLabSpec {
-    /// `deeplab = "small"`.
-    Preset(DeepLabPreset),
-    /// `[model.deeplab]` with every field of [`DeepLabConfig`].
-    Custom(DeepLabConfig),
-}
-
-impl DeepLabSpec {
-    /// The configuration described.
-    pub fn resolve(&self) -> DeepLabConfig {
-        match self {
-            DeepLabSpec::Preset(p) => p.config(),
-            DeepLabSpec::Custom(c) => c.clone(),
-        }
-    }
-}
-
-/// Named AffordanceNet sizes ([`AffordanceNetConfig::tiny`], [`AffordanceNetConfig::small`],
-/// [`AffordanceNetConfig::paper`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AffordancePreset {
-    /// Tests and CI.
-    Tiny,
-    /// ResNet-18 at width 16 on C3: CPU-trainable.
-    Small,
-    /// ResNet-50 on C4, as the paper.
-    Paper,
-}
-
-/// A preset AffordanceNet in one ablation mode (`affordance = { preset = "small", mode =
-/// "aff_c_fusion" }`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AffordancePresetSpec {
-    /// The size.
-    pub preset: AffordancePreset,
-    /// The ablation variant of the paper's Table I (AFF-C with fusion by default).
-    #[serde(default = "default_mode")]
-    pub mode: AffordanceMode,
-    /// Detection scoring, `"class"` (the preset's, torchvision's) or `"objectness"`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub score: Option<DetectionScore>,
-    /// Detections need a score above this (the preset's 0.05 when absent); it also
-    /// decides the validation score that picks `best.safetensors`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub score_threshold: Option<f32>,
-    /// Where the mask head pools from, `"detection"` (the preset's) or `"fpn_c2"`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mask_features: Option<MaskFeatures>,
-}
-
-fn default_mode() -> AffordanceMode {
-    AffordanceMode::AffCFusion
-}
-
-/// An AffordanceNet given by preset or spelt out in full.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum AffordanceSpec {
-    /// A preset and a mode.
-    Preset(AffordancePresetSpec),
-    /// `[model.affordance]` with every field of [`AffordanceNetConfig`].
-    Custom(Box<AffordanceNetConfig>),
-}
-
-impl AffordanceSpec {
-    /// The configuration described.
-    pub fn resolve(&self) -> AffordanceNetConfig {
-        match self {
-            AffordanceSpec::Preset(p) => {
-                let base = match p.preset {
-                    AffordancePreset::Tiny => AffordanceNetConfig::tiny(),
-                    AffordancePreset::Small => AffordanceNetConfig::small(),
-                    AffordancePreset::Paper => AffordanceNetConfig::paper(),
-                };
-                let mut config = base.with_mode(p.mode);
-                if let Some(score) = p.score {
-                    config.detection_score = score;
-                }
-                if let Some(t) = p.score_threshold {
-                    config.score_threshold = t;
-                }
-                if let Some(m) = p.mask_features {
-                    config.mask_features = m;
-                }
-                config
-            }
-            AffordanceSpec::Custom(c) => (**c).clone(),
-        }
-    }
-}
-
-/// `[model]`: the network and the image size it sees.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ModelConfig {
-    /// `(width, height)` of the network input. Training samples are resized to it
-    /// (RGB with antialiased bilinear filtering, targets nearest-neighbour), and inference
-    /// resizes any frame to it and the outputs back.
-    pub input_size: [usize; 2],
-    /// The DeepLabv3+ of the normals and boundaries tasks.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub deeplab: Option<DeepLabSpec>,
-    /// The hierarchical AffordanceNet of the affordance task.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub affordance: Option<AffordanceSpec>,
-}
-
-impl ModelConfig {
-    /// `input_size` as an [`a4t_core::ImageSize`].
-    pub fn input_image_size(&self) -> a4t_core::ImageSize {
-        a4t_core::ImageSize::new(self.input_size[0], self.input_size[1])
-    }
-}
+/// Value of [`TrainConfig::version`] this build reads (the model configuration's).
+pub const TRAIN_CONFIG_VERSION: u32 = crate::model::CONFIG_VERSION;
 
 /// `[data]`: which scenes feed the run (every scene of both splits by default).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -401,12 +229,7 @@ impl TrainConfig {
     /// The same configuration with the model spelt out (presets replaced by their full
     /// configuration) and the task's default loss filled in: what checkpoints embed.
     pub fn resolved(mut self) -> Self {
-        if let Some(spec) = &self.model.deeplab {
-            self.model.deeplab = Some(DeepLabSpec::Custom(spec.resolve()));
-        }
-        if let Some(spec) = &self.model.affordance {
-            self.model.affordance = Some(AffordanceSpec::Custom(Box::new(spec.resolve())));
-        }
+        self.model = self.model.resolved();
         if self.task == TaskKind::Boundaries && self.loss.is_none() {
             self.loss = Some(BoundaryLoss::default());
         }
@@ -457,52 +280,8 @@ impl TrainConfig {
                 ),
             );
         }
-        let [w, h] = self.model.input_size;
-        if !(16..=MAX_INPUT_SIDE).contains(&w) || !(16..=MAX_INPUT_SIDE).contains(&h) {
-            return bad(
-                "model.input_size",
-                format!("is [{w}, {h}]; width and height must be between 16 and {MAX_INPUT_SIDE}"),
-            );
-        }
-        match self.task {
-            TaskKind::Normals | TaskKind::Boundaries => {
-                let Some(spec) = &self.model.deeplab else {
-                    return bad(
-                        "model.deeplab",
-                        format!("is required for task {}", self.task),
-                    );
-                };
-                let deeplab = spec.resolve();
-                if let Err(e) = deeplab.validate() {
-                    return bad("model.deeplab", e.to_string());
-                }
-                if deeplab.backbone.in_channels != 3 {
-                    return bad(
-                        "model.deeplab.backbone.in_channels",
-                        format!(
-                            "is {}; the networks read RGB images (3 channels)",
-                            deeplab.backbone.in_channels
-                        ),
-                    );
-                }
-            }
-            TaskKind::Affordance => {
-                let Some(spec) = &self.model.affordance else {
-                    return bad("model.affordance", "is required for task affordance".into());
-                };
-                if let Err(e) = spec.resolve().validate() {
-                    return bad("model.affordance", e.to_string());
-                }
-            }
-        }
-        let (key, present) = match self.task {
-            TaskKind::Normals | TaskKind::Boundaries => {
-                ("model.affordance", self.model.affordance.is_some())
-            }
-            TaskKind::Affordance => ("model.deeplab", self.model.deeplab.is_some()),
-        };
-        if present {
-            return bad(key, format!("does not apply to task {}", self.task));
+        if let Err((key, reason)) = self.model.network(self.task) {
+            return bad(&key, reason);
         }
         if self.loss.is_some() && self.task != TaskKind::Boundaries {
             return bad(
@@ -607,6 +386,7 @@ impl TrainConfig {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
+    use crate::det::{AffordanceMode, DetectionScore, MaskFeatures};
 
     /// The smallest valid config; other modules' tests build theirs on it.
     pub(crate) const MINIMAL: &str = r#"

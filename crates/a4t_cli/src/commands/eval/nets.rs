@@ -154,7 +154,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 transparent.add_image(&pred, &s.normals, Some(&s.instances))?;
                 pb.inc(1);
             }
-            let [w, h] = net.config().model.input_size;
+            let [w, h] = net.model().input_size;
             let mut table = Table::normals_table(&format!(
                 "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
                 args.weights.display(),
@@ -176,7 +176,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 acc.add_image(&pred.labels, &s.boundary, None)?;
                 pb.inc(1);
             }
-            let [w, h] = net.config().model.input_size;
+            let [w, h] = net.model().input_size;
             let mut table = Table::new(
                 &format!(
                     "Boundaries IoU: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
