@@ -9,8 +9,9 @@ use crate::backbone::{FeatureSpec, ResNetConfig};
 use crate::det::affordance::{AffordanceHeadsConfig, AffordanceMode};
 use crate::det::anchors::AnchorGenerator;
 use crate::det::mask_features::MaskFeatures;
+use crate::det::matcher::Matcher;
 use crate::det::postprocess::{DetectionParams, DetectionScore};
-use crate::det::rpn::{Matcher, ProposalParams};
+use crate::det::rpn::ProposalParams;
 use crate::error::{NetsError, Result};
 
 /// The backbone stage whose output feeds the RPN and RoIAlign.
@@ -211,15 +212,17 @@ impl AffordanceNetConfig {
         }
     }
 
-    /// Checks the values and combinations that cannot build or train the network.
+    /// Checks the values and combinations that cannot build or train the network: the
+    /// parts and how they connect, then the sampling counts, then the thresholds (the first
+    /// fault is named, `affordance_net.<field>`).
     pub fn validate(&self) -> Result<()> {
-        const MAX_PER_IMAGE: usize = 100_000;
-        let invalid = |field: &str, reason: String| {
-            Err(NetsError::InvalidConfig {
-                field: format!("affordance_net.{field}"),
-                reason,
-            })
-        };
+        self.validate_parts()?;
+        self.validate_sampling()?;
+        self.validate_thresholds()
+    }
+
+    /// The backbone, anchors and heads, and that each fits the feature map it reads.
+    fn validate_parts(&self) -> Result<()> {
         self.backbone.validate()?;
         if self.backbone.num_classes.is_some() {
             return invalid(
@@ -266,6 +269,12 @@ impl AffordanceNetConfig {
                 ),
             );
         }
+        Ok(())
+    }
+
+    /// Boxes and RoIs per image within bounds, positive fractions in (0, 1].
+    fn validate_sampling(&self) -> Result<()> {
+        const MAX_PER_IMAGE: usize = 100_000;
         for (field, v) in [
             ("rpn_batch_size_per_image", self.rpn_batch_size_per_image),
             ("roi_batch_size_per_image", self.roi_batch_size_per_image),
@@ -293,6 +302,11 @@ impl AffordanceNetConfig {
                 return invalid(field, format!("{v} is not in (0, 1]"));
             }
         }
+        Ok(())
+    }
+
+    /// Score and NMS thresholds in [0, 1], matcher thresholds ordered.
+    fn validate_thresholds(&self) -> Result<()> {
         for (field, v) in [
             ("score_threshold", self.score_threshold),
             ("detection_nms_threshold", self.detection_nms_threshold),
@@ -335,6 +349,14 @@ impl AffordanceNetConfig {
             class_agnostic_nms: self.detection_score == DetectionScore::Objectness,
         }
     }
+}
+
+/// The error of `affordance_net.<field>`.
+fn invalid(field: &str, reason: String) -> Result<()> {
+    Err(NetsError::InvalidConfig {
+        field: format!("affordance_net.{field}"),
+        reason,
+    })
 }
 
 fn level_spec(backbone: &ResNetConfig, level: FeatureLevel) -> FeatureSpec {

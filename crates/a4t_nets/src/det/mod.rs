@@ -13,6 +13,7 @@ pub mod anchors;
 pub mod box_coder;
 pub mod config;
 pub mod mask_features;
+pub mod matcher;
 pub mod model;
 pub mod nms;
 pub mod postprocess;
@@ -28,11 +29,12 @@ pub use anchors::AnchorGenerator;
 pub use box_coder::BoxCoder;
 pub use config::{AffordanceNetConfig, FeatureLevel};
 pub use mask_features::{MaskFeatures, MaskFpn};
+pub use matcher::{Match, Matcher};
 pub use model::{AffordanceNet, DetLosses, IMAGENET_MEAN, IMAGENET_STD};
 pub use nms::{batched_nms, box_iou, nms};
 pub use postprocess::{
     Detection, DetectionParams, DetectionScore, ScoredBox, affordance_map, detection_scores,
     paste_mask,
 };
-pub use rpn::{Match, Matcher, ProposalParams, Proposals, RpnHead, RpnOutput, select_proposals};
+pub use rpn::{ProposalParams, Proposals, RpnHead, RpnOutput, select_proposals};
 pub use targets::DetTarget;

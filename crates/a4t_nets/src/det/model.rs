@@ -47,15 +47,29 @@ use crate::det::mask_features::{MaskFeatures, MaskFpn};
 use crate::det::nms::boxes_from_tensor;
 use crate::det::postprocess::{ScoredBox, detection_scores, paste_mask, select_detections};
 use crate::det::roi_heads::{
-    RoiSampling, affordance_presence_loss, box_losses, mask_positives, mask_targets, sample_rois,
+    RoiSamples, RoiSampling, affordance_presence_loss, box_losses, mask_positives, mask_targets,
+    sample_rois,
 };
-use crate::det::rpn::{RpnHead, RpnSampling, rpn_losses, select_proposals};
+use crate::det::rpn::{RpnHead, RpnOutput, RpnSampling, rpn_losses, select_proposals};
 use crate::error::{NetsError, Result};
 use crate::roi_align::{RoiAlignParams, roi_align};
 
 pub use crate::det::config::{AffordanceNetConfig, FeatureLevel};
 pub use crate::det::postprocess::{Detection, affordance_map};
 pub use crate::det::targets::DetTarget;
+
+/// What the box stage of training hands to the mask stage, with its losses.
+struct BoxStage {
+    /// The sampled RoIs `[K, 5]` (image index, box).
+    rois: Tensor,
+    /// Rows of the positives among them `[P]`.
+    pos_rows: Tensor,
+    /// AFF-C logits of the positives `[P, N]` (none in [`AffordanceMode::NoAffC`]).
+    pos_affordance: Option<Tensor>,
+    classifier: Tensor,
+    box_reg: Tensor,
+    affordance_class: Option<Tensor>,
+}
 
 /// ImageNet mean of RGB in [0, 1] (torchvision's `image_mean`).
 pub const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
@@ -204,7 +218,41 @@ impl AffordanceNet {
     /// `images` `[N, 3, H, W]`, float RGB in [0, 1]; `targets` one per image, label maps of
     /// `W`x`H`. An image without objects trains the RPN and the classifier on negatives.
     pub fn forward_train(&self, images: &Tensor, targets: &[DetTarget]) -> Result<DetLosses> {
-        let [n, _, h, w] = self.backbone.check_input(images)?;
+        let [_, _, h, w] = self.check_train_batch(images, targets)?;
+        let LevelFeatures {
+            detection: features,
+            mask: mask_level,
+        } = self.features(images, true)?; // [N, C, Hf, Wf]
+        // A zero that keeps the graph, for losses without any sample.
+        let zero = || features.sum(Kind::Float) * 0.0;
+        let (rpn, anchors, (rpn_objectness, rpn_box)) = self.rpn_train(&features, targets)?;
+        let samples = sample_rois(&rpn, &anchors, [h, w], targets, &self.roi_sampling())?;
+        if samples.labels.is_empty() {
+            let affordance_class = (self.config.heads.mode != AffordanceMode::NoAffC).then(zero);
+            return Ok(DetLosses {
+                rpn_objectness,
+                rpn_box,
+                classifier: zero(),
+                box_reg: zero(),
+                affordance_class,
+                mask: zero(),
+            });
+        }
+        let boxes = self.box_train(&features, &samples, targets, &zero)?;
+        let mask = self.mask_train(&mask_level, &boxes, &samples, targets, &zero)?;
+        Ok(DetLosses {
+            rpn_objectness,
+            rpn_box,
+            classifier: boxes.classifier,
+            box_reg: boxes.box_reg,
+            affordance_class: boxes.affordance_class,
+            mask,
+        })
+    }
+
+    /// Checks a training batch: images `[N, 3, H, W]` and one valid target per image.
+    fn check_train_batch(&self, images: &Tensor, targets: &[DetTarget]) -> Result<[i64; 4]> {
+        let dims @ [n, _, h, w] = self.backbone.check_input(images)?;
         if targets.len() != n as usize {
             return Err(NetsError::InputShape {
                 name: "targets".into(),
@@ -222,14 +270,18 @@ impl AffordanceNet {
                 heads.num_affordances as usize,
             )?;
         }
-        let LevelFeatures {
-            detection: features,
-            mask: mask_level,
-        } = self.features(images, true)?; // [N, C, Hf, Wf]
-        // A zero that keeps the graph, for losses without any sample.
-        let zero = || features.sum(Kind::Float) * 0.0;
+        Ok(dims)
+    }
+
+    /// The RPN stage of training: its outputs, the anchors `[A, 4]` and its two losses
+    /// (objectness, box).
+    fn rpn_train(
+        &self,
+        features: &Tensor,
+        targets: &[DetTarget],
+    ) -> Result<(RpnOutput, Tensor, (Tensor, Tensor))> {
         let fsize = features.size();
-        let rpn = self.rpn.forward(&features)?; // [N, A], [N, A, 4]
+        let rpn = self.rpn.forward(features)?; // [N, A], [N, A, 4]
         let anchors = self
             .config
             .anchors
@@ -240,47 +292,49 @@ impl AffordanceNet {
             batch_size_per_image: self.config.rpn_batch_size_per_image,
             positive_fraction: self.config.rpn_positive_fraction,
         };
-        let (rpn_objectness, rpn_box) = rpn_losses(
+        let losses = rpn_losses(
             (&rpn.objectness, &rpn.deltas),
             (&anchors, &anchor_boxes),
             targets,
             &rpn_sampling,
             self.device,
         )?;
+        Ok((rpn, anchors, losses))
+    }
 
-        let roi_sampling = RoiSampling {
+    /// How the RoI heads sample the proposals in training.
+    fn roi_sampling(&self) -> RoiSampling<'_> {
+        RoiSampling {
             proposals: &self.config.proposals_train,
             matcher: &self.config.roi_matcher,
             batch_size_per_image: self.config.roi_batch_size_per_image,
             positive_fraction: self.config.roi_positive_fraction,
-        };
-        let samples = sample_rois(&rpn, &anchors, [h, w], targets, &roi_sampling)?;
-        let k = samples.labels.len() as i64;
-        if k == 0 {
-            let affordance_class = (heads.mode != AffordanceMode::NoAffC).then(zero);
-            return Ok(DetLosses {
-                rpn_objectness,
-                rpn_box,
-                classifier: zero(),
-                box_reg: zero(),
-                affordance_class,
-                mask: zero(),
-            });
         }
+    }
+
+    /// The box stage of training on the sampled RoIs (at least one): class and box losses,
+    /// and AFF-C's on the positives.
+    fn box_train(
+        &self,
+        features: &Tensor,
+        samples: &RoiSamples,
+        targets: &[DetTarget],
+        zero: &dyn Fn() -> Tensor,
+    ) -> Result<BoxStage> {
+        let heads = &self.config.heads;
+        let k = samples.labels.len() as i64;
         let rois = Tensor::from_slice(&samples.rois)
             .view([k, 5])
             .to_device(self.device);
-        let box_features = roi_align(&features, &rois, &self.box_roi_params())?;
+        let box_features = roi_align(features, &rois, &self.box_roi_params())?;
         let out = self.heads.forward_boxes(&box_features)?;
         let (classifier, box_reg) = box_losses(
             &out,
-            &samples,
+            samples,
             targets,
             heads.num_object_classes,
             self.device,
         )?;
-
-        let p = samples.positives.len() as i64;
         let pos_rows = samples.positive_rows(self.device);
         let pos_affordance = out
             .affordance_logits
@@ -288,45 +342,58 @@ impl AffordanceNet {
             .map(|l| l.index_select(0, &pos_rows)); // [P, N]
         let affordance_class = match &pos_affordance {
             None => None,
-            Some(_) if p == 0 => Some(zero()),
+            Some(_) if samples.positives.is_empty() => Some(zero()),
             Some(logits) => Some(affordance_presence_loss(
                 logits,
-                &samples,
+                samples,
                 targets,
                 heads.num_affordances,
                 self.device,
             )?),
         };
-
-        let mask = if p == 0 {
-            zero()
-        } else {
-            let chosen = mask_positives(&samples, targets.len(), self.config.mask_rois_per_image)?;
-            let chosen_t =
-                Tensor::from_slice(&chosen.iter().map(|&q| q as i64).collect::<Vec<_>>())
-                    .to_device(self.device);
-            let mask_rois = rois.index_select(0, &pos_rows.index_select(0, &chosen_t));
-            let mask_features = roi_align(&mask_level, &mask_rois, &self.mask_roi_params())?;
-            let mask_affordance = pos_affordance
-                .as_ref()
-                .map(|l| l.index_select(0, &chosen_t));
-            let logits = self
-                .heads
-                .forward_masks(&mask_features, mask_affordance.as_ref())?; // [M, N+1, S, S]
-            let s = (8 * heads.mask_pool) as usize;
-            mask_loss(
-                &logits,
-                &mask_targets(&samples, &chosen, targets, s, self.device),
-            )?
-        };
-        Ok(DetLosses {
-            rpn_objectness,
-            rpn_box,
+        Ok(BoxStage {
+            rois,
+            pos_rows,
+            pos_affordance,
             classifier,
             box_reg,
             affordance_class,
-            mask,
         })
+    }
+
+    /// The mask stage of training: the mask loss of (at most
+    /// [`AffordanceNetConfig::mask_rois_per_image`] per image of) the positive RoIs, fused
+    /// with their AFF-C logits in the fusion mode; 0 without positives.
+    fn mask_train(
+        &self,
+        mask_level: &Tensor,
+        boxes: &BoxStage,
+        samples: &RoiSamples,
+        targets: &[DetTarget],
+        zero: &dyn Fn() -> Tensor,
+    ) -> Result<Tensor> {
+        if samples.positives.is_empty() {
+            return Ok(zero());
+        }
+        let chosen = mask_positives(samples, targets.len(), self.config.mask_rois_per_image)?;
+        let chosen_t = Tensor::from_slice(&chosen.iter().map(|&q| q as i64).collect::<Vec<_>>())
+            .to_device(self.device);
+        let mask_rois = boxes
+            .rois
+            .index_select(0, &boxes.pos_rows.index_select(0, &chosen_t));
+        let mask_features = roi_align(mask_level, &mask_rois, &self.mask_roi_params())?;
+        let mask_affordance = boxes
+            .pos_affordance
+            .as_ref()
+            .map(|l| l.index_select(0, &chosen_t));
+        let logits = self
+            .heads
+            .forward_masks(&mask_features, mask_affordance.as_ref())?; // [M, N+1, S, S]
+        let s = (8 * self.config.heads.mask_pool) as usize;
+        mask_loss(
+            &logits,
+            &mask_targets(samples, &chosen, targets, s, self.device),
+        )
     }
 
     /// Detections of one image, best first (inference: batch norm in eval mode, no grad).

@@ -9,8 +9,9 @@ use tch::{Device, Reduction, Tensor};
 
 use crate::det::affordance::{BoxHeadOutput, affordance_class_loss, mask_target};
 use crate::det::box_coder::{BoxCoder, SMOOTH_L1_BETA};
+use crate::det::matcher::{Match, Matcher};
 use crate::det::nms::boxes_from_tensor;
-use crate::det::rpn::{Match, Matcher, ProposalParams, RpnOutput, select_proposals};
+use crate::det::rpn::{ProposalParams, RpnOutput, select_proposals};
 use crate::det::targets::{DetTarget, match_boxes, random_subset, sample_balanced};
 use crate::error::Result;
 

@@ -6,8 +6,8 @@
 use a4t_core::{ImageSize, LabelMap};
 use tch::{Device, Kind, Tensor};
 
+use crate::det::matcher::{Match, Matcher};
 use crate::det::nms::iou;
-use crate::det::rpn::{Match, Matcher};
 use crate::error::{NetsError, Result};
 
 /// The ground truth of one image: one entry per instance in `boxes`, `classes`,
