@@ -13,6 +13,7 @@
 pub mod camera;
 pub mod error;
 pub mod frame;
+pub mod geometry;
 pub mod image;
 pub mod labels;
 pub mod normals;
@@ -22,6 +23,7 @@ pub mod pose;
 pub use camera::Intrinsics;
 pub use error::{CoreError, SizeMismatch};
 pub use frame::RgbdFrame;
+pub use geometry::{Iso3, Vec3};
 pub use image::{DepthMap, Image, ImageSize, LabelMap, NormalMap, RgbImage};
 pub use pointcloud::PointCloud;
 pub use pose::Pose;

@@ -4,6 +4,7 @@
 //! and the units, plus a UR-style axis-angle rotation vector (DESIGN.md, "Conventions").
 
 use crate::CoreError;
+use crate::geometry::Vec3;
 use serde::{Deserialize, Serialize};
 
 /// `frame_from_body`: maps points of the body (gripper, object) into `frame_id`.
@@ -215,45 +216,42 @@ fn det3(m: &[[f64; 3]; 3]) -> f64 {
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
-/// Small 3-vector helpers used across crates.
+/// Dot product of two arrays ([`Vec3::dot`]). The `[f64; 3]` helpers below serve code that
+/// keeps points in records and poses as plain arrays; they compute through [`Vec3`], so the
+/// workspace has one implementation of each operation.
 #[inline]
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    Vec3::from(a).dot(b.into())
 }
-/// Cross product `a × b`.
+/// Cross product `a × b` ([`Vec3::cross`]).
 #[inline]
 pub fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
+    Vec3::from(a).cross(b.into()).into()
 }
 /// `a − b`.
 #[inline]
 pub fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    (Vec3::from(a) - b.into()).into()
 }
 /// `a + b`.
 #[inline]
 pub fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+    (Vec3::from(a) + b.into()).into()
 }
 /// `s · a`.
 #[inline]
 pub fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
+    (Vec3::from(a) * s).into()
 }
-/// Euclidean length.
+/// Euclidean length ([`Vec3::len`]).
 #[inline]
 pub fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
+    Vec3::from(a).len()
 }
-/// `a / |a|`, or `None` for a (near-)zero vector.
+/// `a / |a|`, or `None` for a (near-)zero vector ([`Vec3::normalized`]).
 #[inline]
 pub fn normalize(a: [f64; 3]) -> Option<[f64; 3]> {
-    let n = norm(a);
-    (n > 1e-12 && n.is_finite()).then(|| scale(a, 1.0 / n))
+    Vec3::from(a).normalized().map(Into::into)
 }
 
 #[cfg(test)]

@@ -7,8 +7,9 @@
 //! Object frame: origin at the centre of the footprint on the table top, z up.
 
 use crate::config::{DistractorsConfig, MaterialsConfig};
-use crate::math::{Ray, Rigid, SceneRng, V3};
+use crate::math::{Ray, SceneRng};
 use crate::scene::Texture;
+use a4t_core::geometry::{Iso3, Vec3};
 
 /// A distractor's solid, in its own frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -41,7 +42,7 @@ impl DistractorShape {
     /// Nearest entry of the local ray into the solid with `t ∈ (eps, tmax)`, and the
     /// outward normal there (the slab method for the box, Kay & Kajiya, SIGGRAPH 1986;
     /// the quadratic for the cylinder's side and the planes of its caps).
-    pub fn intersect(&self, r: &Ray, eps: f64, tmax: f64) -> Option<(f64, V3)> {
+    pub fn intersect(&self, r: &Ray, eps: f64, tmax: f64) -> Option<(f64, Vec3)> {
         match *self {
             DistractorShape::Box { half, height } => {
                 let lo = [-half[0], -half[1], 0.0];
@@ -71,11 +72,11 @@ impl DistractorShape {
                 }
                 let mut n = [0.0; 3];
                 n[axis] = sign;
-                Some((t0, V3::from_arr(n)))
+                Some((t0, Vec3::from_arr(n)))
             }
             DistractorShape::Cylinder { radius, height } => {
-                let mut best: Option<(f64, V3)> = None;
-                let mut consider = |t: f64, n: V3| {
+                let mut best: Option<(f64, Vec3)> = None;
+                let mut consider = |t: f64, n: Vec3| {
                     if t > eps && t < tmax && best.is_none_or(|b| t < b.0) {
                         best = Some((t, n));
                     }
@@ -91,7 +92,7 @@ impl DistractorShape {
                         let z = o.z + t * d.z;
                         if (0.0..=height).contains(&z) {
                             let p = o + d * t;
-                            consider(t, V3::new(p.x / radius, p.y / radius, 0.0));
+                            consider(t, Vec3::new(p.x / radius, p.y / radius, 0.0));
                         }
                     }
                 }
@@ -100,7 +101,7 @@ impl DistractorShape {
                         let t = (z - o.z) / d.z;
                         let p = o + d * t;
                         if p.x * p.x + p.y * p.y <= radius * radius && (o.z - z) * nz > 0.0 {
-                            consider(t, V3::new(0.0, 0.0, nz));
+                            consider(t, Vec3::new(0.0, 0.0, nz));
                         }
                     }
                 }
@@ -116,9 +117,9 @@ pub struct Distractor {
     /// Its solid.
     pub shape: DistractorShape,
     /// `world_from_object`.
-    pub world_from_obj: Rigid,
+    pub world_from_obj: Iso3,
     /// `object_from_world`.
-    pub obj_from_world: Rigid,
+    pub obj_from_world: Iso3,
     /// Its albedo pattern.
     pub tex: Texture,
 }
@@ -126,7 +127,7 @@ pub struct Distractor {
 impl Distractor {
     /// Nearest hit of a world ray with `t ∈ (eps, tmax)`: the distance, the world normal and
     /// the local point.
-    pub fn intersect(&self, ray: &Ray, eps: f64, tmax: f64) -> Option<(f64, V3, V3)> {
+    pub fn intersect(&self, ray: &Ray, eps: f64, tmax: f64) -> Option<(f64, Vec3, Vec3)> {
         let lr = Ray {
             o: self.obj_from_world.point(ray.o),
             d: self.obj_from_world.vector(ray.d),
@@ -137,7 +138,7 @@ impl Distractor {
 
     /// Albedo at a local point on the face whose outward local normal is `n`: the texture
     /// laid on the face's own two axes (around the side for a cylinder).
-    pub fn albedo(&self, local: V3, n: V3) -> V3 {
+    pub fn albedo(&self, local: Vec3, n: Vec3) -> Vec3 {
         let (s, t) = if n.z.abs() > 0.5 {
             (local.x, local.y)
         } else {
@@ -181,7 +182,7 @@ pub fn place_distractors(
                 height,
             }
         };
-        let base = V3::new(
+        let base = Vec3::new(
             rng.in_range(cfg.colour[0]),
             rng.in_range(cfg.colour[1]),
             rng.in_range(cfg.colour[2]),
@@ -207,9 +208,9 @@ pub fn place_distractors(
         let Some((x, y)) = spot else { continue };
         placed.push((x, y, r));
         let (s, c) = yaw.sin_cos();
-        let world_from_obj = Rigid {
+        let world_from_obj = Iso3 {
             r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-            t: V3::new(x, y, 0.0),
+            t: Vec3::new(x, y, 0.0),
         };
         out.push(Distractor {
             shape,
@@ -227,8 +228,8 @@ mod tests {
 
     fn ray(o: [f64; 3], d: [f64; 3]) -> Ray {
         Ray {
-            o: V3::from_arr(o),
-            d: V3::from_arr(d).norm(),
+            o: Vec3::from_arr(o),
+            d: Vec3::from_arr(d).norm(),
         }
     }
 

@@ -3,11 +3,12 @@
 use crate::SynthError;
 use crate::config::SynthConfig;
 use crate::labels::make_labels;
-use crate::math::{Rigid, SceneRng, V3, mix64};
+use crate::math::{SceneRng, mix64};
 use crate::preview::preview;
 use crate::render::render;
 use crate::scene::Scene;
 use crate::sensor::simulate;
+use a4t_core::geometry::{Iso3, Vec3};
 use a4t_core::labels::Affordance;
 use a4t_core::{ImageSize, RgbImage};
 use a4t_io::dataset::{
@@ -44,7 +45,7 @@ pub struct GeneratedScene {
     pub times: StageTimes,
 }
 
-fn pose_record(r: &Rigid, frame: &str) -> a4t_core::pose::PoseRecord {
+fn pose_record(r: &Iso3, frame: &str) -> a4t_core::pose::PoseRecord {
     r.to_pose(frame).to_record()
 }
 
@@ -146,11 +147,11 @@ fn annotate(
         }
     }
     let cam = &scene.cam_from_world;
-    let plane_cam = |p: V3, n: V3| Plane {
+    let plane_cam = |p: Vec3, n: Vec3| Plane {
         point_m: cam.point(p).arr(),
         normal: cam.vector(n).arr(),
     };
-    let up = V3::new(0.0, 0.0, 1.0);
+    let up = Vec3::new(0.0, 0.0, 1.0);
     let objects = scene
         .objects
         .iter()
@@ -158,7 +159,7 @@ fn annotate(
         .map(|(k, o)| {
             let s = &o.spec;
             let shape = s.annotation(cfg.render.mesh_segments);
-            let rim_centre = o.world_from_obj.point(V3::new(0.0, 0.0, s.height));
+            let rim_centre = o.world_from_obj.point(Vec3::new(0.0, 0.0, s.height));
             let axis = o.world_from_obj.vector(up);
             let rim = RimAnnotation {
                 plane_camera: plane_cam(rim_centre, axis),
@@ -197,7 +198,7 @@ fn annotate(
         camera_from_table: pose_record(cam, "camera_opencv"),
         table_from_camera: pose_record(&scene.world_from_cam, "table"),
         camera_elevation_deg: scene.elevation_deg,
-        table_plane_camera: plane_cam(V3::default(), up),
+        table_plane_camera: plane_cam(Vec3::default(), up),
         table_half_extent_m: scene.table_half,
         objects,
         lights: scene

@@ -1,201 +1,17 @@
-//! Small 3-vector, ray and random-number helpers for the ray tracer.
+//! Ray and random-number helpers for the ray tracer (vectors and rigid transforms are
+//! `a4t_core::geometry`'s).
 
+use a4t_core::geometry::Vec3;
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::{Rng, SeedableRng};
-use std::ops::{Add, Mul, Neg, Sub};
-
-/// A 3-vector of f64 (points, directions, linear RGB).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct V3 {
-    /// x (or red).
-    pub x: f64,
-    /// y (or green).
-    pub y: f64,
-    /// z (or blue).
-    pub z: f64,
-}
-
-impl V3 {
-    /// `(x, y, z)`.
-    #[inline]
-    pub const fn new(x: f64, y: f64, z: f64) -> Self {
-        Self { x, y, z }
-    }
-    /// All three components `v`.
-    #[inline]
-    pub const fn splat(v: f64) -> Self {
-        Self { x: v, y: v, z: v }
-    }
-    /// From an array.
-    #[inline]
-    pub const fn from_arr(a: [f64; 3]) -> Self {
-        Self::new(a[0], a[1], a[2])
-    }
-    /// To an array.
-    #[inline]
-    pub const fn arr(self) -> [f64; 3] {
-        [self.x, self.y, self.z]
-    }
-    /// Dot product.
-    #[inline]
-    pub fn dot(self, o: V3) -> f64 {
-        self.x * o.x + self.y * o.y + self.z * o.z
-    }
-    /// Cross product.
-    #[inline]
-    pub fn cross(self, o: V3) -> V3 {
-        V3::new(
-            self.y * o.z - self.z * o.y,
-            self.z * o.x - self.x * o.z,
-            self.x * o.y - self.y * o.x,
-        )
-    }
-    /// Euclidean length.
-    #[inline]
-    pub fn len(self) -> f64 {
-        self.dot(self).sqrt()
-    }
-    /// Unit vector (the zero vector stays zero).
-    #[inline]
-    pub fn norm(self) -> V3 {
-        let l = self.len();
-        if l > 0.0 { self * (1.0 / l) } else { self }
-    }
-    /// Component-wise product.
-    #[inline]
-    pub fn hadamard(self, o: V3) -> V3 {
-        V3::new(self.x * o.x, self.y * o.y, self.z * o.z)
-    }
-    /// Component-wise minimum.
-    #[inline]
-    pub fn min(self, o: V3) -> V3 {
-        V3::new(self.x.min(o.x), self.y.min(o.y), self.z.min(o.z))
-    }
-    /// Component-wise maximum.
-    #[inline]
-    pub fn max(self, o: V3) -> V3 {
-        V3::new(self.x.max(o.x), self.y.max(o.y), self.z.max(o.z))
-    }
-    /// Component `i` (0, 1, 2).
-    #[inline]
-    pub fn get(self, i: usize) -> f64 {
-        match i {
-            0 => self.x,
-            1 => self.y,
-            _ => self.z,
-        }
-    }
-    /// Largest component.
-    #[inline]
-    pub fn max_comp(self) -> f64 {
-        self.x.max(self.y).max(self.z)
-    }
-    /// Linear interpolation `self + (o − self)·t`.
-    #[inline]
-    pub fn lerp(self, o: V3, t: f64) -> V3 {
-        self + (o - self) * t
-    }
-}
-
-impl Add for V3 {
-    type Output = V3;
-    #[inline]
-    fn add(self, o: V3) -> V3 {
-        V3::new(self.x + o.x, self.y + o.y, self.z + o.z)
-    }
-}
-impl Sub for V3 {
-    type Output = V3;
-    #[inline]
-    fn sub(self, o: V3) -> V3 {
-        V3::new(self.x - o.x, self.y - o.y, self.z - o.z)
-    }
-}
-impl Mul<f64> for V3 {
-    type Output = V3;
-    #[inline]
-    fn mul(self, s: f64) -> V3 {
-        V3::new(self.x * s, self.y * s, self.z * s)
-    }
-}
-impl Neg for V3 {
-    type Output = V3;
-    #[inline]
-    fn neg(self) -> V3 {
-        V3::new(-self.x, -self.y, -self.z)
-    }
-}
 
 /// A ray `o + t·d`, `d` unit length.
 #[derive(Debug, Clone, Copy)]
 pub struct Ray {
     /// Origin.
-    pub o: V3,
+    pub o: Vec3,
     /// Unit direction.
-    pub d: V3,
-}
-
-/// A rigid transform `frame_from_body`: `p_frame = R·p_body + t` (rows of `r`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Rigid {
-    /// Rotation, row-major.
-    pub r: [[f64; 3]; 3],
-    /// Translation.
-    pub t: V3,
-}
-
-impl Rigid {
-    /// Maps a body point into the frame.
-    #[inline]
-    pub fn point(&self, p: V3) -> V3 {
-        self.vector(p) + self.t
-    }
-    /// Rotates a body vector into the frame.
-    #[inline]
-    pub fn vector(&self, v: V3) -> V3 {
-        let r = &self.r;
-        V3::new(
-            r[0][0] * v.x + r[0][1] * v.y + r[0][2] * v.z,
-            r[1][0] * v.x + r[1][1] * v.y + r[1][2] * v.z,
-            r[2][0] * v.x + r[2][1] * v.y + r[2][2] * v.z,
-        )
-    }
-    /// The inverse transform `body_from_frame`.
-    pub fn inverse(&self) -> Rigid {
-        let r = &self.r;
-        let rt = [
-            [r[0][0], r[1][0], r[2][0]],
-            [r[0][1], r[1][1], r[2][1]],
-            [r[0][2], r[1][2], r[2][2]],
-        ];
-        let inv = Rigid {
-            r: rt,
-            t: V3::default(),
-        };
-        let t = -inv.vector(self.t);
-        Rigid { r: rt, t }
-    }
-    /// `self ∘ other`: first `other`, then `self`.
-    pub fn compose(&self, other: &Rigid) -> Rigid {
-        let cols = [
-            self.vector(V3::new(other.r[0][0], other.r[1][0], other.r[2][0])),
-            self.vector(V3::new(other.r[0][1], other.r[1][1], other.r[2][1])),
-            self.vector(V3::new(other.r[0][2], other.r[1][2], other.r[2][2])),
-        ];
-        let r = std::array::from_fn(|i| [cols[0].get(i), cols[1].get(i), cols[2].get(i)]);
-        Rigid {
-            r,
-            t: self.point(other.t),
-        }
-    }
-    /// As an `a4t_core` pose in `frame_id`.
-    pub fn to_pose(&self, frame_id: &str) -> a4t_core::Pose {
-        a4t_core::Pose {
-            rotation: self.r,
-            translation_m: self.t.arr(),
-            frame_id: frame_id.to_string(),
-        }
-    }
+    pub d: Vec3,
 }
 
 /// The per-scene random stream: ChaCha8 keyed by the master seed, stream = scene index,
@@ -306,20 +122,6 @@ pub fn normal_cdf(x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn test_rigid_inverse_composes_to_identity() {
-        let (s, c) = (0.3f64.sin(), 0.3f64.cos());
-        let a = Rigid {
-            r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-            t: V3::new(1.0, 2.0, 3.0),
-        };
-        let p = V3::new(0.2, -0.4, 0.9);
-        let q = a.inverse().point(a.point(p));
-        assert!((q - p).len() < 1e-12);
-        let b = a.compose(&a.inverse());
-        assert!((b.point(p) - p).len() < 1e-12);
-    }
 
     #[test]
     fn test_normal_cdf_reference_values() {

@@ -6,26 +6,27 @@
 //! normals are the analytic normals of the solid at the vertices, interpolated
 //! barycentrically, so that ground-truth normals follow the true surface, not the facets.
 
-use crate::math::{Ray, V3};
+use crate::math::Ray;
 use crate::shape::{ContainerSpec, Part, outline};
+use a4t_core::geometry::Vec3;
 
 /// One triangle with its vertex normals and the surface part it belongs to.
 #[derive(Debug, Clone, Copy)]
 pub struct Tri {
     /// First vertex.
-    pub v0: V3,
+    pub v0: Vec3,
     /// `v1 − v0`.
-    pub e1: V3,
+    pub e1: Vec3,
     /// `v2 − v0`.
-    pub e2: V3,
+    pub e2: Vec3,
     /// Vertex normals (unit, pointing out of the solid).
-    pub n: [V3; 3],
+    pub n: [Vec3; 3],
     /// Surface part.
     pub part: Part,
 }
 
 impl Tri {
-    fn new(a: (V3, V3), b: (V3, V3), c: (V3, V3), part: Part) -> Option<Self> {
+    fn new(a: (Vec3, Vec3), b: (Vec3, Vec3), c: (Vec3, Vec3), part: Part) -> Option<Self> {
         let e1 = b.0 - a.0;
         let e2 = c.0 - a.0;
         (e1.cross(e2).len() > 1e-14).then_some(Tri {
@@ -38,7 +39,7 @@ impl Tri {
     }
 
     /// The three vertices.
-    pub fn vertices(&self) -> [V3; 3] {
+    pub fn vertices(&self) -> [Vec3; 3] {
         [self.v0, self.v0 + self.e1, self.v0 + self.e2]
     }
 
@@ -66,7 +67,7 @@ impl Tri {
     }
 
     /// Unit geometric normal (orientation of the vertex normals).
-    pub fn geometric_normal(&self) -> V3 {
+    pub fn geometric_normal(&self) -> Vec3 {
         let g = self.e1.cross(self.e2).norm();
         if g.dot(self.n[0] + self.n[1] + self.n[2]) < 0.0 {
             -g
@@ -76,15 +77,15 @@ impl Tri {
     }
 
     /// Interpolated shading normal at barycentrics `(u, v)`.
-    pub fn shading_normal(&self, u: f64, v: f64) -> V3 {
+    pub fn shading_normal(&self, u: f64, v: f64) -> Vec3 {
         (self.n[0] * (1.0 - u - v) + self.n[1] * u + self.n[2] * v).norm()
     }
 }
 
 #[derive(Debug, Clone, Copy)]
 struct Node {
-    lo: V3,
-    hi: V3,
+    lo: Vec3,
+    hi: Vec3,
     /// Leaf: first triangle; inner: index of the right child (left is `self + 1`).
     index: u32,
     /// Triangles in a leaf, 0 for an inner node.
@@ -112,7 +113,7 @@ pub struct MeshHit {
     pub v: f64,
 }
 
-fn tri_bounds(t: &Tri) -> (V3, V3) {
+fn tri_bounds(t: &Tri) -> (Vec3, Vec3) {
     let [a, b, c] = t.vertices();
     (a.min(b).min(c), a.max(b).max(c))
 }
@@ -129,11 +130,11 @@ impl Mesh {
     }
 
     /// Axis-aligned bounds of the whole mesh.
-    pub fn bounds(&self) -> (V3, V3) {
+    pub fn bounds(&self) -> (Vec3, Vec3) {
         self.nodes
             .first()
             .map(|n| (n.lo, n.hi))
-            .unwrap_or((V3::default(), V3::default()))
+            .unwrap_or((Vec3::default(), Vec3::default()))
     }
 
     /// Nearest hit in `(tmin, tmax)`.
@@ -173,7 +174,7 @@ impl Mesh {
         if self.nodes.is_empty() {
             return false;
         }
-        let inv = V3::new(1.0 / ray.d.x, 1.0 / ray.d.y, 1.0 / ray.d.z);
+        let inv = Vec3::new(1.0 / ray.d.x, 1.0 / ray.d.y, 1.0 / ray.d.z);
         let mut stack = [0u32; 64];
         let mut sp = 1;
         while sp > 0 {
@@ -199,14 +200,14 @@ impl Mesh {
 }
 
 #[inline]
-fn slab(n: &Node, ray: &Ray, inv: V3, tmin: f64, tmax: f64) -> bool {
+fn slab(n: &Node, ray: &Ray, inv: Vec3, tmin: f64, tmax: f64) -> bool {
     ray_hits_box(n.lo, n.hi, ray, inv, tmin, tmax)
 }
 
 /// Slab test (Kay & Kajiya 1986): does `ray` meet the box `lo..hi` within `[tmin, tmax]`?
 /// `inv` is the componentwise inverse of the ray direction.
 #[inline]
-pub(crate) fn ray_hits_box(lo: V3, hi: V3, ray: &Ray, inv: V3, tmin: f64, tmax: f64) -> bool {
+pub(crate) fn ray_hits_box(lo: Vec3, hi: Vec3, ray: &Ray, inv: Vec3, tmin: f64, tmax: f64) -> bool {
     let mut t0 = tmin;
     let mut t1 = tmax;
     for a in 0..3 {
@@ -232,7 +233,7 @@ pub(crate) fn ray_hits_box(lo: V3, hi: V3, ray: &Ray, inv: V3, tmin: f64, tmax: 
 
 fn build(tris: &mut [Tri], first: usize, end: usize, nodes: &mut Vec<Node>) -> u32 {
     let me = nodes.len();
-    let (mut lo, mut hi) = (V3::splat(f64::INFINITY), V3::splat(f64::NEG_INFINITY));
+    let (mut lo, mut hi) = (Vec3::splat(f64::INFINITY), Vec3::splat(f64::NEG_INFINITY));
     let (mut clo, mut chi) = (lo, hi);
     for t in &tris[first..end] {
         let (a, b) = tri_bounds(t);
@@ -243,7 +244,7 @@ fn build(tris: &mut [Tri], first: usize, end: usize, nodes: &mut Vec<Node>) -> u
         chi = chi.max(c);
     }
     // Pad so that flat leaves (the rim, the floor) have non-degenerate boxes.
-    let pad = V3::splat(1e-9);
+    let pad = Vec3::splat(1e-9);
     nodes.push(Node {
         lo: lo - pad,
         hi: hi + pad,
@@ -286,7 +287,7 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
     let k = (segments as usize / 4).max(2);
     let mut tris = Vec::new();
     let wall = |inner: bool, tris: &mut Vec<Tri>| {
-        let rings: Vec<Vec<(V3, V3)>> = spec
+        let rings: Vec<Vec<(Vec3, Vec3)>> = spec
             .ring_heights(inner)
             .into_iter()
             .map(|z| {
@@ -299,9 +300,9 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
                     .into_iter()
                     .map(|(p, u, dp)| {
                         // Wall normal ⟂ both tangents (see shape::outline): u − (dp·u) ẑ.
-                        let n = (u - V3::new(0.0, 0.0, dp.x * u.x + dp.y * u.y)).norm();
+                        let n = (u - Vec3::new(0.0, 0.0, dp.x * u.x + dp.y * u.y)).norm();
                         let n = if inner { -n } else { n };
-                        (V3::new(p.x, p.y, z), n)
+                        (Vec3::new(p.x, p.y, z), n)
                     })
                     .collect()
             })
@@ -317,7 +318,7 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
     };
     wall(false, &mut tris);
     wall(true, &mut tris);
-    let flat = |z: f64, inner: bool, n: V3| -> Vec<(V3, V3)> {
+    let flat = |z: f64, inner: bool, n: Vec3| -> Vec<(Vec3, Vec3)> {
         let (s, ds) = if inner {
             spec.inner_at(z)
         } else {
@@ -325,10 +326,10 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
         };
         outline(spec.round, s, ds, k)
             .into_iter()
-            .map(|(p, _, _)| (V3::new(p.x, p.y, z), n))
+            .map(|(p, _, _)| (Vec3::new(p.x, p.y, z), n))
             .collect()
     };
-    let up = V3::new(0.0, 0.0, 1.0);
+    let up = Vec3::new(0.0, 0.0, 1.0);
     let h = spec.height;
     quads(
         &flat(h, false, up),
@@ -337,13 +338,13 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
         &mut tris,
     );
     fan(
-        V3::new(0.0, 0.0, 0.0),
+        Vec3::new(0.0, 0.0, 0.0),
         &flat(0.0, false, -up),
         Part::OuterBase,
         &mut tris,
     );
     fan(
-        V3::new(0.0, 0.0, spec.base),
+        Vec3::new(0.0, 0.0, spec.base),
         &flat(spec.base, true, up),
         Part::InnerFloor,
         &mut tris,
@@ -351,7 +352,7 @@ pub fn container_mesh(spec: &ContainerSpec, segments: u32) -> Mesh {
     Mesh::new(tris)
 }
 
-fn quads(a: &[(V3, V3)], b: &[(V3, V3)], part: Part, tris: &mut Vec<Tri>) {
+fn quads(a: &[(Vec3, Vec3)], b: &[(Vec3, Vec3)], part: Part, tris: &mut Vec<Tri>) {
     let n = a.len().min(b.len());
     for i in 0..n {
         let j = (i + 1) % n;
@@ -360,7 +361,7 @@ fn quads(a: &[(V3, V3)], b: &[(V3, V3)], part: Part, tris: &mut Vec<Tri>) {
     }
 }
 
-fn fan(c: V3, ring: &[(V3, V3)], part: Part, tris: &mut Vec<Tri>) {
+fn fan(c: Vec3, ring: &[(Vec3, Vec3)], part: Part, tris: &mut Vec<Tri>) {
     let n = ring.len();
     let nc = ring.first().map(|r| r.1).unwrap_or_default();
     for i in 0..n {
@@ -382,8 +383,8 @@ mod tests {
             let mesh = container_mesh(&spec, 48);
             for i in 0..200 {
                 let a = i as f64 * 0.37;
-                let o = V3::new(0.3 * a.cos(), 0.3 * a.sin(), 0.02 + 0.001 * i as f64);
-                let target = V3::new(0.01 * (a * 3.0).sin(), 0.0, spec.height * 0.5);
+                let o = Vec3::new(0.3 * a.cos(), 0.3 * a.sin(), 0.02 + 0.001 * i as f64);
+                let target = Vec3::new(0.01 * (a * 3.0).sin(), 0.0, spec.height * 0.5);
                 let ray = Ray {
                     o,
                     d: (target - o).norm(),
@@ -408,8 +409,8 @@ mod tests {
         // A horizontal ray towards the axis from +x at mid height: outer wall at x = r
         // (exactly, since a vertex lies on the x axis).
         let ray = Ray {
-            o: V3::new(1.0, 0.0, spec.height * 0.5),
-            d: V3::new(-1.0, 0.0, 0.0),
+            o: Vec3::new(1.0, 0.0, spec.height * 0.5),
+            d: Vec3::new(-1.0, 0.0, 0.0),
         };
         let h = mesh.intersect(&ray, 0.0, 10.0).unwrap();
         assert!((1.0 - h.t - r).abs() < 1e-9, "{} vs {r}", 1.0 - h.t);

@@ -15,10 +15,11 @@
 //! geometry, so its depth, normal, instance and surface part are those of the first hit.
 
 use crate::config::RenderConfig;
-use crate::math::{Ray, V3};
+use crate::math::Ray;
 use crate::scene::{Hit, Scene, Surface};
 use crate::shape::Part;
 use a4t_core::RgbImage;
+use a4t_core::geometry::Vec3;
 use rayon::prelude::*;
 
 /// What one pixel saw.
@@ -73,7 +74,7 @@ pub fn fresnel(cos_i: f64, eta: f64) -> f64 {
 
 /// Refracted direction of unit `d` at a surface with unit normal `n` facing the incoming
 /// ray (`d·n < 0`), relative index `eta = n1/n2` (Snell); `None` under total internal reflection.
-pub fn refract(d: V3, n: V3, eta: f64) -> Option<V3> {
+pub fn refract(d: Vec3, n: Vec3, eta: f64) -> Option<Vec3> {
     let cos_i = -d.dot(n);
     let sin_t2 = eta * eta * (1.0 - cos_i * cos_i);
     if sin_t2 >= 1.0 {
@@ -82,7 +83,7 @@ pub fn refract(d: V3, n: V3, eta: f64) -> Option<V3> {
     Some((d * eta + n * (eta * cos_i - (1.0 - sin_t2).sqrt())).norm())
 }
 
-fn reflect(d: V3, n: V3) -> V3 {
+fn reflect(d: Vec3, n: Vec3) -> Vec3 {
     d - n * (2.0 * d.dot(n))
 }
 
@@ -90,8 +91,8 @@ fn reflect(d: V3, n: V3) -> V3 {
 #[derive(Debug, Clone, Copy, Default)]
 struct PathInfo {
     fresnel0: f64,
-    diffuse_point: Option<V3>,
-    last_exit: Option<V3>,
+    diffuse_point: Option<Vec3>,
+    last_exit: Option<Vec3>,
     albedo_lum: f64,
 }
 
@@ -104,9 +105,9 @@ const OFFSET: f64 = 1e-6;
 
 impl Tracer<'_> {
     /// Lambert shading of a diffuse hit; `shadows` = cast shadow rays.
-    fn shade_diffuse(&self, h: &Hit, albedo: V3, shadows: bool) -> V3 {
+    fn shade_diffuse(&self, h: &Hit, albedo: Vec3, shadows: bool) -> Vec3 {
         let s = self.scene;
-        let mut e = V3::splat(s.ambient);
+        let mut e = Vec3::splat(s.ambient);
         let p = h.p + h.n * OFFSET;
         for l in &s.lights {
             let to = l.pos - p;
@@ -122,7 +123,7 @@ impl Tracer<'_> {
     }
 
     /// Radiance of the room seen along `ray` without containers (deep reflections).
-    fn room_radiance(&self, ray: &Ray) -> V3 {
+    fn room_radiance(&self, ray: &Ray) -> Vec3 {
         match self.scene.intersect_static(ray) {
             Some(h) => {
                 let a = self.scene.albedo(&h);
@@ -140,10 +141,10 @@ impl Tracer<'_> {
         first: Option<Hit>,
         level: u32,
         mut info: Option<&mut PathInfo>,
-    ) -> V3 {
+    ) -> Vec3 {
         let s = self.scene;
-        let mut col = V3::default();
-        let mut thr = V3::splat(1.0);
+        let mut col = Vec3::default();
+        let mut thr = Vec3::splat(1.0);
         let mut hit = first.or_else(|| s.intersect(&ray));
         for bounce in 0..self.cfg.max_bounces {
             let Some(h) = hit else {
@@ -164,7 +165,7 @@ impl Tracer<'_> {
             if s.painted(&h) {
                 let n = if h.n.dot(ray.d) < 0.0 { h.n } else { -h.n };
                 let hh = Hit { n, ..h };
-                let a = V3::new(0.8, 0.8, 0.78);
+                let a = Vec3::new(0.8, 0.8, 0.78);
                 col = col + thr.hadamard(self.shade_diffuse(&hh, a, true));
                 if let Some(i) = info.as_deref_mut() {
                     i.diffuse_point = Some(h.p);
@@ -180,7 +181,7 @@ impl Tracer<'_> {
                 }
                 // Travelled h.t inside the material.
                 let a = obj.absorption * h.t;
-                thr = thr.hadamard(V3::new((-a.x).exp(), (-a.y).exp(), (-a.z).exp()));
+                thr = thr.hadamard(Vec3::new((-a.x).exp(), (-a.y).exp(), (-a.z).exp()));
             }
             let (eta, mut nf, ngf) = if entering {
                 (1.0 / obj.spec.ior, h.n, h.ng)
@@ -238,7 +239,7 @@ impl Tracer<'_> {
     }
 }
 
-fn luminance(c: V3) -> f64 {
+fn luminance(c: Vec3) -> f64 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
@@ -285,7 +286,7 @@ pub fn render(scene: &Scene, cfg: &RenderConfig) -> (RgbImage, Vec<PixelRecord>)
     (img, recs)
 }
 
-fn pixel(tracer: &Tracer, x: f64, y: f64) -> (V3, PixelRecord) {
+fn pixel(tracer: &Tracer, x: f64, y: f64) -> (Vec3, PixelRecord) {
     let s = tracer.scene;
     let (ray, _) = s.camera_ray(x, y);
     let first = s.intersect(&ray);
@@ -358,8 +359,8 @@ mod tests {
     #[test]
     fn test_refraction_obeys_snell() {
         let th = 0.6f64;
-        let d = V3::new(th.sin(), 0.0, -th.cos());
-        let t = refract(d, V3::new(0.0, 0.0, 1.0), 1.0 / 1.5).unwrap();
+        let d = Vec3::new(th.sin(), 0.0, -th.cos());
+        let t = refract(d, Vec3::new(0.0, 0.0, 1.0), 1.0 / 1.5).unwrap();
         assert!((t.x - th.sin() / 1.5).abs() < 1e-12 && t.z < 0.0);
     }
 }

@@ -7,9 +7,10 @@
 
 use crate::config::{MaterialsConfig, SynthConfig};
 use crate::distractor::{Distractor, place_distractors};
-use crate::math::{Ray, Rigid, SceneRng, V3, fbm, hash01, value_noise};
+use crate::math::{Ray, SceneRng, fbm, hash01, value_noise};
 use crate::mesh::{Mesh, container_mesh, ray_hits_box};
 use crate::shape::{ContainerSpec, Part};
+use a4t_core::geometry::{Iso3, Vec3};
 use a4t_core::{ImageSize, Intrinsics};
 
 /// A procedural albedo pattern (linear RGB).
@@ -18,9 +19,9 @@ pub enum Texture {
     /// Wood: rings around a hidden axis, perturbed by noise.
     Wood {
         /// Light colour.
-        a: V3,
+        a: Vec3,
         /// Dark colour.
-        b: V3,
+        b: Vec3,
         /// Rings per metre.
         freq: f64,
         /// Noise key.
@@ -29,9 +30,9 @@ pub enum Texture {
     /// Square tiles with grout lines and per-tile shade.
     Tiles {
         /// Tile colour.
-        a: V3,
+        a: Vec3,
         /// Grout colour.
-        grout: V3,
+        grout: Vec3,
         /// Tile size, metres.
         size: f64,
         /// Noise key.
@@ -40,9 +41,9 @@ pub enum Texture {
     /// Fractal noise between two colours (stone, fabric).
     Noise {
         /// First colour.
-        a: V3,
+        a: Vec3,
         /// Second colour.
-        b: V3,
+        b: Vec3,
         /// Features per metre.
         freq: f64,
         /// Noise key.
@@ -51,9 +52,9 @@ pub enum Texture {
     /// Stripes (wallpaper, cloth).
     Stripes {
         /// First colour.
-        a: V3,
+        a: Vec3,
         /// Second colour.
-        b: V3,
+        b: Vec3,
         /// Stripes per metre.
         freq: f64,
     },
@@ -61,7 +62,7 @@ pub enum Texture {
 
 impl Texture {
     /// Albedo at surface coordinates `(s, t)` (metres).
-    pub fn albedo(&self, s: f64, t: f64) -> V3 {
+    pub fn albedo(&self, s: f64, t: f64) -> Vec3 {
         match *self {
             Texture::Wood { a, b, freq, key } => {
                 let n = fbm(key, s * 4.0, t * 12.0, 3);
@@ -102,15 +103,15 @@ impl Texture {
 
     /// A random texture of one of the four families, with colours near `base`; its
     /// ranges are `[materials]`'s.
-    pub fn random(rng: &mut SceneRng, base: V3, allow_wood: bool, m: &MaterialsConfig) -> Self {
+    pub fn random(rng: &mut SceneRng, base: Vec3, allow_wood: bool, m: &MaterialsConfig) -> Self {
         let key = rng.u64();
-        let jitter = |rng: &mut SceneRng, c: V3| {
-            V3::new(
+        let jitter = |rng: &mut SceneRng, c: Vec3| {
+            Vec3::new(
                 c.x * rng.in_range(m.colour_jitter),
                 c.y * rng.in_range(m.colour_jitter),
                 c.z * rng.in_range(m.colour_jitter),
             )
-            .min(V3::splat(m.max_albedo))
+            .min(Vec3::splat(m.max_albedo))
         };
         let a = jitter(rng, base);
         let dim = rng.in_range(m.second_colour_dim);
@@ -118,14 +119,14 @@ impl Texture {
         let pick = rng.int(if allow_wood { 0 } else { 1 }, 3);
         match pick {
             0 => Texture::Wood {
-                a: V3::from_arr(m.wood_light) * rng.in_range(m.wood_light_scale),
-                b: V3::from_arr(m.wood_dark) * rng.in_range(m.wood_dark_scale),
+                a: Vec3::from_arr(m.wood_light) * rng.in_range(m.wood_light_scale),
+                b: Vec3::from_arr(m.wood_dark) * rng.in_range(m.wood_dark_scale),
                 freq: rng.in_range(m.wood_rings_per_m),
                 key,
             },
             1 => Texture::Tiles {
                 a,
-                grout: V3::splat(rng.in_range(m.tile_grout_grey)),
+                grout: Vec3::splat(rng.in_range(m.tile_grout_grey)),
                 size: rng.in_range(m.tile_size_m),
                 key,
             },
@@ -152,22 +153,22 @@ pub struct Object {
     /// Its surface.
     pub mesh: Mesh,
     /// `world_from_object`.
-    pub world_from_obj: Rigid,
+    pub world_from_obj: Iso3,
     /// `object_from_world`.
-    pub obj_from_world: Rigid,
+    pub obj_from_world: Iso3,
     /// Absorption coefficients inside the material, per metre (Beer–Lambert), linear RGB.
-    pub absorption: V3,
-    lo: V3,
-    hi: V3,
+    pub absorption: Vec3,
+    lo: Vec3,
+    hi: Vec3,
 }
 
 /// A point light.
 #[derive(Debug, Clone, Copy)]
 pub struct Light {
     /// Position, world frame.
-    pub pos: V3,
+    pub pos: Vec3,
     /// Linear RGB intensity (irradiance at 1 m).
-    pub intensity: V3,
+    pub intensity: Vec3,
 }
 
 /// What a ray hit.
@@ -193,17 +194,17 @@ pub struct Hit {
     /// Ray parameter (distance, the ray's direction is unit).
     pub t: f64,
     /// Point, world frame.
-    pub p: V3,
+    pub p: Vec3,
     /// Shading normal, world frame (outward of the solid for containers).
-    pub n: V3,
+    pub n: Vec3,
     /// Geometric normal, world frame (same orientation as `n`).
-    pub ng: V3,
+    pub ng: Vec3,
     /// Surface.
     pub surface: Surface,
     /// Container part, for containers.
     pub part: Option<Part>,
     /// Point in the container's frame, for containers.
-    pub local: V3,
+    pub local: Vec3,
 }
 
 /// A complete scene.
@@ -228,9 +229,9 @@ pub struct Scene {
     /// Ceiling height, metres.
     pub z_ceiling: f64,
     /// Ceiling radiance.
-    pub ceiling_emission: V3,
+    pub ceiling_emission: Vec3,
     /// A bright window on the wall `x = +rx`: `(y_min, y_max, z_min, z_max)` and radiance.
-    pub window: ([f64; 4], V3),
+    pub window: ([f64; 4], Vec3),
     /// Lights.
     pub lights: Vec<Light>,
     /// Ambient irradiance factor.
@@ -238,9 +239,9 @@ pub struct Scene {
     /// Exposure before tone mapping.
     pub exposure: f64,
     /// `world_from_camera` (OpenCV camera axes).
-    pub world_from_cam: Rigid,
+    pub world_from_cam: Iso3,
     /// `camera_from_world`.
-    pub cam_from_world: Rigid,
+    pub cam_from_world: Iso3,
     /// Intrinsics.
     pub intrinsics: Intrinsics,
     /// Angle of the optical axis below the horizontal, degrees.
@@ -256,7 +257,7 @@ struct Room {
     floor_tex: Texture,
     wall_tex: Texture,
     room_half: [f64; 2],
-    window: ([f64; 4], V3),
+    window: ([f64; 4], Vec3),
 }
 
 /// Stands `scene.objects` containers on the table, each at a spot drawn (up to 200 tries)
@@ -297,17 +298,17 @@ fn place_containers(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Object> {
         placed.push((x, y, r));
         let yaw = rng.range(0.0, std::f64::consts::TAU);
         let (s, c) = yaw.sin_cos();
-        let world_from_obj = Rigid {
+        let world_from_obj = Iso3 {
             r: [[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]],
-            t: V3::new(x, y, 0.0),
+            t: Vec3::new(x, y, 0.0),
         };
         let mesh = container_mesh(&spec, cfg.render.mesh_segments);
         let (lo, hi) = mesh.bounds();
         let m = &cfg.materials;
         let absorption = if spec.glass {
-            V3::from_arr(m.glass_absorption_per_m) * rng.in_range(m.absorption_scale)
+            Vec3::from_arr(m.glass_absorption_per_m) * rng.in_range(m.absorption_scale)
         } else {
-            V3::from_arr(m.plastic_absorption_per_m) * rng.in_range(m.absorption_scale)
+            Vec3::from_arr(m.plastic_absorption_per_m) * rng.in_range(m.absorption_scale)
         };
         objects.push(Object {
             spec,
@@ -315,8 +316,8 @@ fn place_containers(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Object> {
             obj_from_world: world_from_obj.inverse(),
             world_from_obj,
             absorption,
-            lo: lo - V3::splat(1e-6),
-            hi: hi + V3::splat(1e-6),
+            lo: lo - Vec3::splat(1e-6),
+            hi: hi + Vec3::splat(1e-6),
         });
     }
     objects
@@ -332,11 +333,11 @@ fn sample_room(cfg: &SynthConfig, rng: &mut SceneRng) -> Room {
         rng.in_range(sc.table_half_y_m),
     ];
     let channels = |rng: &mut SceneRng, c: [[f64; 2]; 3]| {
-        V3::new(rng.in_range(c[0]), rng.in_range(c[1]), rng.in_range(c[2]))
+        Vec3::new(rng.in_range(c[0]), rng.in_range(c[1]), rng.in_range(c[2]))
     };
     let base = channels(rng, m.table_colour);
     let table_tex = Texture::random(rng, base, true, m);
-    let base = V3::splat(rng.in_range(m.floor_grey));
+    let base = Vec3::splat(rng.in_range(m.floor_grey));
     let floor_tex = Texture::random(rng, base, true, m);
     let base = channels(rng, m.wall_colour);
     let wall_tex = Texture::random(rng, base, false, m);
@@ -353,7 +354,7 @@ fn sample_room(cfg: &SynthConfig, rng: &mut SceneRng) -> Room {
             rng.in_range(rm.window_bottom_m),
             rng.in_range(rm.window_top_m),
         ],
-        V3::from_arr(cfg.lights.window_tint) * rng.in_range(cfg.lights.window_radiance),
+        Vec3::from_arr(cfg.lights.window_tint) * rng.in_range(cfg.lights.window_radiance),
     );
     Room {
         table_half,
@@ -374,12 +375,12 @@ fn sample_lights(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Light> {
         .map(|_| {
             let warm = rng.in_range(l.warmth);
             Light {
-                pos: V3::new(
+                pos: Vec3::new(
                     rng.in_range(l.position_x_m),
                     rng.in_range(l.position_y_m),
                     rng.in_range(l.height_m),
                 ),
-                intensity: V3::new(1.0 + warm, 1.0, 1.0 - warm)
+                intensity: Vec3::new(1.0 + warm, 1.0, 1.0 - warm)
                     * (rng.in_range(l.intensity) / n_lights as f64 * l.intensity_gain),
             }
         })
@@ -390,7 +391,7 @@ fn sample_lights(cfg: &SynthConfig, rng: &mut SceneRng) -> Vec<Light> {
 /// mean height up, jittered, never below the table) from the configured elevation,
 /// distance and roll, at a uniform azimuth; returns `world_from_camera` (OpenCV camera
 /// axes) and the elevation in radians. After the containers, because it looks at them.
-fn place_camera(cfg: &SynthConfig, objects: &[Object], rng: &mut SceneRng) -> (Rigid, f64) {
+fn place_camera(cfg: &SynthConfig, objects: &[Object], rng: &mut SceneRng) -> (Iso3, f64) {
     let cam = &cfg.camera;
     let (mut cx, mut cy, mut ch) = (0.0, 0.0, 0.0);
     for o in objects {
@@ -401,7 +402,7 @@ fn place_camera(cfg: &SynthConfig, objects: &[Object], rng: &mut SceneRng) -> (R
     let n = objects.len().max(1) as f64;
     let j = cam.look_at_jitter_m;
     let f = cam.look_at_height_fraction;
-    let look = V3::new(
+    let look = Vec3::new(
         cx / n + rng.range(-j, j),
         cy / n + rng.range(-j, j),
         f * ch / n + rng.range(-j, j).max(-f * ch / n),
@@ -409,15 +410,15 @@ fn place_camera(cfg: &SynthConfig, objects: &[Object], rng: &mut SceneRng) -> (R
     let el = rng.in_range(cam.elevation_deg).to_radians();
     let az = rng.range(0.0, std::f64::consts::TAU);
     let dist = rng.in_range(cam.distance_m);
-    let fwd = V3::new(-el.cos() * az.cos(), -el.cos() * az.sin(), -el.sin());
+    let fwd = Vec3::new(-el.cos() * az.cos(), -el.cos() * az.sin(), -el.sin());
     let eye = look - fwd * dist;
-    let right0 = fwd.cross(V3::new(0.0, 0.0, 1.0)).norm();
+    let right0 = fwd.cross(Vec3::new(0.0, 0.0, 1.0)).norm();
     let down0 = fwd.cross(right0);
     let roll = rng.range(-cam.max_roll_deg, cam.max_roll_deg).to_radians();
     let (sr, cr) = roll.sin_cos();
     let right = right0 * cr + down0 * sr;
     let down = down0 * cr - right0 * sr;
-    let world_from_cam = Rigid {
+    let world_from_cam = Iso3 {
         r: [
             [right.x, down.x, fwd.x],
             [right.y, down.y, fwd.y],
@@ -441,8 +442,8 @@ fn sample_room_heights(cfg: &SynthConfig, rng: &mut SceneRng) -> (f64, f64) {
 
 /// Ceiling radiance, ambient factor and exposure `(ceiling_emission, ambient, exposure)`,
 /// drawn last for the same reason as [`sample_room_heights`].
-fn sample_light_levels(cfg: &SynthConfig, rng: &mut SceneRng) -> (V3, f64, f64) {
-    let ceiling_emission = V3::splat(rng.in_range(cfg.lights.ceiling_radiance));
+fn sample_light_levels(cfg: &SynthConfig, rng: &mut SceneRng) -> (Vec3, f64, f64) {
+    let ceiling_emission = Vec3::splat(rng.in_range(cfg.lights.ceiling_radiance));
     let ambient = rng.in_range(cfg.lights.ambient);
     let exposure = rng.in_range(cfg.render.exposure);
     (ceiling_emission, ambient, exposure)
@@ -508,9 +509,9 @@ impl Scene {
 
     /// The camera ray through pixel `(x, y)` (pixel centres at integer coordinates), world
     /// frame, and its unit-depth direction in the camera frame.
-    pub fn camera_ray(&self, x: f64, y: f64) -> (Ray, V3) {
+    pub fn camera_ray(&self, x: f64, y: f64) -> (Ray, Vec3) {
         let k = &self.intrinsics;
-        let dc = V3::from_arr(k.ray(x, y));
+        let dc = Vec3::from_arr(k.ray(x, y));
         (
             Ray {
                 o: self.world_from_cam.t,
@@ -567,8 +568,8 @@ impl Scene {
     /// Hit of the room and the table only (no containers).
     pub fn intersect_static(&self, ray: &Ray) -> Option<Hit> {
         let (o, d) = (ray.o, ray.d);
-        let mut best: Option<(f64, Surface, V3)> = None;
-        let mut consider = |t: f64, s: Surface, n: V3| {
+        let mut best: Option<(f64, Surface, Vec3)> = None;
+        let mut consider = |t: f64, s: Surface, n: Vec3| {
             if t > EPS && best.is_none_or(|b| t < b.0) {
                 best = Some((t, s, n));
             }
@@ -579,35 +580,35 @@ impl Scene {
             let t = (-o.z / d.z).max(2.0 * EPS);
             let p = o + d * t;
             if p.x.abs() <= self.table_half[0] && p.y.abs() <= self.table_half[1] {
-                consider(t, Surface::Table, V3::new(0.0, 0.0, 1.0));
+                consider(t, Surface::Table, Vec3::new(0.0, 0.0, 1.0));
             }
         }
         let [rx, ry] = self.room_half;
         if d.x > 0.0 {
-            consider((rx - o.x) / d.x, Surface::Wall, V3::new(-1.0, 0.0, 0.0));
+            consider((rx - o.x) / d.x, Surface::Wall, Vec3::new(-1.0, 0.0, 0.0));
         } else if d.x < 0.0 {
-            consider((-rx - o.x) / d.x, Surface::Wall, V3::new(1.0, 0.0, 0.0));
+            consider((-rx - o.x) / d.x, Surface::Wall, Vec3::new(1.0, 0.0, 0.0));
         }
         if d.y > 0.0 {
-            consider((ry - o.y) / d.y, Surface::Wall, V3::new(0.0, -1.0, 0.0));
+            consider((ry - o.y) / d.y, Surface::Wall, Vec3::new(0.0, -1.0, 0.0));
         } else if d.y < 0.0 {
-            consider((-ry - o.y) / d.y, Surface::Wall, V3::new(0.0, 1.0, 0.0));
+            consider((-ry - o.y) / d.y, Surface::Wall, Vec3::new(0.0, 1.0, 0.0));
         }
         if d.z < 0.0 {
             consider(
                 (self.z_floor - o.z) / d.z,
                 Surface::Floor,
-                V3::new(0.0, 0.0, 1.0),
+                Vec3::new(0.0, 0.0, 1.0),
             );
         } else if d.z > 0.0 {
             consider(
                 (self.z_ceiling - o.z) / d.z,
                 Surface::Ceiling,
-                V3::new(0.0, 0.0, -1.0),
+                Vec3::new(0.0, 0.0, -1.0),
             );
         }
         // The distractors come last, so `local` stays the origin unless one is nearest.
-        let mut local = V3::default();
+        let mut local = Vec3::default();
         for (k, dist) in self.distractors.iter().enumerate() {
             let tmax = best.map_or(f64::INFINITY, |b| b.0);
             if let Some((t, n, l)) = dist.intersect(ray, EPS, tmax) {
@@ -627,7 +628,7 @@ impl Scene {
     }
 
     /// Albedo of a diffuse hit (table, floor, walls, painted marks).
-    pub fn albedo(&self, h: &Hit) -> V3 {
+    pub fn albedo(&self, h: &Hit) -> Vec3 {
         match h.surface {
             Surface::Table => self.table_tex.albedo(h.p.x, h.p.y),
             Surface::Floor => self.floor_tex.albedo(h.p.x, h.p.y),
@@ -635,8 +636,8 @@ impl Scene {
                 let s = if h.n.x.abs() > 0.5 { h.p.y } else { h.p.x };
                 self.wall_tex.albedo(s, h.p.z)
             }
-            Surface::Ceiling => V3::splat(0.8),
-            Surface::Object(_) => V3::splat(0.85),
+            Surface::Ceiling => Vec3::splat(0.8),
+            Surface::Object(_) => Vec3::splat(0.85),
             Surface::Distractor(k) => {
                 let d = &self.distractors[k];
                 d.albedo(h.local, d.obj_from_world.vector(h.n))
@@ -645,7 +646,7 @@ impl Scene {
     }
 
     /// Emitted radiance (ceiling and window), zero elsewhere.
-    pub fn emission(&self, h: &Hit) -> V3 {
+    pub fn emission(&self, h: &Hit) -> Vec3 {
         match h.surface {
             Surface::Ceiling => self.ceiling_emission,
             Surface::Wall if h.n.x < -0.5 => {
@@ -653,10 +654,10 @@ impl Scene {
                 if h.p.y >= y0 && h.p.y <= y1 && h.p.z >= z0 && h.p.z <= z1 {
                     e
                 } else {
-                    V3::default()
+                    Vec3::default()
                 }
             }
-            _ => V3::default(),
+            _ => Vec3::default(),
         }
     }
 
@@ -671,7 +672,7 @@ impl Scene {
     /// Light transmitted from `p` to light `l`: 0 behind a distractor, else 1 unblocked and
     /// 0.72 per container crossed (clear glass passes most light; caustics and the thin
     /// paint marks are ignored).
-    pub fn visibility(&self, p: V3, l: &Light) -> f64 {
+    pub fn visibility(&self, p: Vec3, l: &Light) -> f64 {
         let to = l.pos - p;
         let dist = to.len();
         let ray = Ray {
@@ -699,8 +700,8 @@ impl Scene {
     }
 }
 
-fn aabb_hit(lo: V3, hi: V3, r: &Ray, tmax: f64) -> bool {
-    let inv = V3::new(1.0 / r.d.get(0), 1.0 / r.d.get(1), 1.0 / r.d.get(2));
+fn aabb_hit(lo: Vec3, hi: Vec3, r: &Ray, tmax: f64) -> bool {
+    let inv = Vec3::new(1.0 / r.d.get(0), 1.0 / r.d.get(1), 1.0 / r.d.get(2));
     ray_hits_box(lo, hi, r, inv, 0.0, tmax)
 }
 
@@ -747,7 +748,7 @@ mod tests {
             } else {
                 base.materials.plastic_absorption_per_m
             };
-            assert_eq!(o.absorption, V3::from_arr(want));
+            assert_eq!(o.absorption, Vec3::from_arr(want));
         }
         let mut cfg = base.clone();
         cfg.materials.floor_grey = [0.05, 0.05];
@@ -787,27 +788,27 @@ mod tests {
                 | crate::distractor::DistractorShape::Cylinder { height, .. } => height,
             };
             let ray = Ray {
-                o: V3::new(x, y, 1.5),
-                d: V3::new(0.0, 0.0, -1.0),
+                o: Vec3::new(x, y, 1.5),
+                d: Vec3::new(0.0, 0.0, -1.0),
             };
             let h = s.intersect(&ray).unwrap();
             if matches!(h.surface, Surface::Distractor(_)) {
                 assert!((h.p.z - top).abs() < 1e-9);
-                assert_eq!(h.n, V3::new(0.0, 0.0, 1.0));
+                assert_eq!(h.n, Vec3::new(0.0, 0.0, 1.0));
                 let a = s.albedo(&h);
                 assert!(a.max_comp() > 0.0 && a.max_comp() <= 1.0);
             }
             // A light low on its far side: the table just beside it lies in its shadow,
             // and not once the light is high above that point.
-            let beside = V3::new(x + r + 0.01, y, 1e-4);
+            let beside = Vec3::new(x + r + 0.01, y, 1e-4);
             let low = Light {
-                pos: V3::new(x - 1.0, y, 0.004),
-                intensity: V3::splat(1.0),
+                pos: Vec3::new(x - 1.0, y, 0.004),
+                intensity: Vec3::splat(1.0),
             };
             assert_eq!(s.visibility(beside, &low), 0.0);
             let high = Light {
-                pos: V3::new(x + r + 0.01, y, 2.0),
-                intensity: V3::splat(1.0),
+                pos: Vec3::new(x + r + 0.01, y, 2.0),
+                intensity: Vec3::splat(1.0),
             };
             let blocked_by_glass = s.objects.iter().any(|o| {
                 (o.world_from_obj.t.x - beside.x).hypot(o.world_from_obj.t.y - beside.y)

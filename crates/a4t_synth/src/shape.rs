@@ -14,7 +14,8 @@
 //! The solid's surface has five parts ([`Part`]): outer wall, inner wall, rim (flat annulus
 //! at `z = H`), outer base (`z = 0`, facing the table) and inner floor (`z = t_b`).
 
-use crate::math::{SceneRng, V3};
+use crate::math::SceneRng;
+use a4t_core::geometry::Vec3;
 use a4t_core::labels::ObjectKind;
 use a4t_io::dataset::{ContainerShape, CrossSection, SectionShape};
 
@@ -335,7 +336,7 @@ impl ContainerSpec {
     /// Whether the outer-wall point `p` (object frame) carries a painted graduation mark:
     /// ticks every 1 cm between 25 % and 85 % of the height, on the +x side (±0.3 rad),
     /// 1.2 mm tall, every fifth one twice as wide.
-    pub fn painted(&self, p: V3) -> bool {
+    pub fn painted(&self, p: Vec3) -> bool {
         if !self.graduated {
             return false;
         }
@@ -389,7 +390,7 @@ impl ContainerSpec {
 /// derivative of the point with respect to z (for the wall's normal). `k` points per
 /// quarter turn. Round sections give `4k` points; rounded rectangles `4(k+1)`, repeating
 /// each corner's end angle so that the straight sides are flat quads.
-pub fn outline(round: bool, s: Section, ds: Section, k: usize) -> Vec<(V3, V3, V3)> {
+pub fn outline(round: bool, s: Section, ds: Section, k: usize) -> Vec<(Vec3, Vec3, Vec3)> {
     let mut pts = Vec::with_capacity(4 * (k + 1));
     let signs = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)];
     for (c, (sx, sy)) in signs.iter().enumerate() {
@@ -399,9 +400,9 @@ pub fn outline(round: bool, s: Section, ds: Section, k: usize) -> Vec<(V3, V3, V
         for j in 0..n {
             let th = (c as f64 + j as f64 / k as f64) * std::f64::consts::FRAC_PI_2;
             let (sn, cs) = th.sin_cos();
-            let p = V3::new(cx + s.rho * cs, cy + s.rho * sn, 0.0);
-            let dp = V3::new(dcx + ds.rho * cs, dcy + ds.rho * sn, 1.0);
-            pts.push((p, V3::new(cs, sn, 0.0), dp));
+            let p = Vec3::new(cx + s.rho * cs, cy + s.rho * sn, 0.0);
+            let dp = Vec3::new(dcx + ds.rho * cs, dcy + ds.rho * sn, 1.0);
+            pts.push((p, Vec3::new(cs, sn, 0.0), dp));
         }
     }
     pts
