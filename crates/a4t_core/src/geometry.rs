@@ -242,7 +242,10 @@ mod tests {
         assert_eq!(Vec3::from(a).cross(b.into()).arr(), c);
         assert_eq!(crate::pose::normalize([0.0; 3]), None);
         let u = crate::pose::normalize([0.0, 3.0, 4.0]).unwrap();
-        assert!((u[1] - 0.6).abs() < 1e-15 && (u[2] - 0.8).abs() < 1e-15, "{u:?}");
+        assert!(
+            (u[1] - 0.6).abs() < 1e-15 && (u[2] - 0.8).abs() < 1e-15,
+            "{u:?}"
+        );
         assert_eq!(Vec3::new(0.0, 0.0, 0.0).norm(), Vec3::default());
     }
 }
