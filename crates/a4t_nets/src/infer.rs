@@ -2,9 +2,10 @@
 //!
 //! A checkpoint written by [`crate::train`] embeds its training configuration, of which
 //! loading reads the model part only ([`crate::model`]): it checks that it is a checkpoint
-//! of the expected task and that every tensor fits the network it describes ([`crate::checkpoint`] names the tensor and the shape it expected). A frame
-//! of any size is resized to the model's `input_size` (antialiased bilinear when shrinking,
-//! as torchvision's `antialias=True`; bilinear when enlarging; `align_corners=False`), run,
+//! of the expected task and that every tensor fits the network it describes
+//! ([`crate::checkpoint`] names the tensor and the shape it expected). A frame of any size
+//! is resized to the model's `input_size` (antialiased bilinear when shrinking, as
+//! torchvision's `antialias=True`; bilinear when enlarging; `align_corners=False`), run,
 //! and the output resized back bilinearly: normals are then renormalised to unit length,
 //! boundary logits go through a softmax (probabilities) and an argmax (labels). Bilinear
 //! resizing of logits is what DeepLabv3+ itself does to reach its input resolution.

@@ -235,16 +235,16 @@ impl Stencil {
 /// A [`Stencil`] prepared for conjugate gradients: the symmetric 4-neighbour lists (up,
 /// left, right, down) and the Jacobi preconditioner, built once and reused by every sweep
 /// of the decomposed solve.
-pub(crate) struct CgOperator {
-    diag: Vec<f64>,
+pub(crate) struct CgOperator<'a> {
+    diag: &'a [f64],
     inv_diag: Vec<f64>,
     idx: Vec<u32>,
     val: Vec<f64>,
 }
 
-impl CgOperator {
-    /// The operator of `stencil`.
-    pub fn new(stencil: &Stencil) -> Self {
+impl<'a> CgOperator<'a> {
+    /// The operator of `stencil` (its diagonal borrowed, not copied).
+    pub fn new(stencil: &'a Stencil) -> Self {
         let m = stencil.len();
         let mut idx = vec![NONE; 4 * m];
         let mut val = vec![0.0; 4 * m];
@@ -265,7 +265,7 @@ impl CgOperator {
             }
         }
         Self {
-            diag: stencil.diag.clone(),
+            diag: &stencil.diag,
             inv_diag: stencil.diag.iter().map(|d| 1.0 / d).collect(),
             idx,
             val,

@@ -35,7 +35,7 @@ use serde::{Deserialize, Serialize};
 use crate::det::AffordanceNetConfig;
 pub use crate::model::{
     AffordancePreset, AffordancePresetSpec, AffordanceSpec, DeepLabPreset, DeepLabSpec,
-    MAX_INPUT_SIDE, ModelConfig, TaskKind,
+    MAX_INPUT_SIDE, ModelConfig, Network, TaskKind,
 };
 use crate::seg::{BoundaryLoss, DeepLabConfig};
 use crate::train::error::{TrainError, TrainResult};
@@ -236,34 +236,35 @@ impl TrainConfig {
         self
     }
 
+    /// The network of the run, resolved for its task ([`ModelConfig::network`]).
+    pub fn network(&self) -> TrainResult<Network> {
+        self.model
+            .network(self.task)
+            .map_err(|(key, reason)| TrainError::config_value("configuration", &key, reason))
+    }
+
     /// The DeepLabv3+ of a normals or boundaries run.
     pub fn deeplab(&self) -> TrainResult<DeepLabConfig> {
-        self.model
-            .deeplab
-            .as_ref()
-            .map(DeepLabSpec::resolve)
-            .ok_or_else(|| {
-                TrainError::config_value(
-                    "configuration",
-                    "model.deeplab",
-                    format!("is required for task {}", self.task),
-                )
-            })
+        match self.network()? {
+            Network::Normals(c) | Network::Boundaries(c) => Ok(c),
+            Network::Affordance(_) => Err(self.required("model.deeplab")),
+        }
     }
 
     /// The AffordanceNet of an affordance run.
     pub fn affordance_net(&self) -> TrainResult<AffordanceNetConfig> {
-        self.model
-            .affordance
-            .as_ref()
-            .map(AffordanceSpec::resolve)
-            .ok_or_else(|| {
-                TrainError::config_value(
-                    "configuration",
-                    "model.affordance",
-                    format!("is required for task {}", self.task),
-                )
-            })
+        match self.network()? {
+            Network::Affordance(c) => Ok(*c),
+            Network::Normals(_) | Network::Boundaries(_) => Err(self.required("model.affordance")),
+        }
+    }
+
+    fn required(&self, key: &str) -> TrainError {
+        TrainError::config_value(
+            "configuration",
+            key,
+            format!("is required for task {}", self.task),
+        )
     }
 
     /// Checks every value, with upper bounds where libtorch would otherwise abort on an
