@@ -172,3 +172,47 @@ fn test_shipped_normals_on_real_glass() {
 /// for real frames (configs/train/normals-real.toml) 38.2°. About halfway, so the older
 /// file fails.
 const REAL_GLASS_MEAN_DEG_MAX: f64 = 46.0;
+
+/// The region detector (`affordance-real-small.safetensors`, configs/train/affordance-real.toml
+/// on default and real-like scenes) on ClearGrasp's real D435 frames at 640x360: the IoU of
+/// the union of its detection masks (its own threshold) with the transparent mask, mean over
+/// the frames, counted here pixel by pixel.
+#[test]
+fn test_shipped_region_detector_sees_real_glass() {
+    tch::set_num_threads(2);
+    let real =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(&real).unwrap();
+    let detector = AffordancePredictor::load(
+        weights("affordance-real-small.safetensors"),
+        Device::Cpu,
+        DetectionOverrides::default(),
+    )
+    .unwrap();
+    let size = a4t_core::ImageSize::new(640, 360);
+    let mut ious = Vec::new();
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let mask = s.mask.resize_nearest(size);
+        let mut union = vec![false; size.area()];
+        for d in detector.detect(&s.rgb.resize_nearest(size)).unwrap() {
+            for (u, &a) in union.iter_mut().zip(d.mask.as_slice()) {
+                *u |= a != 0;
+            }
+        }
+        let (mut inter, mut either) = (0usize, 0usize);
+        for (&u, &m) in union.iter().zip(mask.as_slice()) {
+            inter += usize::from(u && m != 0);
+            either += usize::from(u || m != 0);
+        }
+        ious.push(inter as f64 / either.max(1) as f64);
+    }
+    assert_eq!(ious.len(), 2);
+    let mean = ious.iter().sum::<f64>() / ious.len() as f64;
+    eprintln!("region detector on real glass: IoU {mean:.3} ({ious:?})");
+    assert!(mean > REAL_REGION_IOU_MIN, "real-glass IoU {mean:.3}");
+}
+
+/// README: 0.372 for the region detector (`a4t eval affordance --cleargrasp`); the main
+/// detector, trained on the default scenes alone, scores 0.123. About halfway.
+const REAL_REGION_IOU_MIN: f64 = 0.25;

@@ -134,8 +134,11 @@ fn render(
     let has_aff = truth
         .and_then(|t| t.affordance.as_ref())
         .is_some_and(|a| a.size() == frame.rgb.size());
-    // Two rows: RGB, affordances (true ones), raw, completed (true depth, error).
-    let tiles = 4 + usize::from(has_aff) + 2 * usize::from(gt.is_some());
+    let region = perception.objects.reconstruction.as_ref();
+    // Two rows: RGB, affordances (reconstructed region, true ones), raw, completed (true
+    // depth, error).
+    let tiles =
+        4 + usize::from(region.is_some()) + usize::from(has_aff) + 2 * usize::from(gt.is_some());
     let mut panel = Panel::new(tiles.div_ceil(2))
         .title(&format!(
             "{} object(s); normals: {}, boundaries: {}, objects: {}",
@@ -149,6 +152,12 @@ fn render(
             &format!("affordances ({})", sources.objects),
             affordance_tile(&frame.rgb, &perception.objects.affordance, size),
         );
+    if let Some(r) = region {
+        panel = panel.tile(
+            "reconstructed as glass (+ region detector)",
+            affordance_tile(&frame.rgb, &r.affordance, size),
+        );
+    }
     if let Some(aff) = truth
         .and_then(|t| t.affordance.as_ref())
         .filter(|a| a.size() == frame.rgb.size())

@@ -118,12 +118,14 @@ pub fn frame_result(
 }
 
 /// The reconstruction's view of a frame and its perception.
+/// Its instance and affordance maps are [`crate::Objects::reconstruction_maps`].
 pub fn scene_evidence<'a>(frame: &'a RgbdFrame, perception: &'a Perception) -> SceneEvidence<'a> {
+    let (instances, affordance) = perception.objects.reconstruction_maps();
     SceneEvidence {
         intrinsics: &frame.intrinsics,
         raw_depth: &frame.depth,
-        instances: &perception.objects.instances,
-        affordance: &perception.objects.affordance,
+        instances,
+        affordance,
         boundary: &perception.boundaries.labels,
         normals: &perception.normals,
         boundary_weight: Some(&perception.boundaries.weight),

@@ -31,7 +31,9 @@ pub struct Args {
     /// Generator seed (the shipped networks never saw seed 0's scenes).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Folder of the three checkpoints; the shipped weights/ by default.
+    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
+    /// the region detector affordance-real-small.safetensors if present); the shipped
+    /// weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
 }

@@ -88,7 +88,9 @@ pub struct Args {
     /// Source of normals, boundaries and objects.
     #[arg(long, value_enum, default_value = "networks")]
     perception: PerceptionArg,
-    /// Folder of the three checkpoints; the shipped weights/ by default.
+    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
+    /// the region detector affordance-real-small.safetensors if present); the shipped
+    /// weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
 }

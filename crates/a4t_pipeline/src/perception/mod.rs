@@ -13,11 +13,14 @@ pub mod oracle;
 #[cfg(feature = "nets")]
 pub mod networks;
 
-pub use objects::{ObjectDetection, Objects};
+pub use objects::{ObjectDetection, Objects, ReconstructionMaps};
 pub use oracle::{GroundTruth, OraclePerception};
 
 #[cfg(feature = "nets")]
-pub use networks::{DETECTION_SCORE_THRESHOLD, NetworkPerception, NetworkWeights};
+pub use networks::{
+    DETECTION_SCORE_THRESHOLD, NetworkPerception, NetworkWeights, POOL_BOX_IOU,
+    REGION_DETECTOR_FILE, pool_detections,
+};
 
 use crate::PipelineError;
 use a4t_core::{Image, ImageSize, LabelMap, NormalMap, RgbdFrame};

@@ -7,7 +7,9 @@
 //!   ([`boundary_weight_from_probabilities`], which says why probabilities and not labels).
 //! - Objects: the AffordanceNet's detections (its own scoring, kept above
 //!   [`DETECTION_SCORE_THRESHOLD`]) painted into instance and affordance maps
-//!   ([`Objects::from_candidates`]); their union is the transparent mask.
+//!   ([`Objects::from_candidates`]); their union is the transparent mask. With a second,
+//!   region detector ([`NetworkWeights::region_detector`]), its detections widen the glass
+//!   the reconstruction fills ([`pool_detections`]).
 //!
 //! Every network resizes the frame to its own input size and its output back, so frames
 //! of any size work.
@@ -15,14 +17,16 @@
 use super::objects::Candidate;
 use super::{BoundaryEvidence, GroundTruth, Objects, Perceive};
 use crate::PipelineError;
-use a4t_core::{NormalMap, RgbdFrame};
+use a4t_core::{LabelMap, NormalMap, RgbdFrame};
 use a4t_depth::evidence::boundary_weight_from_probabilities;
+use a4t_nets::det::Detection;
+use a4t_nets::det::nms::iou as box_iou;
 use a4t_nets::infer::{
     AffordancePredictor, BoundaryPredictor, DetectionOverrides, NormalsPredictor,
 };
 use std::path::{Path, PathBuf};
 
-/// Where the three checkpoints are.
+/// Where the checkpoints are: the three networks and, optionally, a region detector.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NetworkWeights {
     /// A `normals` checkpoint of `a4t train`.
@@ -31,16 +35,22 @@ pub struct NetworkWeights {
     pub boundaries: PathBuf,
     /// An `affordance` checkpoint.
     pub affordance: PathBuf,
+    /// A second `affordance` checkpoint, optional, whose detections only add pixels to
+    /// reconstruct ([`pool_detections`]); the shipped one is trained for real frames.
+    pub region_detector: Option<PathBuf>,
 }
 
 impl NetworkWeights {
-    /// The three files of the usual names (`normals-small.safetensors`,
-    /// `boundaries-small.safetensors`, `affordance-small.safetensors`) in `dir`.
+    /// The files of the usual names in `dir`: `normals-small.safetensors`,
+    /// `boundaries-small.safetensors`, `affordance-small.safetensors`, and the region
+    /// detector `affordance-real-small.safetensors` if `dir` has it.
     pub fn in_dir(dir: &Path) -> Self {
+        let region = dir.join(REGION_DETECTOR_FILE);
         Self {
             normals: dir.join("normals-small.safetensors"),
             boundaries: dir.join("boundaries-small.safetensors"),
             affordance: dir.join("affordance-small.safetensors"),
+            region_detector: region.is_file().then_some(region),
         }
     }
 
@@ -50,6 +60,14 @@ impl NetworkWeights {
         Self::in_dir(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../weights"))
     }
 }
+
+/// The region detector's file name in a weights folder ([`NetworkWeights::in_dir`]).
+pub const REGION_DETECTOR_FILE: &str = "affordance-real-small.safetensors";
+
+/// A region detection whose box overlaps an object's by more than this IoU is the same
+/// object ([`pool_detections`]); the usual NMS overlap, as the region detection and the
+/// object would be one box if a single detector had seen both.
+pub const POOL_BOX_IOU: f32 = 0.5;
 
 /// Detections with fewer visible pixels than this, once the more confident ones are
 /// painted over them, are dropped: at 640x360 a container at 1.5 m still covers hundreds.
@@ -72,10 +90,11 @@ pub struct NetworkPerception {
     normals: NormalsPredictor,
     boundaries: BoundaryPredictor,
     objects: AffordancePredictor,
+    region_detector: Option<AffordancePredictor>,
 }
 
 impl NetworkPerception {
-    /// Loads the three checkpoints onto the default device (CUDA when libtorch sees a
+    /// Loads the checkpoints onto the default device (CUDA when libtorch sees a
     /// GPU, else the CPU), detections kept above [`DETECTION_SCORE_THRESHOLD`]; an error
     /// names the file.
     pub fn load(weights: &NetworkWeights) -> Result<Self, PipelineError> {
@@ -99,6 +118,10 @@ impl NetworkPerception {
             normals: NormalsPredictor::load(&weights.normals, device)?,
             boundaries: BoundaryPredictor::load(&weights.boundaries, device)?,
             objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
+            region_detector: match &weights.region_detector {
+                Some(path) => Some(AffordancePredictor::load(path, device, detection)?),
+                None => None,
+            },
         })
     }
 }
@@ -134,22 +157,134 @@ impl Perceive for NetworkPerception {
         frame: &RgbdFrame,
         _truth: Option<&GroundTruth>,
     ) -> Result<Objects, PipelineError> {
-        let candidates = self
-            .objects
-            .detect(&frame.rgb)?
-            .into_iter()
-            .map(|d| Candidate {
-                box_xyxy: d.box_xyxy,
-                score: d.score,
-                class_id: Some(d.class_id),
-                affordance_scores: d.affordance_scores,
-                mask: d.mask,
-            })
-            .collect();
+        let objects = self.objects.detect(&frame.rgb)?;
+        let candidates = match &self.region_detector {
+            Some(net) => pool_detections(objects, net.detect(&frame.rgb)?, POOL_BOX_IOU),
+            None => objects.into_iter().map(candidate).collect(),
+        };
         Ok(Objects::from_candidates(
             candidates,
             frame.rgb.size(),
             MIN_OBJECT_PIXELS,
         ))
+    }
+}
+
+fn candidate(d: Detection) -> Candidate {
+    Candidate {
+        box_xyxy: d.box_xyxy,
+        score: d.score,
+        class_id: Some(d.class_id),
+        affordance_scores: d.affordance_scores,
+        mask: d.mask,
+        region: None,
+    }
+}
+
+/// The objects of the main detector, their reconstruction regions widened by a second
+/// detector's detections. Each region detection (by descending score) whose box overlaps
+/// an object's by IoU > `iou` (the first such object, in the order the objects come) adds
+/// its labelled pixels that the object's region leaves background: two detectors trained
+/// on different scenes miss different parts of a glass (a cut-off top, a missed cup), and
+/// where the sensor reads through the glass a pixel left out keeps the wall's depth. The
+/// object's mask, box and scores stay the main detector's, so grasps are measured on its
+/// extent (masks united into the objects' own made them wider than either detector's and
+/// cost picking). A region detection that overlaps no object is glass to reconstruct
+/// without an object of its own (empty `mask`, its `region`): on seed 1's test scenes 2
+/// of the 19 such detections matched a true object (box IoU > 0.5), the others were false
+/// positives and fragments, which the reconstruction fills from their own valid readings.
+/// Measured in README "A second stage for real frames".
+pub fn pool_detections(
+    objects: Vec<Detection>,
+    regions: Vec<Detection>,
+    iou: f32,
+) -> Vec<Candidate> {
+    let mut pooled: Vec<Candidate> = objects.into_iter().map(candidate).collect();
+    let mut regions = regions;
+    regions.sort_by(|a, b| b.score.total_cmp(&a.score));
+    for d in regions {
+        let same = pooled.iter().position(|c| {
+            c.mask.size() == d.mask.size() && box_iou(&c.box_xyxy, &d.box_xyxy) > iou
+        });
+        match same {
+            Some(k) => {
+                let c = &mut pooled[k];
+                let region = c.region.get_or_insert_with(|| c.mask.clone());
+                for (r, &a) in region.as_mut_slice().iter_mut().zip(d.mask.as_slice()) {
+                    if *r == 0 {
+                        *r = a;
+                    }
+                }
+            }
+            None => {
+                let mut c = candidate(d);
+                let empty = LabelMap::filled(c.mask.size(), 0);
+                c.region = Some(std::mem::replace(&mut c.mask, empty));
+                pooled.push(c);
+            }
+        }
+    }
+    pooled
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use a4t_core::{ImageSize, LabelMap};
+
+    fn det(score: f32, box_xyxy: [f32; 4], cells: &[(usize, u8)]) -> Detection {
+        let mut mask = LabelMap::filled(ImageSize::new(6, 1), 0);
+        for &(p, a) in cells {
+            mask.as_mut_slice()[p] = a;
+        }
+        Detection {
+            box_xyxy,
+            score,
+            class_id: 1,
+            affordance_scores: None,
+            mask,
+        }
+    }
+
+    #[test]
+    fn test_an_overlapping_region_detection_widens_the_region_only() {
+        let object = det(0.6, [0.0, 0.0, 3.0, 1.0], &[(0, 2), (1, 2)]);
+        // Box IoU 2/3 with the object's: the same object; it covers pixel 2 as well.
+        let wider = det(0.9, [0.0, 0.0, 2.0, 1.0], &[(1, 1), (2, 3)]);
+        // IoU 0 with the object: glass to reconstruct, no object.
+        let apart = det(0.8, [4.0, 0.0, 6.0, 1.0], &[(5, 2)]);
+        let pooled = pool_detections(vec![object], vec![apart, wider], POOL_BOX_IOU);
+        assert_eq!(pooled.len(), 2);
+        // The object keeps its own mask, box and score; its region gains pixel 2 and keeps
+        // its own labels where it had them.
+        assert_eq!(pooled[0].mask.as_slice(), [2, 2, 0, 0, 0, 0]);
+        assert_eq!(pooled[0].score, 0.6);
+        assert_eq!(pooled[0].box_xyxy, [0.0, 0.0, 3.0, 1.0]);
+        let region = pooled[0].region.as_ref().expect("widened");
+        assert_eq!(region.as_slice(), [2, 2, 3, 0, 0, 0]);
+        assert_eq!(pooled[1].mask.as_slice(), [0; 6]);
+        let region = pooled[1].region.as_ref().expect("region only");
+        assert_eq!(region.as_slice(), [0, 0, 0, 0, 0, 2]);
+
+        // Painted: the objects' maps hold the one object's mask; the reconstruction's
+        // hold its region and, with the next id, the glass no object claims.
+        let o = Objects::from_candidates(pooled, ImageSize::new(6, 1), 1);
+        assert_eq!(o.detections.len(), 1);
+        assert_eq!(o.detections[0].instance_id, 1);
+        assert_eq!(o.instances.as_slice(), [1, 1, 0, 0, 0, 0]);
+        assert_eq!(o.affordance.as_slice(), [2, 2, 0, 0, 0, 0]);
+        let (inst, aff) = o.reconstruction_maps();
+        assert_eq!(inst.as_slice(), [1, 1, 1, 0, 0, 2]);
+        assert_eq!(aff.as_slice(), [2, 2, 3, 0, 0, 2]);
+    }
+
+    #[test]
+    fn test_without_region_detections_the_objects_are_the_detections() {
+        let object = det(0.6, [0.0, 0.0, 3.0, 1.0], &[(0, 2), (1, 2)]);
+        let pooled = pool_detections(vec![object.clone()], Vec::new(), POOL_BOX_IOU);
+        let o = Objects::from_candidates(pooled, ImageSize::new(6, 1), 1);
+        assert!(o.reconstruction.is_none());
+        assert_eq!(o.reconstruction_maps().0.as_slice(), o.instances.as_slice());
+        assert_eq!(o.affordance.as_slice(), object.mask.as_slice());
     }
 }

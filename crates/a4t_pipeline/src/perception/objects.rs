@@ -34,6 +34,23 @@ pub struct Objects {
     pub instances: LabelMap,
     /// 0 background, 1 contain, 2 wrap-grasp, 3 support.
     pub affordance: LabelMap,
+    /// Wider maps of the same objects for the reconstruction alone, where a second
+    /// detector's overlapping masks cover glass that the objects' own masks miss
+    /// ([`Candidate::region`]); `None`: the reconstruction reads `instances` and
+    /// `affordance` ([`Objects::reconstruction_maps`]).
+    pub reconstruction: Option<ReconstructionMaps>,
+}
+
+/// The instance and affordance maps the reconstruction reads, when they are not the
+/// objects' own ([`Objects::reconstruction`]): the same ids, each object's pixels a
+/// superset of its own mask where no more confident object claims them, and after the
+/// objects' ids any glass that no object claims.
+#[derive(Debug, Clone)]
+pub struct ReconstructionMaps {
+    /// 0 background, k = the object with `instance_id` k.
+    pub instances: LabelMap,
+    /// 0 background, 1 contain, 2 wrap-grasp, 3 support.
+    pub affordance: LabelMap,
 }
 
 /// A detector's output for one object, before painting.
@@ -47,8 +64,12 @@ pub struct Candidate {
     pub class_id: Option<i64>,
     /// A_c.
     pub affordance_scores: Option<Vec<f32>>,
-    /// Full-frame affordance ids of this object (0 = not the object).
+    /// Full-frame affordance ids of this object (0 = not the object): what the object's
+    /// extent, grasp and report are measured on.
     pub mask: LabelMap,
+    /// The pixels to reconstruct as this object's glass, when more than `mask`: `mask`
+    /// united with overlapping detections of another detector (`None`: `mask`).
+    pub region: Option<LabelMap>,
 }
 
 impl Objects {
@@ -58,6 +79,7 @@ impl Objects {
             detections: Vec::new(),
             instances: LabelMap::filled(size, 0),
             affordance: LabelMap::filled(size, 0),
+            reconstruction: None,
         }
     }
 
@@ -66,12 +88,20 @@ impl Objects {
     /// more confident object wins where two overlap (as `a4t_nets::det::affordance_map`).
     /// An object left with fewer than `min_pixels` visible pixels is dropped and the ids
     /// stay contiguous; at most 255 objects are kept. Masks of another size are skipped.
+    /// When any candidate has a [`Candidate::region`], the regions are painted the same way
+    /// into [`Objects::reconstruction`] for the objects kept; a candidate left without
+    /// visible pixels of its own but with a region of at least `min_pixels` keeps that
+    /// region there (an id after the objects') and gets no detection.
     pub fn from_candidates(
         mut candidates: Vec<Candidate>,
         size: ImageSize,
         min_pixels: usize,
     ) -> Self {
-        candidates.retain(|c| c.mask.size() == size && c.score.is_finite());
+        candidates.retain(|c| {
+            c.mask.size() == size
+                && c.score.is_finite()
+                && c.region.as_ref().is_none_or(|r| r.size() == size)
+        });
         candidates.sort_by(|a, b| b.score.total_cmp(&a.score));
         candidates.truncate(255);
         // Paint in ascending score: the last (most confident) painter wins.
@@ -100,19 +130,37 @@ impl Objects {
                 next = next.saturating_add(1);
             }
         }
+        // Then the regions without a visible object of their own: glass to reconstruct
+        // that no object claims (ids after the objects', no detection).
+        let mut region_only = vec![false; candidates.len()];
+        for (i, c) in candidates.iter().enumerate() {
+            let region_pixels = c
+                .region
+                .as_ref()
+                .map_or(0, |r| r.as_slice().iter().filter(|&&a| a != 0).count());
+            if id_of[i] == 0 && region_pixels >= min_pixels.max(1) {
+                id_of[i] = next;
+                next = next.saturating_add(1);
+                region_only[i] = true;
+            }
+        }
         let mut instances = LabelMap::filled(size, 0);
         for (p, &o) in owner.iter().enumerate() {
             if o != usize::MAX {
-                if id_of[o] != 0 {
+                if id_of[o] != 0 && !region_only[o] {
                     instances.as_mut_slice()[p] = id_of[o];
                 } else {
                     affordance.as_mut_slice()[p] = 0;
                 }
             }
         }
+        let reconstruction = candidates
+            .iter()
+            .any(|c| c.region.is_some())
+            .then(|| paint_regions(&candidates, &id_of, size));
         let mut detections = Vec::new();
         for (i, c) in candidates.into_iter().enumerate() {
-            if id_of[i] == 0 {
+            if id_of[i] == 0 || region_only[i] {
                 continue;
             }
             detections.push(ObjectDetection {
@@ -125,7 +173,9 @@ impl Objects {
                 pixels: count[i],
             });
         }
-        Self::with_affordance_classes(detections, instances, affordance)
+        let mut objects = Self::with_affordance_classes(detections, instances, affordance);
+        objects.reconstruction = reconstruction;
+        objects
     }
 
     /// From label maps (the ground truth): one object per instance id present, its box
@@ -187,12 +237,46 @@ impl Objects {
             detections,
             instances,
             affordance,
+            reconstruction: None,
+        }
+    }
+
+    /// The instance and affordance maps the reconstruction reads:
+    /// [`Objects::reconstruction`]'s when set, else the objects' own.
+    pub fn reconstruction_maps(&self) -> (&LabelMap, &LabelMap) {
+        match &self.reconstruction {
+            Some(r) => (&r.instances, &r.affordance),
+            None => (&self.instances, &self.affordance),
         }
     }
 
     /// The transparent mask: 1 on every object pixel.
     pub fn transparent_mask(&self) -> LabelMap {
         self.instances.map(|k| [u8::from(k[0] != 0)])
+    }
+}
+
+/// The regions (or masks) of the kept candidates (`id_of[i] != 0`, candidates sorted by
+/// descending score) painted in ascending score, as [`Objects::from_candidates`] paints
+/// the masks.
+fn paint_regions(candidates: &[Candidate], id_of: &[u8], size: ImageSize) -> ReconstructionMaps {
+    let mut instances = LabelMap::filled(size, 0);
+    let mut affordance = LabelMap::filled(size, 0);
+    for (c, &id) in candidates.iter().zip(id_of).rev() {
+        if id == 0 {
+            continue;
+        }
+        let region = c.region.as_ref().unwrap_or(&c.mask);
+        for (p, &a) in region.as_slice().iter().enumerate() {
+            if a != 0 {
+                instances.as_mut_slice()[p] = id;
+                affordance.as_mut_slice()[p] = a;
+            }
+        }
+    }
+    ReconstructionMaps {
+        instances,
+        affordance,
     }
 }
 
@@ -215,6 +299,7 @@ mod tests {
             class_id: Some(1),
             affordance_scores: None,
             mask: m,
+            region: None,
         }
     }
 

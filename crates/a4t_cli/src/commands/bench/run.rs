@@ -31,7 +31,9 @@ pub struct Args {
     /// Frame height.
     #[arg(long, default_value_t = 360)]
     height: usize,
-    /// Folder of the three checkpoints; the shipped weights/ by default.
+    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
+    /// the region detector affordance-real-small.safetensors if present); the shipped
+    /// weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
 }

@@ -12,7 +12,9 @@
 //! `--cleargrasp DIR`: on ClearGrasp's real frames, which have a transparent-object mask
 //! but no affordance labels, how much of the glass the detector finds: the detections kept
 //! and the IoU of the union of their masks with the mask (`a4t_eval::region`), per frame
-//! and averaged (issue #15).
+//! and averaged (issue #15). With `--region-detector FILE`, one more row per checkpoint: the
+//! glass the pipeline reconstructs when that detector widens the checkpoint's objects
+//! (`a4t_pipeline::pool_detections`).
 
 use std::path::PathBuf;
 
@@ -70,6 +72,11 @@ pub struct Args {
     /// row each): what a perfect detector would leave to the mask head.
     #[arg(long)]
     pub gt_boxes: bool,
+    /// With `--cleargrasp`: also score, for each checkpoint, the region the pipeline
+    /// reconstructs when this AffordanceNet checkpoint widens its objects (the shipped
+    /// weights/affordance-real-small.safetensors; same scoring and threshold).
+    #[arg(long)]
+    pub region_detector: Option<PathBuf>,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -98,11 +105,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("loading AffordanceNet checkpoint {}", p.display()))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let region_detector = match &args.region_detector {
+        Some(p) => Some(
+            AffordancePredictor::load(
+                p,
+                device,
+                DetectionOverrides {
+                    score: args.score.map(Into::into),
+                    score_threshold: args.score_threshold,
+                },
+            )
+            .with_context(|| format!("loading the region detector {}", p.display()))?,
+        ),
+        None => None,
+    };
     if let Some(data) = &args.data {
         table_i(&args, data, &nets)?;
     }
     if let Some(dir) = &args.cleargrasp {
-        detections_on_cleargrasp(&args, dir, &nets)?;
+        detections_on_cleargrasp(&args, dir, &nets, region_detector.as_ref())?;
     }
     Ok(())
 }
@@ -113,6 +134,7 @@ fn detections_on_cleargrasp(
     args: &Args,
     dir: &std::path::Path,
     nets: &[a4t_nets::infer::AffordancePredictor],
+    region_detector: Option<&a4t_nets::infer::AffordancePredictor>,
 ) -> anyhow::Result<()> {
     use a4t_eval::region::RegionIouAccumulator;
     use a4t_eval::table::{Column, Table};
@@ -150,6 +172,31 @@ fn detections_on_cleargrasp(
             &format!("{name}, mean"),
             vec![Some(count as f64 / frames.len().max(1) as f64), acc.mean()],
         )?;
+        if let Some(region_net) = region_detector {
+            let mut acc = RegionIouAccumulator::new();
+            let name = format!("{name} + region detector");
+            for (id, (frame, truth)) in &frames {
+                let Some(mask) = truth.transparent.as_ref() else {
+                    anyhow::bail!("ClearGrasp frame {id} without a transparent mask");
+                };
+                let pooled = a4t_pipeline::perception::pool_detections(
+                    net.detect(&frame.rgb)?,
+                    region_net.detect(&frame.rgb)?,
+                    a4t_pipeline::perception::POOL_BOX_IOU,
+                );
+                let objects = a4t_pipeline::perception::Objects::from_candidates(
+                    pooled,
+                    size,
+                    a4t_pipeline::perception::networks::MIN_OBJECT_PIXELS,
+                );
+                let iou = acc.add_image(objects.reconstruction_maps().0, mask)?;
+                table.push_row(
+                    &format!("{name}, {id}"),
+                    vec![Some(objects.detections.len() as f64), iou],
+                )?;
+            }
+            table.push_row(&format!("{name}, mean"), vec![None, acc.mean()])?;
+        }
     }
     print!("{table}");
     if let Some(out) = &args.out {

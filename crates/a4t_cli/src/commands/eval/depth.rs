@@ -76,8 +76,9 @@ pub struct Args {
         default_value = "normals,boundaries,affordance"
     )]
     predict: Vec<PredictArg>,
-    /// Folder of the three checkpoints (normals-, boundaries-, affordance-small.safetensors);
-    /// the shipped weights/ by default.
+    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
+    /// the region detector affordance-real-small.safetensors if present); the shipped
+    /// weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Evaluate at most this many scenes of the split (all by default).

@@ -36,8 +36,9 @@ pub struct Args {
     /// Source of instances, affordances, normals and boundaries.
     #[arg(long, value_enum, default_value = "oracle")]
     inputs: InputsArg,
-    /// With `--inputs predicted`: folder of the three checkpoints (the shipped weights/ by
-    /// default).
+    /// With `--inputs predicted`: folder of the checkpoints (normals-, boundaries-,
+    /// affordance-small.safetensors, and the region detector affordance-real-small.safetensors
+    /// if present); the shipped weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
     /// Evaluate at most this many scenes of the split (all by default).
