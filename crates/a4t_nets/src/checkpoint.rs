@@ -35,6 +35,9 @@ pub enum LoadMode {
     /// are skipped, and variables the file lacks keep their initial values; both are
     /// reported. Shapes and element types must still match where names do.
     WarmStart,
+    /// [`LoadMode::WarmStart`] from a network of another task: a tensor whose shape differs
+    /// (an output layer of another width) is not loaded either, and counts as missing.
+    Transfer,
 }
 
 /// What a load did.
@@ -201,7 +204,7 @@ impl Checkpoint {
         // Check everything first, so a mismatch leaves the network untouched.
         for (name, var) in &variables {
             let Some(src) = self.tensors.get(name) else {
-                if mode == LoadMode::WarmStart {
+                if matches!(mode, LoadMode::WarmStart | LoadMode::Transfer) {
                     missing.push(name.clone());
                     continue;
                 }
@@ -211,6 +214,10 @@ impl Checkpoint {
                     expected: var.size(),
                 });
             };
+            if src.size() != var.size() && mode == LoadMode::Transfer {
+                missing.push(name.clone());
+                continue;
+            }
             if src.size() != var.size() {
                 return Err(NetsError::TensorShape {
                     path: self.path.clone(),
@@ -249,7 +256,9 @@ impl Checkpoint {
         }
         tch::no_grad(|| -> Result<()> {
             for (name, var) in &variables {
-                if let Some(src) = self.tensors.get(name) {
+                if let Some(src) = self.tensors.get(name)
+                    && src.size() == var.size()
+                {
                     var.shallow_clone().f_copy_(src)?;
                 }
             }

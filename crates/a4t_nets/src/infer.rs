@@ -25,7 +25,7 @@ use crate::error::{NetsError, Result};
 use crate::layers::nchw;
 use crate::model::{ModelConfig, Network, TaskKind, checkpoint_network};
 use crate::seg::heads::l2_normalize;
-use crate::seg::{BoundaryNet, DeepLabConfig, NormalsNet};
+use crate::seg::{BoundaryNet, DeepLabConfig, GlassNet, NormalsNet};
 
 /// An 8-bit RGB image as a float tensor `[1, 3, H, W]` in [0, 1].
 pub fn rgb_to_tensor(rgb: &RgbImage) -> Tensor {
@@ -142,13 +142,16 @@ fn not_a(path: &Path, kind: &str) -> NetsError {
     }
 }
 
-/// A checkpoint of a normals or boundaries network: its model configuration and DeepLabv3+.
+/// A checkpoint of a normals, boundaries or glass network: its model configuration and
+/// DeepLabv3+.
 fn load_seg_checkpoint(
     path: &Path,
     expected: TaskKind,
 ) -> Result<(Checkpoint, ModelConfig, DeepLabConfig)> {
     let (ckpt, model, network) = load_checkpoint(path, expected)?;
-    let (Network::Normals(deeplab) | Network::Boundaries(deeplab)) = network else {
+    let (Network::Normals(deeplab) | Network::Boundaries(deeplab) | Network::Glass(deeplab)) =
+        network
+    else {
         return Err(not_a(path, "DeepLabv3+"));
     };
     Ok((ckpt, model, deeplab))
@@ -279,6 +282,75 @@ impl BoundaryPredictor {
             labels,
             probabilities: probs,
         })
+    }
+}
+
+/// What the glass network says about one frame.
+#[derive(Debug, Clone)]
+pub struct GlassPrediction {
+    /// 1 where P(glass) > 0.5 (the argmax), else 0; [`GlassPrediction::mask_above`] for
+    /// another threshold.
+    pub mask: LabelMap,
+    /// P(glass) per pixel.
+    pub probability: Image<f32, 1>,
+}
+
+/// A trained glass (transparent-object mask) network.
+#[derive(Debug)]
+pub struct GlassPredictor {
+    vs: VarStore,
+    net: GlassNet,
+    model: ModelConfig,
+}
+
+impl GlassPredictor {
+    /// Loads a `glass` checkpoint onto `device`.
+    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
+        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Glass)?;
+        let vs = VarStore::new(device);
+        let net = GlassNet::new(vs.root(), &deeplab)?;
+        ckpt.load_into(&vs, LoadMode::Strict)?;
+        Ok(Self { vs, net, model })
+    }
+
+    /// The model configuration embedded in the checkpoint (presets spelt out).
+    pub fn model(&self) -> &ModelConfig {
+        &self.model
+    }
+
+    /// Class logits `[N, 2, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
+    pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
+        let size = self.model.input_image_size();
+        run_resized(images, size, self.vs.device(), |x| {
+            self.net.forward_t(x, false)
+        })
+    }
+
+    /// The glass mask and P(glass) of one RGB frame, at its size.
+    pub fn predict(&self, rgb: &RgbImage) -> Result<GlassPrediction> {
+        let logits = self.predict_logits(&rgb_to_tensor(rgb))?.squeeze_dim(0); // [2, H, W]
+        // P(glass) = softmax(logits)[1] = sigmoid(l1 − l0).
+        let p = (logits.get(1) - logits.get(0)).sigmoid();
+        let [h, w] = p.size()[..] else {
+            return Err(shape_error("glass logits", "[2, H, W]", &logits));
+        };
+        let values: Vec<f32> = p
+            .to_device(Device::Cpu)
+            .to_kind(Kind::Float)
+            .contiguous()
+            .view([-1])
+            .try_into()?;
+        let probability = Image::<f32, 1>::try_new(ImageSize::new(w as usize, h as usize), values)
+            .expect("an [H, W] buffer has H·W values");
+        let mask = probability.map(|q| [u8::from(q[0] > 0.5)]);
+        Ok(GlassPrediction { mask, probability })
+    }
+}
+
+impl GlassPrediction {
+    /// 1 where P(glass) > `threshold`, else 0.
+    pub fn mask_above(&self, threshold: f32) -> LabelMap {
+        self.probability.map(|q| [u8::from(q[0] > threshold)])
     }
 }
 

@@ -38,6 +38,9 @@ pub enum TaskKind {
     Normals,
     /// Background / occlusion boundary / contact edge (DeepLabv3+, weighted cross-entropy).
     Boundaries,
+    /// Background / transparent object, the glass of the frame (DeepLabv3+, weighted
+    /// cross-entropy; ClearGrasp's mask network).
+    Glass,
     /// The hierarchical AffordanceNet (detection, affordance classes and masks).
     Affordance,
 }
@@ -48,6 +51,7 @@ impl TaskKind {
         match self {
             TaskKind::Normals => "normals",
             TaskKind::Boundaries => "boundaries",
+            TaskKind::Glass => "glass",
             TaskKind::Affordance => "affordance",
         }
     }
@@ -210,6 +214,8 @@ pub enum Network {
     Normals(DeepLabConfig),
     /// A DeepLabv3+ predicting background / occlusion / contact classes.
     Boundaries(DeepLabConfig),
+    /// A DeepLabv3+ predicting background / transparent object.
+    Glass(DeepLabConfig),
     /// The hierarchical AffordanceNet.
     Affordance(Box<AffordanceNetConfig>),
 }
@@ -220,14 +226,15 @@ impl Network {
         match self {
             Network::Normals(_) => TaskKind::Normals,
             Network::Boundaries(_) => TaskKind::Boundaries,
+            Network::Glass(_) => TaskKind::Glass,
             Network::Affordance(_) => TaskKind::Affordance,
         }
     }
 
-    /// The DeepLabv3+ of a normals or boundaries network.
+    /// The DeepLabv3+ of a normals, boundaries or glass network.
     pub fn deeplab(&self) -> Option<&DeepLabConfig> {
         match self {
-            Network::Normals(c) | Network::Boundaries(c) => Some(c),
+            Network::Normals(c) | Network::Boundaries(c) | Network::Glass(c) => Some(c),
             Network::Affordance(_) => None,
         }
     }
@@ -256,13 +263,13 @@ impl ModelConfig {
             );
         }
         let (key, present) = match task {
-            TaskKind::Normals | TaskKind::Boundaries => {
+            TaskKind::Normals | TaskKind::Boundaries | TaskKind::Glass => {
                 ("model.affordance", self.affordance.is_some())
             }
             TaskKind::Affordance => ("model.deeplab", self.deeplab.is_some()),
         };
         match task {
-            TaskKind::Normals | TaskKind::Boundaries => {
+            TaskKind::Normals | TaskKind::Boundaries | TaskKind::Glass => {
                 let Some(spec) = &self.deeplab else {
                     return bad("model.deeplab", format!("is required for task {task}"));
                 };
@@ -282,10 +289,10 @@ impl ModelConfig {
                 if present {
                     return bad(key, format!("does not apply to task {task}"));
                 }
-                Ok(if task == TaskKind::Normals {
-                    Network::Normals(deeplab)
-                } else {
-                    Network::Boundaries(deeplab)
+                Ok(match task {
+                    TaskKind::Normals => Network::Normals(deeplab),
+                    TaskKind::Boundaries => Network::Boundaries(deeplab),
+                    _ => Network::Glass(deeplab),
                 })
             }
             TaskKind::Affordance => {
@@ -380,6 +387,10 @@ mod tests {
         assert_eq!(
             m.network(TaskKind::Boundaries).map(|n| n.task()),
             Ok(TaskKind::Boundaries)
+        );
+        assert_eq!(
+            m.network(TaskKind::Glass),
+            Ok(Network::Glass(DeepLabConfig::tiny()))
         );
         let a = model(
             r#"{"input_size": [64, 48], "affordance": {"preset": "tiny", "mode": "aff_c_loss"}}"#,

@@ -216,3 +216,46 @@ fn test_shipped_region_detector_sees_real_glass() {
 /// README: 0.372 for the region detector (`a4t eval affordance --cleargrasp`); the main
 /// detector, trained on the default scenes alone, scores 0.123. About halfway.
 const REAL_REGION_IOU_MIN: f64 = 0.25;
+
+/// The glass network (`glass-small.safetensors`, configs/train/glass.toml) on ClearGrasp's
+/// real D435 frames at 640x360: the IoU of its mask with the transparent mask, mean over the
+/// frames, counted here pixel by pixel. An all-glass mask scores the mask's share of the
+/// frame, an empty one 0.
+#[test]
+fn test_shipped_glass_network_sees_real_glass() {
+    tch::set_num_threads(2);
+    let real =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(&real).unwrap();
+    let net =
+        a4t_nets::infer::GlassPredictor::load(weights("glass-small.safetensors"), Device::Cpu)
+            .unwrap();
+    let size = a4t_core::ImageSize::new(640, 360);
+    let (mut ious, mut all_glass) = (Vec::new(), Vec::new());
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let mask = s.mask.resize_nearest(size);
+        let pred = net.predict(&s.rgb.resize_nearest(size)).unwrap();
+        let (mut inter, mut either) = (0usize, 0usize);
+        for (&p, &m) in pred.mask.as_slice().iter().zip(mask.as_slice()) {
+            inter += usize::from(p != 0 && m != 0);
+            either += usize::from(p != 0 || m != 0);
+        }
+        ious.push(inter as f64 / either.max(1) as f64);
+        let glass = mask.as_slice().iter().filter(|&&m| m != 0).count();
+        all_glass.push(glass as f64 / size.area() as f64);
+    }
+    assert_eq!(ious.len(), 2);
+    let mean = ious.iter().sum::<f64>() / 2.0;
+    let trivial = all_glass.iter().sum::<f64>() / 2.0;
+    eprintln!("glass network on real glass: IoU {mean:.3} ({ious:?}), all-glass mask {trivial:.3}");
+    assert!(mean > REAL_GLASS_IOU_MIN, "real-glass IoU {mean:.3}");
+    assert!(
+        mean > trivial + 0.1,
+        "IoU {mean:.3} vs all-glass {trivial:.3}"
+    );
+}
+
+/// README: the shipped glass network's real-frame IoU; about halfway down to the region
+/// detector's 0.372 less its margin, above any trivial mask.
+const REAL_GLASS_IOU_MIN: f64 = 0.25;

@@ -11,9 +11,9 @@ use std::path::{Path, PathBuf};
 use a4t_core::ImageSize;
 use a4t_io::dataset::Dataset;
 use a4t_nets::checkpoint::{Checkpoint, LoadMode};
-use a4t_nets::infer::{BoundaryPredictor, NormalsPredictor};
+use a4t_nets::infer::{BoundaryPredictor, GlassPredictor, NormalsPredictor};
 use a4t_nets::train::log::files;
-use a4t_nets::train::tasks::{BoundariesTask, NormalsTask};
+use a4t_nets::train::tasks::{BoundariesTask, GlassTask, NormalsTask};
 use a4t_nets::train::{Task, TrainConfig, Trainer, load_caches, load_caches_from};
 use a4t_synth::{SynthConfig, generate_dataset};
 use tch::Device;
@@ -235,6 +235,54 @@ fn test_boundary_training_runs_and_predicts_labels() {
         err.contains("task `boundaries`, expected `normals`"),
         "{err}"
     );
+}
+
+#[test]
+fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let cfg = config("ci-glass.toml");
+    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = GlassTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = Trainer::new(task, cfg, train, val, &run)
+        .unwrap()
+        .run()
+        .unwrap();
+    let h = &summary.history;
+    assert_eq!(h.len(), 4);
+    assert!(h[3].train_loss < 0.8 * h[0].train_loss, "{h:#?}");
+    let names: Vec<&str> = h[0].metrics.iter().map(|(k, _)| k.as_str()).collect();
+    assert_eq!(
+        names,
+        ["val_iou_glass", "val_precision_glass", "val_recall_glass"]
+    );
+    let ds = Dataset::open(&data).unwrap();
+    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let net = GlassPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
+    let pred = net.predict(&scene.rgb).unwrap();
+    assert_eq!(pred.mask.size(), ImageSize::new(96, 54));
+    for (&m, p) in pred.mask.as_slice().iter().zip(pred.probability.as_slice()) {
+        assert!((0.0..=1.0).contains(p));
+        assert_eq!(m, u8::from(*p > 0.5));
+    }
+
+    // A boundary run may start from the glass network: all but the output layer, whose
+    // width differs (2 classes against 3), load.
+    let mut bcfg = config("ci-boundaries.toml");
+    bcfg.train.epochs = 1;
+    let (train, val) = load_caches(&bcfg, &data, false, false).unwrap();
+    let brun = tmp.path().join("brun");
+    std::fs::create_dir_all(&brun).unwrap();
+    let task = BoundariesTask::new(&bcfg, Device::Cpu).unwrap();
+    let variables = task.var_store().variables().len();
+    let mut trainer = Trainer::new(task, bcfg, train, val, &brun).unwrap();
+    let info = trainer.warm_start(&summary.last_checkpoint).unwrap();
+    assert_eq!(info.missing, ["classifier.bias", "classifier.weight"]);
+    assert_eq!(info.loaded, variables - 2);
 }
 
 #[test]

@@ -4,7 +4,7 @@
 //! true depth and the error of the completed depth — with a depth colour bar in metres
 //! (one range for every depth tile) and an error bar in centimetres.
 
-use crate::perception::{GroundTruth, Perception};
+use crate::perception::{GroundTruth, Perception, ReconstructionMaps};
 use crate::result::FrameResult;
 use a4t_core::pose::{add, scale};
 use a4t_core::{DepthMap, ImageSize, Intrinsics, LabelMap, RgbImage, RgbdFrame};
@@ -34,6 +34,33 @@ fn affordance_tile(rgb: &RgbImage, labels: &LabelMap, size: ImageSize) -> RgbIma
     let base = rgb.resize_nearest(size);
     let labels = labels.resize_nearest(size);
     overlay_labels(&base, &labels, affordance_colour, 0.7).unwrap_or(base)
+}
+
+/// Colour of glass without an affordance (the glass network's) in the reconstruction tile.
+const GLASS_COLOUR: [u8; 3] = [0, 220, 230];
+
+/// The glass the reconstruction fills over the RGB image: its affordances, and
+/// [`GLASS_COLOUR`] where it has none.
+fn reconstruction_tile(rgb: &RgbImage, maps: &ReconstructionMaps, size: ImageSize) -> RgbImage {
+    let base = rgb.resize_nearest(size);
+    let labels = LabelMap::from_fn(maps.instances.size(), |y, x| {
+        [
+            match (maps.instances.get(y, x), maps.affordance.get(y, x)) {
+                (0, _) => 0,
+                (_, 0) => 4,
+                (_, a) => a,
+            },
+        ]
+    })
+    .resize_nearest(size);
+    let palette = |k: u8| {
+        if k == 4 {
+            GLASS_COLOUR
+        } else {
+            affordance_colour(k)
+        }
+    };
+    overlay_labels(&base, &labels, palette, 0.7).unwrap_or(base)
 }
 
 /// The RGB image with each object's box, its instance id and its score.
@@ -154,8 +181,8 @@ fn render(
         );
     if let Some(r) = region {
         panel = panel.tile(
-            "reconstructed as glass (+ region detector)",
-            affordance_tile(&frame.rgb, &r.affordance, size),
+            "glass reconstructed (all sources)",
+            reconstruction_tile(&frame.rgb, r, size),
         );
     }
     if let Some(aff) = truth
@@ -183,7 +210,7 @@ fn render(
     panel
         .colour_bar(colours.colour_bar("depth"))
         .note(&format!(
-            "affordances: blue contain, green wrap-grasp, red support; depth black = missing; \
+            "affordances: blue contain, green wrap-grasp, red support, cyan glass without one; depth black = missing; \
              box label: instance id and score{}",
             if proposals.is_some() {
                 "; pick, pour, stack poses: axes x red, y green, z blue (5 cm)"

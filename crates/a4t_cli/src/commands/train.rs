@@ -21,6 +21,8 @@ pub enum TaskArg {
     Normals,
     /// Occlusion boundaries and contact edges (DeepLabv3+).
     Boundaries,
+    /// The transparent-object mask (DeepLabv3+).
+    Glass,
     /// The hierarchical AffordanceNet.
     Affordance,
 }
@@ -70,6 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let wanted = match args.task {
         TaskArg::Normals => TaskKind::Normals,
         TaskArg::Boundaries => TaskKind::Boundaries,
+        TaskArg::Glass => TaskKind::Glass,
         TaskArg::Affordance => TaskKind::Affordance,
     };
     if config.task != wanted {

@@ -130,6 +130,64 @@ pub fn cosine_loss(pred: &Tensor, target: &Tensor, valid: Option<&Tensor>) -> Re
     Ok(loss.sum(Kind::Float) / count)
 }
 
+/// Glass classes: 0 background, 1 transparent object.
+pub const GLASS_CLASSES: i64 = 2;
+
+/// Weights of background and glass in [`glass_loss`]: objects cover about a tenth of a
+/// frame, and an unweighted cross-entropy under-segments the rarer class (ClearGrasp's
+/// boundary weights [1, 5, 3] answer the same imbalance for thinner classes).
+pub const GLASS_CLASS_WEIGHTS: [f64; 2] = [1.0, 3.0];
+
+/// The glass network (ClearGrasp's mask network, Sajjan et al. 2020): DeepLabv3+ with 2
+/// class logits per pixel, background and transparent object.
+#[derive(Debug)]
+pub struct GlassNet {
+    net: DeepLabV3Plus,
+}
+
+impl GlassNet {
+    /// Builds the network under `path`.
+    pub fn new(path: nn::Path, config: &DeepLabConfig) -> Result<Self> {
+        Ok(Self {
+            net: DeepLabV3Plus::new(path, config, GLASS_CLASSES)?,
+        })
+    }
+
+    /// The underlying DeepLabv3+.
+    pub fn deeplab(&self) -> &DeepLabV3Plus {
+        &self.net
+    }
+
+    /// Class logits `[N, 2, H, W]` of `image` `[N, 3, H, W]`; softmax over dim 1 gives
+    /// P(background / glass).
+    pub fn forward_t(&self, image: &Tensor, train: bool) -> Result<Tensor> {
+        self.net.forward_t(image, train)
+    }
+}
+
+/// The glass loss: cross-entropy weighted by [`GLASS_CLASS_WEIGHTS`], normalised by the
+/// summed weights (PyTorch's `CrossEntropyLoss(weight=...)` mean).
+///
+/// # Shapes
+/// `logits` `[N, 2, H, W]`; `target` `[N, H, W]` integer ids, 0 background, 1 glass.
+pub fn glass_loss(logits: &Tensor, target: &Tensor) -> Result<Tensor> {
+    let Some([n, GLASS_CLASSES, h, w]) = nchw(logits) else {
+        return Err(shape_error("logits", "[N, 2, H, W]".into(), logits));
+    };
+    if target.size() != [n, h, w] || target.is_floating_point() {
+        return Err(shape_error(
+            "target",
+            format!("[{n}, {h}, {w}] (integer ids 0 or 1)"),
+            target,
+        ));
+    }
+    let weights = Tensor::from_slice(&GLASS_CLASS_WEIGHTS)
+        .to_kind(logits.kind())
+        .to_device(logits.device());
+    let target = target.to_kind(Kind::Int64).clamp(0, GLASS_CLASSES - 1);
+    Ok(logits.cross_entropy_loss(&target, Some(weights), Reduction::Mean, -100, 0.0))
+}
+
 /// The boundary loss; targets outside `0..3` are ignored.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -314,6 +372,20 @@ mod tests {
         assert!((got0 - wce).abs() < 1e-6, "{got0} vs {wce}");
         let got2 = scalar(&boundary_loss(&logits, &target, &focal(2.0)).unwrap());
         assert!((got2 - focal2).abs() < 1e-6, "{got2} vs {focal2}");
+    }
+
+    #[test]
+    fn test_glass_loss_by_hand() {
+        // Two pixels: logits (0, 1) with target glass, (2, 0) with target background.
+        let logits = t(&[0., 2., 1., 0.], &[1, 2, 1, 2]);
+        let target = Tensor::from_slice(&[1i64, 0]).view([1, 1, 2]);
+        let nll = |l: [f64; 2], k: usize| -(l[k].exp() / (l[0].exp() + l[1].exp())).ln();
+        let [wb, wg] = GLASS_CLASS_WEIGHTS;
+        let want = (wg * nll([0., 1.], 1) + wb * nll([2., 0.], 0)) / (wg + wb);
+        let got = scalar(&glass_loss(&logits, &target).unwrap());
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+        let three = t(&[0.; 6], &[1, 3, 1, 2]);
+        assert!(glass_loss(&three, &target).is_err());
     }
 
     #[test]

@@ -4,4 +4,7 @@ pub mod deeplab;
 pub mod heads;
 
 pub use deeplab::{DeepLabConfig, DeepLabV3Plus};
-pub use heads::{BoundaryLoss, BoundaryNet, NormalsNet, boundary_loss, cosine_loss};
+pub use heads::{
+    BoundaryLoss, BoundaryNet, GLASS_CLASSES, GlassNet, NormalsNet, boundary_loss, cosine_loss,
+    glass_loss,
+};

@@ -243,10 +243,10 @@ impl TrainConfig {
             .map_err(|(key, reason)| TrainError::config_value("configuration", &key, reason))
     }
 
-    /// The DeepLabv3+ of a normals or boundaries run.
+    /// The DeepLabv3+ of a normals, boundaries or glass run.
     pub fn deeplab(&self) -> TrainResult<DeepLabConfig> {
         match self.network()? {
-            Network::Normals(c) | Network::Boundaries(c) => Ok(c),
+            Network::Normals(c) | Network::Boundaries(c) | Network::Glass(c) => Ok(c),
             Network::Affordance(_) => Err(self.required("model.deeplab")),
         }
     }
@@ -255,7 +255,9 @@ impl TrainConfig {
     pub fn affordance_net(&self) -> TrainResult<AffordanceNetConfig> {
         match self.network()? {
             Network::Affordance(c) => Ok(*c),
-            Network::Normals(_) | Network::Boundaries(_) => Err(self.required("model.affordance")),
+            Network::Normals(_) | Network::Boundaries(_) | Network::Glass(_) => {
+                Err(self.required("model.affordance"))
+            }
         }
     }
 

@@ -252,6 +252,7 @@ pub fn train(config: TrainConfig, options: &TrainOptions) -> TrainResult<TrainSu
             config,
             options,
         ),
+        TaskKind::Glass => run_task(tasks::GlassTask::new(&config, device)?, config, options),
         TaskKind::Affordance => run_task(
             tasks::AffordanceTask::new(&config, device)?,
             config,

@@ -183,7 +183,9 @@ impl<T: Task> Trainer<T> {
     /// shipped file) wherever names and shapes agree; variables the file lacks keep their
     /// initial values. The epoch counter and the history start at zero, unlike
     /// [`Self::resume`]. This grows a trained network, e.g. `mask_features = "fpn_c2"` on
-    /// a checkpoint trained without it.
+    /// a checkpoint trained without it. The DeepLabv3+ tasks (normals, boundaries, glass)
+    /// may start from each other: they share the backbone, ASPP and decoder names, and the
+    /// output layer, of another width, keeps its initialisation.
     pub fn warm_start(&mut self, path: &Path) -> TrainResult<LoadInfo> {
         let ckpt = Checkpoint::read(path)?;
         let bad = |reason: String| TrainError::Checkpoint {
@@ -191,10 +193,16 @@ impl<T: Task> Trainer<T> {
             reason,
         };
         // Files without an embedded training configuration (converted weights) may serve.
+        let mut mode = LoadMode::WarmStart;
         if let Ok(saved) = ckpt.config::<TrainConfig>() {
-            self.check_same_task(&saved, path)?;
+            let deeplab = |t: TaskKind| t != TaskKind::Affordance;
+            if saved.task != self.config.task && deeplab(saved.task) && deeplab(self.config.task) {
+                mode = LoadMode::Transfer;
+            } else {
+                self.check_same_task(&saved, path)?;
+            }
         }
-        let info = ckpt.load_into(self.task.var_store(), LoadMode::WarmStart)?;
+        let info = ckpt.load_into(self.task.var_store(), mode)?;
         if info.loaded == 0 {
             return Err(bad("shares no tensor name with this run's network".into()));
         }

@@ -22,7 +22,7 @@ use a4t_depth::evidence::boundary_weight_from_probabilities;
 use a4t_nets::det::Detection;
 use a4t_nets::det::nms::iou as box_iou;
 use a4t_nets::infer::{
-    AffordancePredictor, BoundaryPredictor, DetectionOverrides, NormalsPredictor,
+    AffordancePredictor, BoundaryPredictor, DetectionOverrides, GlassPredictor, NormalsPredictor,
 };
 use std::path::{Path, PathBuf};
 
@@ -38,6 +38,9 @@ pub struct NetworkWeights {
     /// A second `affordance` checkpoint, optional, whose detections only add pixels to
     /// reconstruct ([`pool_detections`]); the shipped one is trained for real frames.
     pub region_detector: Option<PathBuf>,
+    /// A `glass` checkpoint, optional: the glass it sees that no object covers is
+    /// reconstructed too ([`Objects::add_glass`]).
+    pub glass: Option<PathBuf>,
 }
 
 impl NetworkWeights {
@@ -46,11 +49,13 @@ impl NetworkWeights {
     /// detector `affordance-real-small.safetensors` if `dir` has it.
     pub fn in_dir(dir: &Path) -> Self {
         let region = dir.join(REGION_DETECTOR_FILE);
+        let glass = dir.join(GLASS_FILE);
         Self {
             normals: dir.join("normals-small.safetensors"),
             boundaries: dir.join("boundaries-small.safetensors"),
             affordance: dir.join("affordance-small.safetensors"),
             region_detector: region.is_file().then_some(region),
+            glass: glass.is_file().then_some(glass),
         }
     }
 
@@ -63,6 +68,21 @@ impl NetworkWeights {
 
 /// The region detector's file name in a weights folder ([`NetworkWeights::in_dir`]).
 pub const REGION_DETECTOR_FILE: &str = "affordance-real-small.safetensors";
+
+/// The glass network's file name in a weights folder ([`NetworkWeights::in_dir`]).
+pub const GLASS_FILE: &str = "glass-small.safetensors";
+
+/// Glass is where the glass network's P(glass) exceeds this: the argmax. The mask's own IoU
+/// is best higher (the network trains with the glass weighted 3×, which triples its odds;
+/// `a4t eval glass --data DIR --split val`, IoU at P > 0.5 / 0.6 / 0.7 / 0.8: default
+/// scenes 0.705 / 0.729 / 0.743 / 0.734, real-like scenes 0.604 / 0.622 / 0.630 / 0.609),
+/// but the depth wants recall, as with [`DETECTION_SCORE_THRESHOLD`]: glass left out keeps
+/// the wall's depth read through it, while opaque pixels taken for glass are filled from
+/// their own readings. Predicted Table II a4t all / contain on the val splits (`a4t eval
+/// depth --data DIR --split val --inputs predicted`), P > 0.3 / 0.5 / 0.7: seed 1 0.0294 /
+/// 0.0214, 0.0290 / 0.0202, 0.0292 / 0.0208; seed 2 0.0312 / 0.0262, 0.0314 / 0.0269,
+/// 0.0323 / 0.0286.
+pub const GLASS_PROBABILITY_THRESHOLD: f32 = 0.5;
 
 /// A region detection whose box overlaps an object's by more than this IoU is the same
 /// object ([`pool_detections`]); the usual NMS overlap, as the region detection and the
@@ -91,6 +111,7 @@ pub struct NetworkPerception {
     boundaries: BoundaryPredictor,
     objects: AffordancePredictor,
     region_detector: Option<AffordancePredictor>,
+    glass: Option<GlassPredictor>,
 }
 
 impl NetworkPerception {
@@ -120,6 +141,10 @@ impl NetworkPerception {
             objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
             region_detector: match &weights.region_detector {
                 Some(path) => Some(AffordancePredictor::load(path, device, detection)?),
+                None => None,
+            },
+            glass: match &weights.glass {
+                Some(path) => Some(GlassPredictor::load(path, device)?),
                 None => None,
             },
         })
@@ -162,11 +187,15 @@ impl Perceive for NetworkPerception {
             Some(net) => pool_detections(objects, net.detect(&frame.rgb)?, POOL_BOX_IOU),
             None => objects.into_iter().map(candidate).collect(),
         };
-        Ok(Objects::from_candidates(
-            candidates,
-            frame.rgb.size(),
-            MIN_OBJECT_PIXELS,
-        ))
+        let mut objects = Objects::from_candidates(candidates, frame.rgb.size(), MIN_OBJECT_PIXELS);
+        if let Some(net) = &self.glass {
+            let glass = net.predict(&frame.rgb)?;
+            objects.add_glass(
+                &glass.mask_above(GLASS_PROBABILITY_THRESHOLD),
+                MIN_OBJECT_PIXELS,
+            );
+        }
+        Ok(objects)
     }
 }
 

@@ -241,6 +241,73 @@ impl Objects {
         }
     }
 
+    /// Adds the glass a glass network sees (`glass` non-zero) that no object's region
+    /// covers to [`Objects::reconstruction`], without an affordance (the reconstruction
+    /// fills unlabelled object pixels in a last step): each 4-connected piece of it that
+    /// touches an object's region joins the region it touches most, and a piece of at
+    /// least `min_pixels` that touches none is glass of its own (the next free id, no
+    /// detection). A `glass` map of another size is ignored.
+    pub fn add_glass(&mut self, glass: &LabelMap, min_pixels: usize) {
+        let size = self.instances.size();
+        if glass.size() != size {
+            return;
+        }
+        let (w, h) = (size.width, size.height);
+        let mut maps = self
+            .reconstruction
+            .take()
+            .unwrap_or_else(|| ReconstructionMaps {
+                instances: self.instances.clone(),
+                affordance: self.affordance.clone(),
+            });
+        let mut next_id = maps.instances.as_slice().iter().copied().max().unwrap_or(0);
+        let free = |p: usize, inst: &LabelMap| glass.as_slice()[p] != 0 && inst.as_slice()[p] == 0;
+        let mut seen = vec![false; size.area()];
+        let mut piece = Vec::new();
+        for start in 0..size.area() {
+            if seen[start] || !free(start, &maps.instances) {
+                continue;
+            }
+            // Flood one piece, counting the region pixels it touches per id.
+            piece.clear();
+            let mut touches = [0usize; 256];
+            seen[start] = true;
+            let mut stack = vec![start];
+            while let Some(p) = stack.pop() {
+                piece.push(p);
+                let (x, y) = (p % w, p / w);
+                let neighbours = [
+                    (x > 0).then(|| p - 1),
+                    (x + 1 < w).then(|| p + 1),
+                    (y > 0).then(|| p - w),
+                    (y + 1 < h).then(|| p + w),
+                ];
+                for q in neighbours.into_iter().flatten() {
+                    let id = maps.instances.as_slice()[q];
+                    if id != 0 {
+                        touches[id as usize] += 1;
+                    } else if !seen[q] && free(q, &maps.instances) {
+                        seen[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
+            let best = (1..256).max_by_key(|&k| (touches[k], std::cmp::Reverse(k)));
+            let id = match best {
+                Some(k) if touches[k] > 0 => k as u8,
+                _ if piece.len() >= min_pixels.max(1) && next_id < 255 => {
+                    next_id += 1;
+                    next_id
+                }
+                _ => continue,
+            };
+            for &p in &piece {
+                maps.instances.as_mut_slice()[p] = id;
+            }
+        }
+        self.reconstruction = Some(maps);
+    }
+
     /// The instance and affordance maps the reconstruction reads:
     /// [`Objects::reconstruction`]'s when set, else the objects' own.
     pub fn reconstruction_maps(&self) -> (&LabelMap, &LabelMap) {
@@ -340,6 +407,28 @@ mod tests {
         );
         assert_eq!(o.instances.as_slice(), [1, 1, 0, 0]);
         assert_eq!(o.affordance.as_slice(), [2, 2, 0, 0]);
+    }
+
+    #[test]
+    fn test_glass_joins_the_object_it_touches_or_stands_alone() {
+        // 8x1: object 1 at x = 1; glass at x = 0..=2 (touching it) and 4..=6 (apart).
+        let size = ImageSize::new(8, 1);
+        let mut o = Objects::from_candidates(vec![cand(0.9, mask(size, &[(1, 2)]))], size, 1);
+        let glass = mask(size, &[(0, 1), (1, 1), (2, 1), (4, 1), (5, 1), (6, 1)]);
+        o.add_glass(&glass, 3);
+        let (inst, aff) = o.reconstruction_maps();
+        assert_eq!(inst.as_slice(), [1, 1, 1, 0, 2, 2, 2, 0]);
+        // Glass carries no affordance; the objects' own maps do not change.
+        assert_eq!(aff.as_slice(), [0, 2, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(o.instances.as_slice(), [0, 1, 0, 0, 0, 0, 0, 0]);
+        assert_eq!(o.detections.len(), 1);
+        // Below `min_pixels` a piece that touches no object is left out.
+        let mut o = Objects::from_candidates(vec![cand(0.9, mask(size, &[(1, 2)]))], size, 1);
+        o.add_glass(&glass, 4);
+        assert_eq!(
+            o.reconstruction_maps().0.as_slice(),
+            [1, 1, 1, 0, 0, 0, 0, 0]
+        );
     }
 
     #[test]

@@ -24,6 +24,8 @@ pub enum EvalCommand {
     Normals(nets::Args),
     /// A trained boundary network: per-class IoU.
     Boundaries(nets::Args),
+    /// A trained glass network: the IoU of its mask with the transparent objects.
+    Glass(nets::Args),
     /// Merge the scores of sharded `a4t eval depth|manipulation --shard K/N` runs into their
     /// tables.
     Merge(merge::MergeArgs),
@@ -37,6 +39,7 @@ pub fn run(cmd: EvalCommand) -> anyhow::Result<()> {
         EvalCommand::Affordance(a) => affordance::run(a),
         EvalCommand::Normals(a) => nets::run(nets::Which::Normals, a),
         EvalCommand::Boundaries(a) => nets::run(nets::Which::Boundaries, a),
+        EvalCommand::Glass(a) => nets::run(nets::Which::Glass, a),
         EvalCommand::Merge(a) => merge::run_merge(a),
     }
 }

@@ -10,7 +10,10 @@
 //! - Boundaries: per-class IoU (`a4t_eval::boundary`, pooled over the split) and the mean
 //!   over the two boundary classes.
 //!
-//! - `--cleargrasp DIR` (normals): ClearGrasp's real frames, per frame and averaged, on the
+//! - Glass: the IoU of the predicted glass mask with the transparent objects (instance id
+//!   > 0), per image then averaged (`a4t_eval::region`).
+//!
+//! - `--cleargrasp DIR` (normals; glass: the IoU with the transparent mask): ClearGrasp's real frames, per frame and averaged, on the
 //!   transparent mask and over every valid pixel (issue #15: how far synthetic training
 //!   carries to real glass).
 //!
@@ -54,6 +57,8 @@ pub enum Which {
     Normals,
     /// The boundary network.
     Boundaries,
+    /// The glass (transparent-object mask) network.
+    Glass,
 }
 
 /// Runs `a4t eval normals` or `a4t eval boundaries`.
@@ -68,7 +73,74 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
         run_synthetic(which, &args, data)?;
     }
     if let Some(dir) = &args.cleargrasp {
-        normals_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
+        if which == Which::Glass {
+            glass_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
+        } else {
+            normals_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
+        }
+    }
+    Ok(())
+}
+
+/// The thresholds on P(glass) the glass tables score, one column each (0.5 is the
+/// argmax; the network trains with the glass class weighted 3×, which moves its posterior
+/// up, so higher thresholds may fit better).
+#[cfg(feature = "nets")]
+const GLASS_THRESHOLDS: [f32; 4] = [0.5, 0.6, 0.7, 0.8];
+
+#[cfg(feature = "nets")]
+fn threshold_columns() -> Vec<a4t_eval::table::Column> {
+    GLASS_THRESHOLDS
+        .iter()
+        .map(|t| a4t_eval::table::Column::new(&format!("IoU, P > {t}"), 3))
+        .collect()
+}
+
+/// The glass network on ClearGrasp's real frames: the IoU of its mask with the transparent
+/// mask, per frame and averaged.
+#[cfg(feature = "nets")]
+fn glass_on_cleargrasp(
+    weights: &std::path::Path,
+    dir: &std::path::Path,
+    out: Option<&std::path::Path>,
+) -> anyhow::Result<()> {
+    use a4t_eval::region::RegionIouAccumulator;
+    use a4t_eval::table::Table;
+    use a4t_nets::infer::GlassPredictor;
+
+    let frames = super::cleargrasp_frames(dir)?;
+    let net = GlassPredictor::load(weights, a4t_nets::default_device())?;
+    let mut table = Table::new(
+        &format!(
+            "Glass on real frames: {} on {} ({} frames at {}); IoU of the glass mask with ClearGrasp's transparent mask",
+            weights.display(),
+            dir.display(),
+            frames.len(),
+            a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE
+        ),
+        "frame",
+        &[],
+        threshold_columns(),
+    );
+    let mut accs: Vec<RegionIouAccumulator> = GLASS_THRESHOLDS
+        .iter()
+        .map(|_| RegionIouAccumulator::new())
+        .collect();
+    for (id, (frame, truth)) in &frames {
+        let Some(mask) = truth.transparent.as_ref() else {
+            anyhow::bail!("ClearGrasp frame {id} without a transparent mask");
+        };
+        let pred = net.predict(&frame.rgb)?;
+        let mut row = Vec::new();
+        for (acc, &t) in accs.iter_mut().zip(&GLASS_THRESHOLDS) {
+            row.push(acc.add_image(&pred.mask_above(t), mask)?);
+        }
+        table.push_row(id, row)?;
+    }
+    table.push_row("mean", accs.iter().map(|a| a.mean()).collect())?;
+    print!("{table}");
+    if let Some(out) = out {
+        super::write_table(&table, out, "glass_cleargrasp_real")?;
     }
     Ok(())
 }
@@ -126,8 +198,9 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
     use a4t_core::labels::Boundary;
     use a4t_eval::boundary::BoundaryIouAccumulator;
     use a4t_eval::normals::AngularAccumulator;
+    use a4t_eval::region::RegionIouAccumulator;
     use a4t_eval::table::{Column, Table};
-    use a4t_nets::infer::{BoundaryPredictor, NormalsPredictor};
+    use a4t_nets::infer::{BoundaryPredictor, GlassPredictor, NormalsPredictor};
     use anyhow::Context;
     use indicatif::ProgressBar;
     use std::time::Instant;
@@ -138,6 +211,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
     let name = match which {
         Which::Normals => "normals",
         Which::Boundaries => "boundaries",
+        Which::Glass => "glass",
     };
     let pb = ProgressBar::new(ids.len() as u64);
     let mut seconds = 0.0;
@@ -200,6 +274,37 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                     acc.mean_boundary_iou(),
                 ],
             )?;
+            table
+        }
+        Which::Glass => {
+            let net = GlassPredictor::load(&args.weights, device)?;
+            let mut accs: Vec<RegionIouAccumulator> = GLASS_THRESHOLDS
+                .iter()
+                .map(|_| RegionIouAccumulator::new())
+                .collect();
+            for &id in &ids {
+                let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
+                let t = Instant::now();
+                let pred = net.predict(&s.rgb)?;
+                seconds += t.elapsed().as_secs_f64();
+                for (acc, &t) in accs.iter_mut().zip(&GLASS_THRESHOLDS) {
+                    acc.add_image(&pred.mask_above(t), &s.instances)?;
+                }
+                pb.inc(1);
+            }
+            let [w, h] = net.model().input_size;
+            let mut table = Table::new(
+                &format!(
+                    "Glass IoU with the transparent objects: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h}; per image, averaged)",
+                    args.weights.display(),
+                    data.display(),
+                    ids.len()
+                ),
+                "metric",
+                &[],
+                threshold_columns(),
+            );
+            table.push_row("IoU", accs.iter().map(|a| a.mean()).collect())?;
             table
         }
     };
