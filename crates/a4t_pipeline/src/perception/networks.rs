@@ -9,7 +9,8 @@
 //!   [`DETECTION_SCORE_THRESHOLD`]) painted into instance and affordance maps
 //!   ([`Objects::from_candidates`]); their union is the transparent mask. With a second,
 //!   region detector ([`NetworkWeights::region_detector`]), its detections widen the glass
-//!   the reconstruction fills ([`pool_detections`]).
+//!   the reconstruction fills ([`pool_detections`]); with a glass network
+//!   ([`NetworkWeights::glass`]), so does the glass it sees ([`Objects::add_glass`]).
 //!
 //! Every network resizes the frame to its own input size and its output back, so frames
 //! of any size work.
@@ -26,7 +27,8 @@ use a4t_nets::infer::{
 };
 use std::path::{Path, PathBuf};
 
-/// Where the checkpoints are: the three networks and, optionally, a region detector.
+/// Where the checkpoints are: the three networks and, optionally, a region detector and a
+/// glass network.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct NetworkWeights {
     /// A `normals` checkpoint of `a4t train`.
@@ -46,7 +48,8 @@ pub struct NetworkWeights {
 impl NetworkWeights {
     /// The files of the usual names in `dir`: `normals-small.safetensors`,
     /// `boundaries-small.safetensors`, `affordance-small.safetensors`, and the region
-    /// detector `affordance-real-small.safetensors` if `dir` has it.
+    /// detector `affordance-real-small.safetensors` and the glass network
+    /// `glass-small.safetensors` where `dir` has them.
     pub fn in_dir(dir: &Path) -> Self {
         let region = dir.join(REGION_DETECTOR_FILE);
         let glass = dir.join(GLASS_FILE);
