@@ -77,6 +77,10 @@ pub struct Args {
     /// weights/affordance-real-small.safetensors; same scoring and threshold).
     #[arg(long)]
     pub region_detector: Option<PathBuf>,
+    /// With `--cleargrasp`: the same region with this glass network's glass added, as the
+    /// pipeline adds it (the shipped weights/glass-small.safetensors).
+    #[arg(long)]
+    pub glass: Option<PathBuf>,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -119,11 +123,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ),
         None => None,
     };
+    let glass = match &args.glass {
+        Some(p) => Some(
+            a4t_nets::infer::GlassPredictor::load(p, device)
+                .with_context(|| format!("loading the glass network {}", p.display()))?,
+        ),
+        None => None,
+    };
     if let Some(data) = &args.data {
         table_i(&args, data, &nets)?;
     }
     if let Some(dir) = &args.cleargrasp {
-        detections_on_cleargrasp(&args, dir, &nets, region_detector.as_ref())?;
+        detections_on_cleargrasp(&args, dir, &nets, region_detector.as_ref(), glass.as_ref())?;
     }
     Ok(())
 }
@@ -135,9 +146,11 @@ fn detections_on_cleargrasp(
     dir: &std::path::Path,
     nets: &[a4t_nets::infer::AffordancePredictor],
     region_detector: Option<&a4t_nets::infer::AffordancePredictor>,
+    glass: Option<&a4t_nets::infer::GlassPredictor>,
 ) -> anyhow::Result<()> {
     use a4t_eval::region::RegionIouAccumulator;
     use a4t_eval::table::{Column, Table};
+    use a4t_pipeline::perception::networks::{GLASS_PROBABILITY_THRESHOLD, MIN_OBJECT_PIXELS};
 
     let frames = super::cleargrasp_frames(dir)?;
     let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
@@ -172,23 +185,46 @@ fn detections_on_cleargrasp(
             &format!("{name}, mean"),
             vec![Some(count as f64 / frames.len().max(1) as f64), acc.mean()],
         )?;
-        if let Some(region_net) = region_detector {
+        if region_detector.is_some() || glass.is_some() {
             let mut acc = RegionIouAccumulator::new();
-            let name = format!("{name} + region detector");
+            let name = format!(
+                "{name}{}{}",
+                if region_detector.is_some() {
+                    " + region detector"
+                } else {
+                    ""
+                },
+                if glass.is_some() {
+                    " + glass network"
+                } else {
+                    ""
+                }
+            );
             for (id, (frame, truth)) in &frames {
                 let Some(mask) = truth.transparent.as_ref() else {
                     anyhow::bail!("ClearGrasp frame {id} without a transparent mask");
                 };
+                let regions = match region_detector {
+                    Some(r) => r.detect(&frame.rgb)?,
+                    None => Vec::new(),
+                };
                 let pooled = a4t_pipeline::perception::pool_detections(
                     net.detect(&frame.rgb)?,
-                    region_net.detect(&frame.rgb)?,
+                    regions,
                     a4t_pipeline::perception::POOL_BOX_IOU,
                 );
-                let objects = a4t_pipeline::perception::Objects::from_candidates(
+                let mut objects = a4t_pipeline::perception::Objects::from_candidates(
                     pooled,
                     size,
-                    a4t_pipeline::perception::networks::MIN_OBJECT_PIXELS,
+                    MIN_OBJECT_PIXELS,
                 );
+                if let Some(g) = glass {
+                    let p = g.predict(&frame.rgb)?;
+                    objects.add_glass(
+                        &p.mask_above(GLASS_PROBABILITY_THRESHOLD),
+                        MIN_OBJECT_PIXELS,
+                    );
+                }
                 let iou = acc.add_image(objects.reconstruction_maps().0, mask)?;
                 table.push_row(
                     &format!("{name}, {id}"),
