@@ -200,17 +200,23 @@ fn test_shipped_region_detector_sees_real_glass() {
                 *u |= a != 0;
             }
         }
-        let (mut inter, mut either) = (0usize, 0usize);
-        for (&u, &m) in union.iter().zip(mask.as_slice()) {
-            inter += usize::from(u && m != 0);
-            either += usize::from(u || m != 0);
-        }
-        ious.push(inter as f64 / either.max(1) as f64);
+        ious.push(pixel_iou(union.iter().copied(), mask.as_slice()));
     }
     assert_eq!(ious.len(), 2);
     let mean = ious.iter().sum::<f64>() / ious.len() as f64;
     eprintln!("region detector on real glass: IoU {mean:.3} ({ious:?})");
     assert!(mean > REAL_REGION_IOU_MIN, "real-glass IoU {mean:.3}");
+}
+
+/// |P ∩ M| / |P ∪ M| of a predicted region (one flag per pixel) and a mask (non-zero =
+/// inside), counted pixel by pixel; 0 when both are empty.
+fn pixel_iou(predicted: impl Iterator<Item = bool>, mask: &[u8]) -> f64 {
+    let (mut inter, mut either) = (0usize, 0usize);
+    for (p, &m) in predicted.zip(mask) {
+        inter += usize::from(p && m != 0);
+        either += usize::from(p || m != 0);
+    }
+    inter as f64 / either.max(1) as f64
 }
 
 /// README: 0.372 for the region detector (`a4t eval affordance --cleargrasp`); the main
@@ -236,12 +242,8 @@ fn test_shipped_glass_network_sees_real_glass() {
         let s = ds.load(id).unwrap();
         let mask = s.mask.resize_nearest(size);
         let pred = net.predict(&s.rgb.resize_nearest(size)).unwrap();
-        let (mut inter, mut either) = (0usize, 0usize);
-        for (&p, &m) in pred.mask.as_slice().iter().zip(mask.as_slice()) {
-            inter += usize::from(p != 0 && m != 0);
-            either += usize::from(p != 0 || m != 0);
-        }
-        ious.push(inter as f64 / either.max(1) as f64);
+        let predicted = pred.mask.as_slice().iter().map(|&p| p != 0);
+        ious.push(pixel_iou(predicted, mask.as_slice()));
         let glass = mask.as_slice().iter().filter(|&&m| m != 0).count();
         all_glass.push(glass as f64 / size.area() as f64);
     }
