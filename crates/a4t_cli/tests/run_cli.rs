@@ -245,6 +245,70 @@ fn test_eval_depth_prints_the_oracle_and_the_predicted_tables() {
     }
 }
 
+/// `a4t eval depth --cleargrasp --inputs predicted`: with the files' true normals
+/// (`--predict boundaries,affordance`) the real frames' a4t error drops below the one with
+/// the predicted normals (the normals are what decides it there: 0.046 → 0.032 m), while
+/// the raw depth, which no input changes, scores the same in both; `--predict` without
+/// boundaries or affordance is refused, since the real frames have no such labels.
+#[cfg(feature = "nets")]
+#[test]
+fn test_eval_depth_on_the_real_frames_with_their_true_normals() {
+    let tmp = tempfile::tempdir().unwrap();
+    let real = repo_file("../shared/data/cleargrasp-real-d435");
+    let rmse = |predict: &str, name: &str| -> (f64, f64) {
+        let out = tmp.path().join(predict.replace(',', "-"));
+        let o = a4t(&[
+            "eval",
+            "depth",
+            "--cleargrasp",
+            &real,
+            "--inputs",
+            "predicted",
+            "--predict",
+            predict,
+            "--out",
+            &out.display().to_string(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let table: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join("cleargrasp_real_predicted.json")).unwrap(),
+        )
+        .unwrap();
+        let rows = table["rows"].as_array().unwrap();
+        let value = |row: &str| -> f64 {
+            let r = rows.iter().find(|r| r["name"] == row).unwrap_or_else(|| {
+                panic!("no row {row}: {table}");
+            });
+            r["values"][0].as_f64().unwrap()
+        };
+        (value(name), value("Raw depth"))
+    };
+    let (predicted, raw_p) = rmse("normals,boundaries,affordance", "a4t (multi-step)");
+    let (true_normals, raw_t) = rmse("boundaries,affordance", "a4t (multi-step)");
+    assert!(
+        true_normals < predicted - 0.005,
+        "true normals {true_normals} m, predicted {predicted} m"
+    );
+    assert_eq!(raw_p, raw_t);
+
+    let o = a4t(&[
+        "eval",
+        "depth",
+        "--cleargrasp",
+        &real,
+        "--inputs",
+        "predicted",
+        "--predict",
+        "normals,affordance",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("no boundary or affordance labels"),
+        "{}",
+        stderr(&o)
+    );
+}
+
 #[cfg(not(feature = "nets"))]
 #[test]
 fn test_network_perception_explains_a_build_without_networks() {

@@ -13,7 +13,10 @@
 //!   640x360 with nearest-neighbour, input depth < 0.1 m dropped and > 1.5 m clipped,
 //!   evaluated on mask ∧ valid ground truth): the one-step methods with the files'
 //!   ground-truth normals and mask and B = 1 (that data has no boundary labels), and, with
-//!   `--inputs predicted`, all four methods on the networks' predictions alone.
+//!   `--inputs predicted`, all four methods on the networks' predictions alone
+//!   (`--predict boundaries,affordance`: the files' true normals with the rest predicted,
+//!   which says what a perfect normals network would give on real glass; the frames have
+//!   no boundary or affordance labels, so those two are always predicted).
 //!
 //! The tables are printed and, with `--out`, written as JSON and Markdown, plus one PNG
 //! panel per object of the first scenes (and a frame panel per scene).
@@ -152,6 +155,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.data.is_none() && args.cleargrasp.is_none() {
         bail!("nothing to evaluate: give --data DIR and/or --cleargrasp DIR");
     }
+    if args.cleargrasp.is_some()
+        && args.inputs == InputsArg::Predicted
+        && !(args.predict.contains(&PredictArg::Boundaries)
+            && args.predict.contains(&PredictArg::Affordance))
+    {
+        bail!(
+            "--cleargrasp: ClearGrasp's real frames have no boundary or affordance labels, so \
+             --predict must include boundaries and affordance (only the normals can be the \
+             files' own)"
+        );
+    }
     let networks = match args.inputs {
         InputsArg::Predicted => Some(load_networks(args.weights.as_deref())?),
         InputsArg::Oracle => None,
@@ -192,7 +206,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(dir) = &args.cleargrasp {
-        eval_cleargrasp(dir, args.out.as_deref(), &params, networks.as_deref())?;
+        eval_cleargrasp(dir, &args, &params, networks.as_deref())?;
     }
     Ok(())
 }
@@ -363,10 +377,11 @@ fn write_scene_panels(
 /// ClearGrasp's real frames at 640x360 (module doc).
 fn eval_cleargrasp(
     dir: &Path,
-    out: Option<&Path>,
+    args: &Args,
     params: &MultistepParams,
     networks: Option<&dyn Perceive>,
 ) -> anyhow::Result<()> {
+    let out = args.out.as_deref();
     let loaded = super::cleargrasp_frames(dir)?;
     let methods = [Method::RawDepth, Method::DeepCompletion, Method::ClearGrasp];
     let mut accs: Vec<DepthAccumulator> = methods.iter().map(|_| DepthAccumulator::new()).collect();
@@ -410,6 +425,16 @@ fn eval_cleargrasp(
     let Some(nets) = networks else {
         return Ok(());
     };
+    let true_normals = !args.predict.contains(&PredictArg::Normals);
+    let mixed = MixedPerception {
+        normals: if true_normals {
+            &OraclePerception
+        } else {
+            nets
+        },
+        boundaries: nets,
+        objects: nets,
+    };
     let panel_dir = out.map(|o| o.join("panels").join("cleargrasp_real_predicted"));
     let visit = |f: &EvaluatedFrame<'_>| -> Result<(), PipelineError> {
         if let Some(pd) = &panel_dir
@@ -429,13 +454,18 @@ fn eval_cleargrasp(
     let eval = evaluate_depth(
         loaded.len(),
         |i| Ok(loaded[i].1.clone()),
-        nets,
+        &mixed,
         &Method::ALL,
         params,
         visit,
     )?;
+    let inputs = if true_normals {
+        "the files' true normals, boundaries and objects predicted"
+    } else {
+        "whole pipeline on the networks' predictions"
+    };
     let title = format!(
-        "ClearGrasp real frames ({}, {} frames, 640x360), whole pipeline on the networks' predictions (trained on synthetic scenes only): transparent pixels",
+        "ClearGrasp real frames ({}, {} frames, 640x360), {inputs} (trained on synthetic scenes only): transparent pixels",
         dir.display(),
         eval.frames
     );
