@@ -1,4 +1,4 @@
-//! Inference with trained normals, boundary and affordance networks at any frame size.
+//! Inference with trained normals, boundary, glass and affordance networks at any frame size.
 //!
 //! A checkpoint written by [`crate::train`] embeds its training configuration, of which
 //! loading reads the model part only ([`crate::model`]): it checks that it is a checkpoint
@@ -173,42 +173,80 @@ fn run_resized(
     Ok(out)
 }
 
-/// A trained surface-normals network.
+/// The DeepLabv3+ networks a predictor wraps: the task their checkpoints carry and how
+/// each is built and run.
+trait SegHead: Sized {
+    const TASK: TaskKind;
+    fn build(path: tch::nn::Path, config: &DeepLabConfig) -> Result<Self>;
+    fn forward(&self, image: &Tensor) -> Result<Tensor>;
+}
+
+macro_rules! seg_head {
+    ($net:ty, $task:expr) => {
+        impl SegHead for $net {
+            const TASK: TaskKind = $task;
+            fn build(path: tch::nn::Path, config: &DeepLabConfig) -> Result<Self> {
+                <$net>::new(path, config)
+            }
+            fn forward(&self, image: &Tensor) -> Result<Tensor> {
+                self.forward_t(image, false)
+            }
+        }
+    };
+}
+seg_head!(NormalsNet, TaskKind::Normals);
+seg_head!(BoundaryNet, TaskKind::Boundaries);
+seg_head!(GlassNet, TaskKind::Glass);
+
+/// A loaded DeepLabv3+ checkpoint: what the normals, boundary and glass predictors share.
 #[derive(Debug)]
-pub struct NormalsPredictor {
+struct SegModel<N> {
     vs: VarStore,
-    net: NormalsNet,
+    net: N,
     model: ModelConfig,
 }
 
-impl NormalsPredictor {
-    /// Loads a `normals` checkpoint onto `device`.
-    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Normals)?;
+impl<N: SegHead> SegModel<N> {
+    /// Loads a checkpoint of `N`'s task onto `device`.
+    fn load(path: &Path, device: Device) -> Result<Self> {
+        let (ckpt, model, deeplab) = load_seg_checkpoint(path, N::TASK)?;
         let vs = VarStore::new(device);
-        let net = NormalsNet::new(vs.root(), &deeplab)?;
+        let net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
         Ok(Self { vs, net, model })
     }
 
+    /// The network's raw output for `images` `[N, 3, H, W]` in [0, 1], at their size.
+    fn run(&self, images: &Tensor) -> Result<Tensor> {
+        let size = self.model.input_image_size();
+        run_resized(images, size, self.vs.device(), |x| self.net.forward(x))
+    }
+}
+
+/// A trained surface-normals network.
+#[derive(Debug)]
+pub struct NormalsPredictor(SegModel<NormalsNet>);
+
+impl NormalsPredictor {
+    /// Loads a `normals` checkpoint onto `device`.
+    pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
+        SegModel::load(path.as_ref(), device).map(Self)
+    }
+
     /// The model configuration embedded in the checkpoint (presets spelt out).
     pub fn model(&self) -> &ModelConfig {
-        &self.model
+        &self.0.model
     }
 
     /// The network's variables.
     pub fn var_store(&self) -> &VarStore {
-        &self.vs
+        &self.0.vs
     }
 
     /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
     /// `[N, 3, H, W]` in [0, 1], at the images' own size.
     pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
-        let size = self.model.input_image_size();
-        let out = run_resized(images, size, self.vs.device(), |x| {
-            self.net.forward_t(x, false)
-        })?;
-        Ok(l2_normalize(&out))
+        Ok(l2_normalize(&self.0.run(images)?))
     }
 
     /// Unit normals of one RGB frame, at its size.
@@ -228,38 +266,27 @@ pub struct BoundaryPrediction {
 
 /// A trained boundary network.
 #[derive(Debug)]
-pub struct BoundaryPredictor {
-    vs: VarStore,
-    net: BoundaryNet,
-    model: ModelConfig,
-}
+pub struct BoundaryPredictor(SegModel<BoundaryNet>);
 
 impl BoundaryPredictor {
     /// Loads a `boundaries` checkpoint onto `device`.
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Boundaries)?;
-        let vs = VarStore::new(device);
-        let net = BoundaryNet::new(vs.root(), &deeplab)?;
-        ckpt.load_into(&vs, LoadMode::Strict)?;
-        Ok(Self { vs, net, model })
+        SegModel::load(path.as_ref(), device).map(Self)
     }
 
     /// The model configuration embedded in the checkpoint (presets spelt out).
     pub fn model(&self) -> &ModelConfig {
-        &self.model
+        &self.0.model
     }
 
     /// The network's variables.
     pub fn var_store(&self) -> &VarStore {
-        &self.vs
+        &self.0.vs
     }
 
     /// Class logits `[N, 3, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
     pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
-        let size = self.model.input_image_size();
-        run_resized(images, size, self.vs.device(), |x| {
-            self.net.forward_t(x, false)
-        })
+        self.0.run(images)
     }
 
     /// Labels and probabilities of one RGB frame, at its size.
@@ -297,33 +324,27 @@ pub struct GlassPrediction {
 
 /// A trained glass (transparent-object mask) network.
 #[derive(Debug)]
-pub struct GlassPredictor {
-    vs: VarStore,
-    net: GlassNet,
-    model: ModelConfig,
-}
+pub struct GlassPredictor(SegModel<GlassNet>);
 
 impl GlassPredictor {
     /// Loads a `glass` checkpoint onto `device`.
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (ckpt, model, deeplab) = load_seg_checkpoint(path.as_ref(), TaskKind::Glass)?;
-        let vs = VarStore::new(device);
-        let net = GlassNet::new(vs.root(), &deeplab)?;
-        ckpt.load_into(&vs, LoadMode::Strict)?;
-        Ok(Self { vs, net, model })
+        SegModel::load(path.as_ref(), device).map(Self)
     }
 
     /// The model configuration embedded in the checkpoint (presets spelt out).
     pub fn model(&self) -> &ModelConfig {
-        &self.model
+        &self.0.model
+    }
+
+    /// The network's variables.
+    pub fn var_store(&self) -> &VarStore {
+        &self.0.vs
     }
 
     /// Class logits `[N, 2, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
     pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
-        let size = self.model.input_image_size();
-        run_resized(images, size, self.vs.device(), |x| {
-            self.net.forward_t(x, false)
-        })
+        self.0.run(images)
     }
 
     /// The glass mask and P(glass) of one RGB frame, at its size.

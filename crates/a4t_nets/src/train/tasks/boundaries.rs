@@ -10,6 +10,7 @@ use tch::{Device, Tensor};
 use a4t_core::labels::Boundary;
 use a4t_eval::boundary::BoundaryIouAccumulator;
 
+use super::{named_metrics, validation_pass};
 use crate::infer::tensor_to_labels;
 use crate::seg::{BoundaryLoss, BoundaryNet, boundary_loss};
 use crate::train::config::{TaskKind, TrainConfig};
@@ -71,40 +72,36 @@ impl Task for BoundariesTask {
     }
 
     fn validate(&self, data: &SampleCache, batch_size: usize) -> TrainResult<Validation> {
-        let device = self.vs.device();
         let mut acc = BoundaryIouAccumulator::new();
-        let (mut loss_sum, mut count) = (0.0, 0usize);
-        for batch in data.plain_batches(batch_size, device) {
-            let logits = tch::no_grad(|| self.net.forward_t(&batch.images, false))?;
-            let n = logits.size()[0] as usize;
-            loss_sum +=
-                boundary_loss(&logits, &batch.boundary, &self.loss)?.double_value(&[]) * n as f64;
-            count += n;
-            let pred = logits.argmax(1, false);
-            for i in 0..n as i64 {
-                acc.add_image(
-                    &tensor_to_labels(&pred.get(i))?,
-                    &tensor_to_labels(&batch.boundary.get(i))?,
-                    None,
-                )?;
-            }
-        }
+        let forward = |x: &Tensor| self.net.forward_t(x, false);
+        let loss = validation_pass(
+            data,
+            batch_size,
+            self.vs.device(),
+            forward,
+            |batch, logits| {
+                let pred = logits.argmax(1, false);
+                for i in 0..logits.size()[0] {
+                    acc.add_image(
+                        &tensor_to_labels(&pred.get(i))?,
+                        &tensor_to_labels(&batch.boundary.get(i))?,
+                        None,
+                    )?;
+                }
+                Ok(boundary_loss(logits, &batch.boundary, &self.loss)?.double_value(&[]))
+            },
+        )?;
         let values = [
             acc.iou(Boundary::Background),
             acc.iou(Boundary::Occlusion),
             acc.iou(Boundary::Contact),
             acc.mean_boundary_iou(),
         ];
-        let metrics = BOUNDARY_METRICS
-            .iter()
-            .zip(values)
-            .map(|(n, v)| (n.to_string(), v))
-            .collect();
         Ok(Validation {
-            loss: Some(loss_sum / count.max(1) as f64),
+            loss: Some(loss),
             score_name: "val_mean_boundary_iou",
             score: values[3],
-            metrics,
+            metrics: named_metrics(&BOUNDARY_METRICS, values),
         })
     }
 }

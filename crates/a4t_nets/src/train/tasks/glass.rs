@@ -6,6 +6,7 @@
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
+use super::{named_metrics, validation_pass};
 use crate::seg::{GlassNet, glass_loss};
 use crate::train::config::{TaskKind, TrainConfig};
 use crate::train::data::{Batch, SampleCache};
@@ -61,37 +62,34 @@ impl Task for GlassTask {
     }
 
     fn validate(&self, data: &SampleCache, batch_size: usize) -> TrainResult<Validation> {
-        let device = self.vs.device();
-        let (mut loss_sum, mut count) = (0.0, 0usize);
         let (mut inter, mut pred_n, mut true_n) = (0.0f64, 0.0f64, 0.0f64);
-        for batch in data.plain_batches(batch_size, device) {
-            let logits = tch::no_grad(|| self.net.forward_t(&batch.images, false))?;
-            let n = logits.size()[0] as usize;
-            let target = glass_target(&batch);
-            loss_sum += glass_loss(&logits, &target)?.double_value(&[]) * n as f64;
-            count += n;
-            let pred = logits.argmax(1, false).eq(1);
-            let truth = target.eq(1);
-            inter += pred.logical_and(&truth).sum(Kind::Float).double_value(&[]);
-            pred_n += pred.sum(Kind::Float).double_value(&[]);
-            true_n += truth.sum(Kind::Float).double_value(&[]);
-        }
+        let forward = |x: &Tensor| self.net.forward_t(x, false);
+        let loss = validation_pass(
+            data,
+            batch_size,
+            self.vs.device(),
+            forward,
+            |batch, logits| {
+                let target = glass_target(batch);
+                let pred = logits.argmax(1, false).eq(1);
+                let truth = target.eq(1);
+                inter += pred.logical_and(&truth).sum(Kind::Float).double_value(&[]);
+                pred_n += pred.sum(Kind::Float).double_value(&[]);
+                true_n += truth.sum(Kind::Float).double_value(&[]);
+                Ok(glass_loss(logits, &target)?.double_value(&[]))
+            },
+        )?;
         let ratio = |a: f64, b: f64| (b > 0.0).then(|| a / b);
         let values = [
             ratio(inter, pred_n + true_n - inter),
             ratio(inter, pred_n),
             ratio(inter, true_n),
         ];
-        let metrics = GLASS_METRICS
-            .iter()
-            .zip(values)
-            .map(|(n, v)| (n.to_string(), v))
-            .collect();
         Ok(Validation {
-            loss: Some(loss_sum / count.max(1) as f64),
+            loss: Some(loss),
             score_name: "val_iou_glass",
             score: values[0],
-            metrics,
+            metrics: named_metrics(&GLASS_METRICS, values),
         })
     }
 }

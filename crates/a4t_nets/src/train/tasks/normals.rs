@@ -18,6 +18,7 @@ use tch::{Device, Kind, Tensor};
 
 use a4t_eval::normals::{AngularAccumulator, AngularMetrics};
 
+use super::validation_pass;
 use crate::infer::{tensor_to_labels, tensor_to_normals};
 use crate::seg::{NormalsNet, cosine_loss};
 use crate::train::config::{NormalsSelectBy, TaskKind, TrainConfig};
@@ -105,25 +106,27 @@ impl Task for NormalsTask {
     }
 
     fn validate(&self, data: &SampleCache, batch_size: usize) -> TrainResult<Validation> {
-        let device = self.vs.device();
         let mut all = AngularAccumulator::new();
         let mut transparent = AngularAccumulator::new();
-        let (mut loss_sum, mut count) = (0.0, 0usize);
-        for batch in data.plain_batches(batch_size, device) {
-            let gt = target(&batch)?;
-            let pred = tch::no_grad(|| self.net.forward_t(&batch.images, false))?;
-            let n = pred.size()[0] as usize;
-            let weights = object_weights(&batch.instances, self.object_weight);
-            loss_sum += cosine_loss(&pred, gt, weights.as_ref())?.double_value(&[]) * n as f64;
-            count += n;
-            for i in 0..n as i64 {
-                let p = tensor_to_normals(&pred.get(i))?;
-                let g = tensor_to_normals(&gt.get(i))?;
-                let inst = tensor_to_labels(&batch.instances.get(i))?;
-                all.add_image(&p, &g, None)?;
-                transparent.add_image(&p, &g, Some(&inst))?;
-            }
-        }
+        let forward = |x: &Tensor| self.net.forward_t(x, false);
+        let loss = validation_pass(
+            data,
+            batch_size,
+            self.vs.device(),
+            forward,
+            |batch, pred| {
+                let gt = target(batch)?;
+                for i in 0..pred.size()[0] {
+                    let p = tensor_to_normals(&pred.get(i))?;
+                    let g = tensor_to_normals(&gt.get(i))?;
+                    let inst = tensor_to_labels(&batch.instances.get(i))?;
+                    all.add_image(&p, &g, None)?;
+                    transparent.add_image(&p, &g, Some(&inst))?;
+                }
+                let weights = object_weights(&batch.instances, self.object_weight);
+                Ok(cosine_loss(pred, gt, weights.as_ref())?.double_value(&[]))
+            },
+        )?;
         let mut metrics = Vec::new();
         let mut push = |prefix: &str, m: Option<AngularMetrics>| {
             let values = m.map(|m| m.values());
@@ -139,7 +142,7 @@ impl Task for NormalsTask {
             NormalsSelectBy::Transparent => ("neg_val_transparent_mean_deg", mean_transparent),
         };
         Ok(Validation {
-            loss: Some(loss_sum / count.max(1) as f64),
+            loss: Some(loss),
             score_name,
             score: selected.map(|m| -m.mean_deg),
             metrics,
