@@ -22,6 +22,7 @@ use a4t_io::dataset::{Dataset, SceneSample};
 use a4t_nets::infer::{
     AffordancePredictor, BoundaryPredictor, DetectionOverrides, NormalsPredictor,
 };
+use a4t_nets::train::TrainConfig;
 use a4t_synth::{SynthConfig, generate_dataset};
 use tch::Device;
 
@@ -119,8 +120,9 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     assert!(fw > FW_MIN, "affordance F^w {fw:.3}");
 }
 
-// Measured here (8 scenes, seed 9001): normals 11.4° over all valid pixels, 33.2° on the
-// objects against 84.6° for the table normal (the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
+// Measured here (8 scenes, seed 9001): normals 10.1° over all valid pixels, 30.2° on the
+// objects against 84.6° for the table normal (the first stage alone: 9.1°, 34.4°; the last
+// release's second stage 11.4°, 33.2°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
 // shipped detector alone: 0.746; the one shipped before it, 12 epochs with per-class
 // scoring at 0.15: 0.473).
 
@@ -168,10 +170,11 @@ fn test_shipped_normals_on_real_glass() {
     );
 }
 
-/// The weights trained on the default scenes alone scored 53.5° here; those fine-tuned
-/// for real frames (configs/train/normals-real.toml) 38.2°. About halfway, so the older
-/// file fails.
-const REAL_GLASS_MEAN_DEG_MAX: f64 = 46.0;
+/// The weights trained on the default scenes alone scored 53.5° here; the last release's
+/// fine-tune for real frames (12 epochs on the real-like scenes alone) 38.2°, this
+/// release's (configs/train/normals-real.toml: 20 epochs on those and default scenes)
+/// 35.9°. About halfway between the last two, so either older file fails.
+const REAL_GLASS_MEAN_DEG_MAX: f64 = 37.0;
 
 /// The region detector (`affordance-real-small.safetensors`, configs/train/affordance-real.toml
 /// on default and real-like scenes) on ClearGrasp's real D435 frames at 640x360: the IoU of
@@ -261,3 +264,33 @@ fn test_shipped_glass_network_sees_real_glass() {
 /// README: the shipped glass network's real-frame IoU; about halfway down to the region
 /// detector's 0.372 less its margin, above any trivial mask.
 const REAL_GLASS_IOU_MIN: f64 = 0.25;
+
+/// Each shipped file is what its documented recipe trains (README "Networks"): the
+/// configuration embedded in it equals its `configs/train/` file, resolved as `a4t train`
+/// resolves it (presets spelt out, `base` files merged). A file trained with an epoch count
+/// or data option given on the command line but not written into its recipe fails here.
+#[test]
+fn test_shipped_weights_embed_their_recipes() {
+    let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
+    for (file, recipe) in [
+        ("normals-small.safetensors", "normals-real.toml"),
+        ("boundaries-small.safetensors", "boundaries.toml"),
+        ("affordance-small.safetensors", "affordance-fpn.toml"),
+        (
+            "affordance-real-small.safetensors",
+            "affordance-region.toml",
+        ),
+        ("glass-small.safetensors", "glass.toml"),
+    ] {
+        let ckpt = a4t_nets::checkpoint::Checkpoint::read(weights(file)).unwrap();
+        let embedded: TrainConfig = ckpt.config().unwrap();
+        let resolved = TrainConfig::load(&configs.join(recipe)).unwrap();
+        // Compared as JSON of the same type, so that f32 fields print alike.
+        let json = |c: &TrainConfig| serde_json::to_string_pretty(c).unwrap();
+        assert_eq!(
+            json(&embedded),
+            json(&resolved),
+            "{file} against configs/train/{recipe}"
+        );
+    }
+}
