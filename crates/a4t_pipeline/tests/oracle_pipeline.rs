@@ -392,7 +392,7 @@ fn test_oracle_table_ii_is_unchanged() {
             .unwrap()
             .rmse_m;
         // 1e-9 m, not bit-exact: the one-step baselines solve the whole frame with the
-        // decomposed solve, converged to 1e-7 m, and its ring width (8 → 4 px, #14) moved
+        // decomposed solve, converged to 1e-7 m, and its ring width (8 → 4 → 2 px, #14) moved
         // ClearGrasp-style by 4e-11 / 1.5e-10 m; a method that changed moves by far more.
         assert!(
             (got_all - all).abs() < 1e-9 && (got_contain - contain).abs() < 1e-9,

@@ -37,15 +37,17 @@ impl SolveStrategy {
         tolerance_m: 1e-7,
     };
 
-    /// The ring of the default solve for an image `width` pixels wide: 4 px per 640 px
-    /// (4 below 960, 8 at 1280, 12 at 1920). Measured per process with the lean drop-in on
-    /// the 640x360 fixtures (interleaved runs, median of 11): 4 px against the former 8 px,
-    /// frame 080 0.337 → 0.246 s, frame 123 0.515 → 0.316 s, output PNG byte-identical (3 px
-    /// no faster: fewer factored unknowns, more sweeps); at 1280x720 (`a4t bench complete`,
-    /// in process, 3 interleaved runs) 8 px stays better on frame 080 (0.64–0.82 s against
-    /// 0.91–1.00 s with 4 px) and about equal on frame 123.
+    /// The ring of the default solve for an image `width` pixels wide: 2 px per 640 px
+    /// (2 below 960, 4 at 1280, 6 at 1920). A narrower ring factors fewer unknowns and
+    /// needs more sweeps; since the CG stores each link once and runs every pass in parallel
+    /// (half the time per iteration) the sweeps are cheap enough for 2 px. Measured with the lean drop-in on
+    /// the 640x360 fixtures (in process, 8 interleaved runs, median): 4 px → 2 px, frame 080
+    /// 0.199 → 0.191 s, frame 123 0.229 → 0.177 s (1 px: 0.197, 0.178), output PNG
+    /// byte-identical; at 1280x720 (`a4t bench complete --ring`, 2 interleaved runs) 4 px
+    /// against 8: frame 080 0.90–1.04 s against 0.91–0.94 s, frame 123 1.11–1.23 s against
+    /// 1.67–1.80 s (2 px: 1.20–1.25 s on both).
     pub fn auto_ring_px(width: usize) -> usize {
-        4 * (width as f64 / 640.0).round().max(1.0) as usize
+        2 * (width as f64 / 640.0).round().max(1.0) as usize
     }
 }
 
@@ -179,7 +181,7 @@ mod tests {
     #[test]
     fn test_auto_ring_grows_with_the_image_width() {
         let ring = SolveStrategy::auto_ring_px;
-        assert_eq!([ring(160), ring(640), ring(900)], [4, 4, 4]);
-        assert_eq!([ring(1280), ring(1920), ring(3840)], [8, 12, 24]);
+        assert_eq!([ring(160), ring(640), ring(900)], [2, 2, 2]);
+        assert_eq!([ring(1280), ring(1920), ring(3840)], [4, 6, 12]);
     }
 }

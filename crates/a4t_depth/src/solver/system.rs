@@ -232,43 +232,40 @@ impl Stencil {
     }
 }
 
-/// A [`Stencil`] prepared for conjugate gradients: the symmetric 4-neighbour lists (up,
-/// left, right, down) and the Jacobi preconditioner, built once and reused by every sweep
-/// of the decomposed solve.
+/// A [`Stencil`] prepared for conjugate gradients, stored for the least memory traffic:
+/// the CG is bound by memory bandwidth (one iteration streams every coefficient), so
+/// each link is stored once. Unknowns are numbered in row-major pixel order, so the left
+/// and right neighbours of unknown j are j − 1 and j + 1 (coefficients `left_val[j]` and
+/// `left_val[j + 1]`, 0 where there is no link); the up neighbour is `up[j]` and the down
+/// neighbour `down[j]`, whose coefficient is that neighbour's own `up_val`.
 pub(crate) struct CgOperator<'a> {
     diag: &'a [f64],
-    inv_diag: Vec<f64>,
-    idx: Vec<u32>,
-    val: Vec<f64>,
+    left_val: &'a [f64],
+    up: &'a [u32],
+    up_val: &'a [f64],
+    down: Vec<u32>,
 }
 
+/// Rows per parallel chunk (partial sums are added in chunk order: deterministic).
+const CG_CHUNK: usize = 8192;
+
 impl<'a> CgOperator<'a> {
-    /// The operator of `stencil` (its diagonal borrowed, not copied).
+    /// The operator of `stencil` (its coefficients borrowed, not copied).
     pub fn new(stencil: &'a Stencil) -> Self {
         let m = stencil.len();
-        let mut idx = vec![NONE; 4 * m];
-        let mut val = vec![0.0; 4 * m];
-        for j in 0..m {
-            if stencil.up[j] != NONE {
-                let i = stencil.up[j] as usize;
-                idx[4 * j] = i as u32;
-                val[4 * j] = stencil.up_val[j];
-                idx[4 * i + 3] = j as u32;
-                val[4 * i + 3] = stencil.up_val[j];
-            }
-            if stencil.left[j] != NONE {
-                let i = stencil.left[j] as usize;
-                idx[4 * j + 1] = i as u32;
-                val[4 * j + 1] = stencil.left_val[j];
-                idx[4 * i + 2] = j as u32;
-                val[4 * i + 2] = stencil.left_val[j];
+        let mut down = vec![NONE; m];
+        for (j, &i) in stencil.up.iter().enumerate() {
+            if i != NONE {
+                down[i as usize] = j as u32;
             }
         }
+        debug_assert!((1..m).all(|j| stencil.left[j] == NONE || stencil.left[j] as usize == j - 1));
         Self {
             diag: &stencil.diag,
-            inv_diag: stencil.diag.iter().map(|d| 1.0 / d).collect(),
-            idx,
-            val,
+            left_val: &stencil.left_val,
+            up: &stencil.up,
+            up_val: &stencil.up_val,
+            down,
         }
     }
 
@@ -276,24 +273,42 @@ impl<'a> CgOperator<'a> {
         self.diag.len()
     }
 
-    /// `y = H x` (gather form, parallel over rows).
-    fn matvec(&self, x: &[f64], y: &mut [f64]) {
-        use rayon::prelude::*;
-        const CHUNK: usize = 8192;
-        y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| {
-            let base = c * CHUNK;
-            for (k, yj) in ys.iter_mut().enumerate() {
-                let j = base + k;
-                let mut acc = self.diag[j] * x[j];
-                for s in 0..4 {
-                    let i = self.idx[4 * j + s];
-                    if i != NONE {
-                        acc += self.val[4 * j + s] * x[i as usize];
-                    }
-                }
-                *yj = acc;
+    /// `y = H x` over rows `base..base + y.len()`; returns `Σ x_j y_j` over them.
+    fn matvec_rows(&self, x: &[f64], base: usize, y: &mut [f64]) -> f64 {
+        let m = self.len();
+        let mut dot = 0.0;
+        for (k, yj) in y.iter_mut().enumerate() {
+            let j = base + k;
+            let mut acc = self.diag[j] * x[j];
+            if j > 0 {
+                acc += self.left_val[j] * x[j - 1];
             }
-        });
+            if j + 1 < m {
+                acc += self.left_val[j + 1] * x[j + 1];
+            }
+            let i = self.up[j];
+            if i != NONE {
+                acc += self.up_val[j] * x[i as usize];
+            }
+            let i = self.down[j];
+            if i != NONE {
+                acc += self.up_val[i as usize] * x[i as usize];
+            }
+            *yj = acc;
+            dot += x[j] * acc;
+        }
+        dot
+    }
+
+    /// `y = H x` (gather form, parallel over rows); returns `xᵀ H x`.
+    fn matvec(&self, x: &[f64], y: &mut [f64]) -> f64 {
+        use rayon::prelude::*;
+        let parts: Vec<f64> = y
+            .par_chunks_mut(CG_CHUNK)
+            .enumerate()
+            .map(|(c, ys)| self.matvec_rows(x, c * CG_CHUNK, ys))
+            .collect();
+        parts.iter().sum()
     }
 
     /// Jacobi-preconditioned conjugate gradients (Hestenes & Stiefel 1952; Saad, "Iterative
@@ -303,41 +318,60 @@ impl<'a> CgOperator<'a> {
     /// `H = w_D² I + K` with K ⪰ 0 coupling only neighbours, so a residual r causes a
     /// local error of about `r / w_D²` (the caller sets the tolerance from that), and the
     /// condition number is small (≈ 1 + 8(t·fx)²|r|²/w_D², about 10 at 1280x720).
+    /// Each iteration makes three passes over the vectors (the matrix product with `pᵀHp`;
+    /// the updates of x and r with `rᵀD⁻¹r` and `‖r‖∞`; the new direction), the
+    /// preconditioner `D⁻¹` applied by division rather than read from memory.
     pub fn cg(&self, b: &[f64], x: &mut [f64], residual_tol: f64, max_iter: usize) -> usize {
+        use rayon::prelude::*;
         let m = self.len();
-        let inv_d = &self.inv_diag;
+        let d = self.diag;
         let mut r = vec![0.0; m];
         self.matvec(x, &mut r);
         for (ri, bi) in r.iter_mut().zip(b) {
             *ri = bi - *ri;
         }
-        let mut p: Vec<f64> = r.iter().zip(inv_d).map(|(a, d)| a * d).collect();
+        let mut p: Vec<f64> = r.iter().zip(d).map(|(a, d)| a / d).collect();
         let mut rz: f64 = r.iter().zip(&p).map(|(a, b)| a * b).sum();
+        let mut rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
         let mut ap = vec![0.0; m];
         for it in 0..max_iter {
-            let rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
             if rmax <= residual_tol {
                 return it;
             }
-            self.matvec(&p, &mut ap);
-            let pap: f64 = p.iter().zip(&ap).map(|(a, b)| a * b).sum();
+            let pap = self.matvec(&p, &mut ap);
             if pap.is_nan() || pap <= 0.0 {
                 return it;
             }
             let alpha = rz / pap;
-            let mut rz_new = 0.0;
-            for ((((xi, pi), ri), api), di) in
-                x.iter_mut().zip(&p).zip(r.iter_mut()).zip(&ap).zip(inv_d)
-            {
-                *xi += alpha * pi;
-                *ri -= alpha * api;
-                rz_new += *ri * *ri * di;
-            }
+            let parts: Vec<(f64, f64)> = x
+                .par_chunks_mut(CG_CHUNK)
+                .zip(r.par_chunks_mut(CG_CHUNK))
+                .zip(p.par_chunks(CG_CHUNK).zip(ap.par_chunks(CG_CHUNK)))
+                .zip(d.par_chunks(CG_CHUNK))
+                .map(|(((xs, rs), (ps, aps)), ds)| {
+                    let (mut rz, mut rmax) = (0.0f64, 0.0f64);
+                    for ((((xi, ri), pi), api), di) in
+                        xs.iter_mut().zip(rs.iter_mut()).zip(ps).zip(aps).zip(ds)
+                    {
+                        *xi += alpha * pi;
+                        *ri -= alpha * api;
+                        rz += *ri * *ri / di;
+                        rmax = rmax.max(ri.abs());
+                    }
+                    (rz, rmax)
+                })
+                .collect();
+            let rz_new: f64 = parts.iter().map(|t| t.0).sum();
+            rmax = parts.iter().fold(0.0f64, |a, t| a.max(t.1));
             let beta = rz_new / rz;
             rz = rz_new;
-            for ((pi, ri), di) in p.iter_mut().zip(&r).zip(inv_d) {
-                *pi = ri * di + beta * *pi;
-            }
+            p.par_chunks_mut(CG_CHUNK)
+                .zip(r.par_chunks(CG_CHUNK).zip(d.par_chunks(CG_CHUNK)))
+                .for_each(|(ps, (rs, ds))| {
+                    for ((pi, ri), di) in ps.iter_mut().zip(rs).zip(ds) {
+                        *pi = ri / di + beta * *pi;
+                    }
+                });
         }
         max_iter
     }
@@ -529,5 +563,114 @@ impl Factor {
         let mut mem = MemBuffer::new(self.symbolic.solve_in_place_scratch::<f64>(1, par));
         let rhs = MatMut::from_column_major_slice_mut(b, m, 1);
         llt.solve_in_place_with_conj(Conj::No, rhs, par, MemStack::new(&mut mem));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A `w`x`h` grid with every 7th pixel absent, pseudo-random negative links and a
+    /// diagonal that dominates them (so the matrix is symmetric positive definite), and a
+    /// pseudo-random right-hand side.
+    fn grid_stencil(w: usize, h: usize) -> Stencil {
+        let roles = Roles::new(w * h, |p| p % 7 != 3, |_| false);
+        let m = roles.pixels.len();
+        let mut s = Stencil {
+            width: w,
+            pixels: roles.pixels.clone(),
+            diag: vec![0.0; m],
+            up: vec![NONE; m],
+            up_val: vec![0.0; m],
+            left: vec![NONE; m],
+            left_val: vec![0.0; m],
+            rhs_base: vec![0.0; m],
+            couplings: Vec::new(),
+        };
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for (j, &p) in roles.pixels.iter().enumerate() {
+            let p = p as usize;
+            s.diag[j] += 0.5 + uniform();
+            s.rhs_base[j] = uniform() - 0.5;
+            let (y, x) = (p / w, p % w);
+            let neighbours = [(x > 0).then(|| p - 1), (y > 0).then(|| p - w)];
+            for (k, q) in neighbours.into_iter().enumerate() {
+                let Some(q) = q.filter(|q| roles.index[*q] < FIXED) else {
+                    continue;
+                };
+                let i = roles.index[q] as usize;
+                let v = -uniform();
+                s.diag[i] -= v;
+                s.diag[j] -= v;
+                if k == 0 {
+                    (s.left[j], s.left_val[j]) = (i as u32, v);
+                } else {
+                    (s.up[j], s.up_val[j]) = (i as u32, v);
+                }
+            }
+        }
+        s
+    }
+
+    /// `H x` from the stencil's link lists in scatter form: independent of the operator's
+    /// gather by neighbour position.
+    fn reference_product(s: &Stencil, x: &[f64]) -> Vec<f64> {
+        let mut y: Vec<f64> = s.diag.iter().zip(x).map(|(d, v)| d * v).collect();
+        for j in 0..s.len() {
+            for (i, v) in [(s.up[j], s.up_val[j]), (s.left[j], s.left_val[j])] {
+                if i != NONE {
+                    y[j] += v * x[i as usize];
+                    y[i as usize] += v * x[j];
+                }
+            }
+        }
+        y
+    }
+
+    #[test]
+    fn test_cg_operator_product_matches_the_link_lists() {
+        // More unknowns than one parallel chunk, so that chunk edges are crossed.
+        let s = grid_stencil(120, 90);
+        assert!(s.len() > CG_CHUNK);
+        let x: Vec<f64> = (0..s.len())
+            .map(|j| ((j * 37) % 101) as f64 - 50.0)
+            .collect();
+        let want = reference_product(&s, &x);
+        let op = CgOperator::new(&s);
+        let mut got = vec![0.0; s.len()];
+        let dot = op.matvec(&x, &mut got);
+        for (a, b) in got.iter().zip(&want) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a} vs {b}");
+        }
+        let want_dot: f64 = x.iter().zip(&want).map(|(a, b)| a * b).sum();
+        assert!((dot - want_dot).abs() <= 1e-10 * want_dot.abs());
+    }
+
+    #[test]
+    fn test_cg_solution_matches_the_cholesky_solution() {
+        let s = grid_stencil(120, 90);
+        let b = s.rhs(&[]);
+        let mut direct = b.clone();
+        Factor::new(&s, Par::Seq, None)
+            .expect("diagonally dominant: positive definite")
+            .solve_in_place(&mut direct, Par::Seq);
+        let mut x = vec![0.0; s.len()];
+        let iterations = CgOperator::new(&s).cg(&b, &mut x, 1e-12, 1000);
+        assert!(
+            iterations > 0 && iterations < 1000,
+            "{iterations} iterations"
+        );
+        let max_diff = x
+            .iter()
+            .zip(&direct)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(max_diff < 1e-10, "CG and Cholesky differ by {max_diff}");
     }
 }
