@@ -67,13 +67,13 @@ pub(crate) struct Stencil {
 }
 
 impl Stencil {
-    /// Assembles the unknowns of `roles`.
-    pub fn assemble(problem: &Problem, roles: &Roles) -> Self {
-        let m = roles.pixels.len();
-        let (w, h) = (problem.size.width, problem.size.height);
-        let mut s = Self {
-            width: w,
-            pixels: roles.pixels.clone(),
+    /// The unknowns `pixels` of an image `width` wide, with no term yet: zero diagonal and
+    /// right-hand side, no links, no couplings.
+    pub fn unlinked(width: usize, pixels: Vec<u32>) -> Self {
+        let m = pixels.len();
+        Self {
+            width,
+            pixels,
             diag: vec![0.0; m],
             up: vec![NONE; m],
             up_val: vec![0.0; m],
@@ -81,7 +81,13 @@ impl Stencil {
             left_val: vec![0.0; m],
             rhs_base: vec![0.0; m],
             couplings: Vec::new(),
-        };
+        }
+    }
+
+    /// Assembles the unknowns of `roles`.
+    pub fn assemble(problem: &Problem, roles: &Roles) -> Self {
+        let (w, h) = (problem.size.width, problem.size.height);
+        let mut s = Self::unlinked(w, roles.pixels.clone());
         let role = &roles.index;
         for y in 0..h {
             for x in 0..w {
@@ -198,17 +204,7 @@ impl Stencil {
             let r = find(&mut parent, j as u32) as usize;
             if comp_of_root[r] == NONE {
                 comp_of_root[r] = parts.len() as u32;
-                parts.push(Stencil {
-                    width: self.width,
-                    pixels: Vec::new(),
-                    diag: Vec::new(),
-                    up: Vec::new(),
-                    up_val: Vec::new(),
-                    left: Vec::new(),
-                    left_val: Vec::new(),
-                    rhs_base: Vec::new(),
-                    couplings: Vec::new(),
-                });
+                parts.push(Stencil::unlinked(self.width, Vec::new()));
             }
             let c = comp_of_root[r];
             comp[j] = c;
@@ -575,25 +571,9 @@ mod tests {
     /// pseudo-random right-hand side.
     fn grid_stencil(w: usize, h: usize) -> Stencil {
         let roles = Roles::new(w * h, |p| p % 7 != 3, |_| false);
-        let m = roles.pixels.len();
-        let mut s = Stencil {
-            width: w,
-            pixels: roles.pixels.clone(),
-            diag: vec![0.0; m],
-            up: vec![NONE; m],
-            up_val: vec![0.0; m],
-            left: vec![NONE; m],
-            left_val: vec![0.0; m],
-            rhs_base: vec![0.0; m],
-            couplings: Vec::new(),
-        };
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut uniform = || {
-            state = state
-                .wrapping_mul(6_364_136_223_846_793_005)
-                .wrapping_add(1_442_695_040_888_963_407);
-            (state >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut s = Stencil::unlinked(w, roles.pixels.clone());
+        let mut rng = a4t_geom::rng::SplitMix64::new(7);
+        let mut uniform = || (rng.next_u64() >> 11) as f64 / (1u64 << 53) as f64;
         for (j, &p) in roles.pixels.iter().enumerate() {
             let p = p as usize;
             s.diag[j] += 0.5 + uniform();
