@@ -8,8 +8,8 @@
 //! module finds those sets. (Unknowns with no strong link at all are a smoothness membrane
 //! between their neighbours and are not reported.)
 
+use super::assembly::{ABSENT, FIXED, Roles};
 use super::problem::Problem;
-use super::system::{ABSENT, FIXED, Roles};
 use serde::{Deserialize, Serialize};
 
 /// One region of unknowns that no observation anchors.

@@ -52,6 +52,7 @@
 //!   handled by [`CompletionParams::poorly_anchored`].
 
 mod anchoring;
+mod assembly;
 pub mod dropin;
 mod params;
 mod problem;
@@ -62,12 +63,13 @@ pub use params::{CompletionParams, PoorlyAnchoredPolicy, SolveStrategy};
 
 use crate::DepthError;
 use a4t_core::{DepthMap, Image, Intrinsics, LabelMap, NormalMap};
+use assembly::{Components, PairTable, Roles};
 use faer::Par;
 use problem::Problem;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 pub use system::SymbolicCache;
-use system::{CgOperator, Factor, Roles, Stencil};
+use system::{CgOperator, Factor, Stencil};
 
 /// The inputs of one completion. All images must have the observed depth's size.
 #[derive(Debug, Clone, Copy)]
@@ -352,7 +354,13 @@ fn full_solve(
     let n = problem.size.area();
     let roles = Roles::new(n, |_| true, |_| false);
     let t = Instant::now();
-    let stencil = Stencil::assemble(problem, &roles);
+    // Every pair has two unknown ends: computed once.
+    let stencil = Stencil::gather(
+        problem,
+        &PairTable::new(problem),
+        &roles.index,
+        roles.pixels,
+    );
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     direct_solve(&stencil, x, par, cache, info)?;
     Ok(())
@@ -387,16 +395,31 @@ fn decomposed_solve(
     }
     let t = Instant::now();
     // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
-    // so each sweep contracts the error by the decay across the whole ring twice. The two
-    // assemblies are independent: built side by side.
+    // so each sweep contracts the error by the decay across the whole ring twice. Both
+    // read the pair coefficients from one table (the ring's pairs are in both).
+    let (pairs, (roles_o, components)) = rayon::join(
+        || PairTable::new(problem),
+        || {
+            rayon::join(
+                || Roles::new(n, |p| problem.obs[p] > 0.0, |_| true),
+                || Components::of_mask(&in_u, w, h),
+            )
+        },
+    );
     let (stencil_o, parts) = rayon::join(
-        || Stencil::assemble(problem, &Roles::new(n, |p| problem.obs[p] > 0.0, |_| true)),
+        || Stencil::gather(problem, &pairs, &roles_o.index, roles_o.pixels),
         || {
             (u_count > 0).then(|| {
-                Stencil::assemble(problem, &Roles::new(n, |p| in_u[p], |_| true)).split_components()
+                use rayon::prelude::*;
+                components
+                    .pixels
+                    .into_par_iter()
+                    .map(|pixels| Stencil::gather(problem, &pairs, &components.index, pixels))
+                    .collect::<Vec<_>>()
             })
         },
     );
+    drop(pairs);
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     // U splits into independent blocks (one per connected group of holes with its ring):
     // factored and solved in parallel, each with its own (smaller) AMD ordering. O's CG
@@ -404,16 +427,14 @@ fn decomposed_solve(
     let (blocks, operator_o) = match parts {
         Some(parts) => {
             let (factored, operator_o) = rayon::join(
-                || {
-                    use rayon::prelude::*;
-                    parts
-                        .into_par_iter()
-                        .map(|s| Factor::new(&s, par, cache).map(|f| (s, f)))
-                        .collect::<Result<Vec<(Stencil, Factor)>, DepthError>>()
-                },
+                || map_largest_first(&parts, Stencil::len, |s| Factor::new(s, par, cache)),
                 || CgOperator::new(&stencil_o),
             );
-            let blocks = factored?;
+            let blocks: Vec<(Stencil, Factor)> = parts
+                .into_iter()
+                .zip(factored)
+                .map(|(s, f)| f.map(|f| (s, f)))
+                .collect::<Result<_, _>>()?;
             for (s, f) in &blocks {
                 info.factored_unknowns += s.len();
                 info.nonzeros += s.nonzeros();
@@ -473,20 +494,62 @@ fn decomposed_solve(
 /// Conjugate-gradient iterations per sweep before the solve gives up and says so.
 const MAX_CG_ITERATIONS: usize = 5000;
 
+/// `f` of every item, in parallel, the costliest first (`cost` estimates it): each thread
+/// of the pool takes the next item in that order when it is free, which is Graham's
+/// longest-processing-time list schedule (Graham 1969: within 4/3 of the best makespan).
+/// The blocks of a frame are a few large ones and many small ones (frame 080 at 640x360:
+/// 26k, 15k and 9k unknowns and 200 more below 1k); rayon's halving split of the list
+/// put the three large ones on one thread while the other idled. Results are in the
+/// items' order, and each is computed alone, so the outcome does not depend on threads.
+fn map_largest_first<T: Sync, R: Send>(
+    items: &[T],
+    cost: impl Fn(&T) -> usize,
+    f: impl Fn(&T) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::Mutex;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    let mut order: Vec<usize> = (0..items.len()).collect();
+    order.sort_by_key(|&i| std::cmp::Reverse(cost(&items[i])));
+    let next = AtomicUsize::new(0);
+    let results: Vec<Mutex<Option<R>>> = items.iter().map(|_| Mutex::new(None)).collect();
+    let worker = || {
+        loop {
+            let k = next.fetch_add(1, Ordering::Relaxed);
+            let Some(&i) = order.get(k) else { break };
+            let r = f(&items[i]);
+            *results[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+        }
+    };
+    rayon::scope(|scope| {
+        for _ in 1..rayon::current_num_threads().min(items.len()) {
+            scope.spawn(|_| worker());
+        }
+        worker();
+    });
+    results
+        .into_iter()
+        .map(|r| {
+            let r = r.into_inner().unwrap_or_else(|e| e.into_inner());
+            // Every index in `order` was taken by exactly one worker before the scope ended.
+            r.expect("every item was mapped")
+        })
+        .collect()
+}
+
 /// Solves every factored block with the current values of its fixed neighbours, in
 /// parallel, and writes the results into `x`.
 fn solve_blocks(blocks: &[(Stencil, Factor)], x: &mut [f64], par: Par, info: &mut CompletionInfo) {
-    use rayon::prelude::*;
     let t = Instant::now();
     let xr: &[f64] = x;
-    let sols: Vec<Vec<f64>> = blocks
-        .par_iter()
-        .map(|(s, f)| {
+    let sols: Vec<Vec<f64>> = map_largest_first(
+        blocks,
+        |(s, _)| s.len(),
+        |(s, f)| {
             let mut b = s.rhs(xr);
             f.solve_in_place(&mut b, par);
             b
-        })
-        .collect();
+        },
+    );
     for ((s, _), b) in blocks.iter().zip(sols) {
         for (j, &p) in s.pixels.iter().enumerate() {
             x[p as usize] = b[j];

@@ -1,8 +1,8 @@
-//! Assembly of the normal equations `AᵀA x = Aᵀb` over a subset of pixels (the others fixed
-//! at given values or absent), their sparse Cholesky factorisation (faer, AMD ordering) and
-//! a Jacobi-preconditioned conjugate-gradient solve for well-conditioned blocks.
+//! The normal equations `AᵀA x = Aᵀb` over a subset of pixels as a 5-point [`Stencil`]
+//! (assembled by [`super::assembly`]), their sparse Cholesky factorisation (faer, AMD
+//! ordering) and a Jacobi-preconditioned conjugate-gradient solve for well-conditioned
+//! blocks.
 
-use super::problem::Problem;
 use crate::DepthError;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
@@ -12,37 +12,8 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 
-/// Role marker: the pixel's depth is fixed at the value given to the assembly.
-pub(crate) const FIXED: u32 = u32::MAX - 1;
-/// Role marker: the pixel takes no part (no value; terms touching it are dropped).
-pub(crate) const ABSENT: u32 = u32::MAX;
 /// No neighbour.
-const NONE: u32 = u32::MAX;
-
-/// For each pixel, its unknown index, or [`FIXED`] / [`ABSENT`].
-pub(crate) struct Roles {
-    /// Per pixel.
-    pub index: Vec<u32>,
-    /// Unknown index → pixel.
-    pub pixels: Vec<u32>,
-}
-
-impl Roles {
-    /// Unknowns = pixels where `unknown(p)`; the rest fixed where `fixed(p)`, else absent.
-    pub fn new(n: usize, unknown: impl Fn(usize) -> bool, fixed: impl Fn(usize) -> bool) -> Self {
-        let mut index = vec![ABSENT; n];
-        let mut pixels = Vec::new();
-        for (p, slot) in index.iter_mut().enumerate() {
-            if unknown(p) {
-                *slot = pixels.len() as u32;
-                pixels.push(p as u32);
-            } else if fixed(p) {
-                *slot = FIXED;
-            }
-        }
-        Self { index, pixels }
-    }
-}
+pub(crate) const NONE: u32 = u32::MAX;
 
 /// The normal equations of the unknowns as a 5-point stencil (upper part: up and left links).
 pub(crate) struct Stencil {
@@ -84,63 +55,6 @@ impl Stencil {
         }
     }
 
-    /// Assembles the unknowns of `roles`.
-    pub fn assemble(problem: &Problem, roles: &Roles) -> Self {
-        let (w, h) = (problem.size.width, problem.size.height);
-        let mut s = Self::unlinked(w, roles.pixels.clone());
-        let role = &roles.index;
-        for y in 0..h {
-            for x in 0..w {
-                let p = y * w + x;
-                let rp_role = role[p];
-                if rp_role == ABSENT {
-                    continue;
-                }
-                // E_D: w_D (D_p − d_p) on every observed unknown.
-                if rp_role < FIXED && problem.obs[p] > 0.0 {
-                    let j = rp_role as usize;
-                    s.diag[j] += problem.data_w2;
-                    s.rhs_base[j] += problem.data_w2 * problem.obs[p];
-                }
-                let rp = problem.ray(y, x);
-                for (q, qy, qx, is_right) in [(p + 1, y, x + 1, true), (p + w, y + 1, x, false)] {
-                    if qx >= w || qy >= h {
-                        continue;
-                    }
-                    let rq_role = role[q];
-                    if rq_role == ABSENT || (rp_role >= FIXED && rq_role >= FIXED) {
-                        continue;
-                    }
-                    let [hpp, hqq, hpq] = problem.pair(p, q, rp, problem.ray(qy, qx));
-                    match (rp_role < FIXED, rq_role < FIXED) {
-                        (true, true) => {
-                            let (i, j) = (rp_role as usize, rq_role as usize);
-                            s.diag[i] += hpp;
-                            s.diag[j] += hqq;
-                            if is_right {
-                                s.left[j] = i as u32;
-                                s.left_val[j] = hpq;
-                            } else {
-                                s.up[j] = i as u32;
-                                s.up_val[j] = hpq;
-                            }
-                        }
-                        (true, false) => {
-                            s.diag[rp_role as usize] += hpp;
-                            s.couplings.push((rp_role, q as u32, hpq));
-                        }
-                        (false, true) => {
-                            s.diag[rq_role as usize] += hqq;
-                            s.couplings.push((rq_role, p as u32, hpq));
-                        }
-                        (false, false) => {}
-                    }
-                }
-            }
-        }
-        s
-    }
-
     /// Number of unknowns.
     pub fn len(&self) -> usize {
         self.pixels.len()
@@ -168,63 +82,6 @@ impl Stencil {
             .iter()
             .position(|d| *d <= 0.0)
             .map(|j| self.pixels[j] as usize)
-    }
-}
-
-impl Stencil {
-    /// Splits the system into its independent blocks: the 4-connected components of the
-    /// unknowns (no term couples two components), each with local indices.
-    pub fn split_components(&self) -> Vec<Stencil> {
-        let m = self.len();
-        // Union-find over the up/left links.
-        let mut parent: Vec<u32> = (0..m as u32).collect();
-        fn find(parent: &mut [u32], mut i: u32) -> u32 {
-            while parent[i as usize] != i {
-                let g = parent[parent[i as usize] as usize];
-                parent[i as usize] = g;
-                i = g;
-            }
-            i
-        }
-        for j in 0..m {
-            for i in [self.up[j], self.left[j]] {
-                if i != NONE {
-                    let (a, b) = (find(&mut parent, i), find(&mut parent, j as u32));
-                    if a != b {
-                        parent[a.max(b) as usize] = a.min(b);
-                    }
-                }
-            }
-        }
-        let mut comp_of_root = vec![NONE; m];
-        let mut comp = vec![0u32; m];
-        let mut local = vec![0u32; m];
-        let mut parts: Vec<Stencil> = Vec::new();
-        for j in 0..m {
-            let r = find(&mut parent, j as u32) as usize;
-            if comp_of_root[r] == NONE {
-                comp_of_root[r] = parts.len() as u32;
-                parts.push(Stencil::unlinked(self.width, Vec::new()));
-            }
-            let c = comp_of_root[r];
-            comp[j] = c;
-            let part = &mut parts[c as usize];
-            local[j] = part.pixels.len() as u32;
-            let map = |i: u32| if i == NONE { NONE } else { local[i as usize] };
-            part.pixels.push(self.pixels[j]);
-            part.diag.push(self.diag[j]);
-            part.up.push(map(self.up[j]));
-            part.up_val.push(self.up_val[j]);
-            part.left.push(map(self.left[j]));
-            part.left_val.push(self.left_val[j]);
-            part.rhs_base.push(self.rhs_base[j]);
-        }
-        for &(j, p, h) in &self.couplings {
-            parts[comp[j as usize] as usize]
-                .couplings
-                .push((local[j as usize], p, h));
-        }
-        parts
     }
 }
 
@@ -570,6 +427,7 @@ mod tests {
     /// diagonal that dominates them (so the matrix is symmetric positive definite), and a
     /// pseudo-random right-hand side.
     fn grid_stencil(w: usize, h: usize) -> Stencil {
+        use crate::solver::assembly::{FIXED, Roles};
         let roles = Roles::new(w * h, |p| p % 7 != 3, |_| false);
         let mut s = Stencil::unlinked(w, roles.pixels.clone());
         let mut rng = a4t_geom::rng::SplitMix64::new(7);
