@@ -307,7 +307,25 @@ pub fn run_depth2depth(
             "-inertia_weight must be > 0 (depth2depth's default 0 keeps no observation; ClearGrasp passes 1000)",
         ));
     }
-    let raw = a4t_io::png::read_u16(&args.input_depth)?;
+    // The three inputs are independent files: read and decoded side by side (about a
+    // tenth of a 640x360 run when read one after the other). Errors are reported in the
+    // order of the arguments.
+    let (raw, (normals_file, weight_file)) = rayon::join(
+        || a4t_io::png::read_u16(&args.input_depth),
+        || {
+            rayon::join(
+                || args.input_normals.as_deref().map(read_cleargrasp_normals),
+                || {
+                    args.input_tangent_weight
+                        .as_deref()
+                        .map(a4t_io::png::read_u16)
+                },
+            )
+        },
+    );
+    let raw = raw?;
+    let normals_file = normals_file.transpose()?;
+    let weight_file = weight_file.transpose()?;
     let w = if args.xres == 0 {
         raw.width()
     } else {
@@ -339,9 +357,8 @@ pub fn run_depth2depth(
         args.cy
     };
     let k = intrinsics_from_depth2depth(size, args.fx, args.fy, cx, cy)?;
-    let normals = match &args.input_normals {
-        Some(p) => {
-            let n = read_cleargrasp_normals(p)?;
+    let normals = match (&args.input_normals, normals_file) {
+        (Some(p), Some(n)) => {
             if n.size() != size {
                 return Err(arg_err(format!(
                     "{}: normals are {}, the depth is {size} (depth2depth: mismatching resolution)",
@@ -351,11 +368,10 @@ pub fn run_depth2depth(
             }
             normals_from_cleargrasp(&n)
         }
-        None => NormalMap::filled(size, 0.0),
+        _ => NormalMap::filled(size, 0.0),
     };
-    let weight = match &args.input_tangent_weight {
-        Some(p) => {
-            let raw = a4t_io::png::read_u16(p)?;
+    let weight = match (&args.input_tangent_weight, weight_file) {
+        (Some(p), Some(raw)) => {
             if raw.size() != size {
                 return Err(arg_err(format!(
                     "{}: tangent weight is {}, the depth is {size}",
@@ -365,7 +381,7 @@ pub fn run_depth2depth(
             }
             Some(raw.map(|v| [(v[0] as f64 / 1000.0) as f32]))
         }
-        None => None,
+        _ => None,
     };
     // Resampled only now that the other inputs are known to match: a wrong -xres/-yres
     // fails on the size check above instead of after allocating the resampled depth.

@@ -69,7 +69,7 @@ use problem::Problem;
 use serde::{Deserialize, Serialize};
 use std::time::Instant;
 pub use system::SymbolicCache;
-use system::{CgOperator, Factor, Stencil};
+use system::{CgOperator, CgWork, Factor, Stencil};
 
 /// The inputs of one completion. All images must have the observed depth's size.
 #[derive(Debug, Clone, Copy)]
@@ -181,6 +181,17 @@ pub fn complete_depth_cached(
     params: &CompletionParams,
     cache: Option<&SymbolicCache>,
 ) -> Result<(Vec<f64>, CompletionInfo), DepthError> {
+    // On the pool's own threads (in place when called from one): from any other thread,
+    // the caller would compete with the pool's threads for the cores while it runs the
+    // solve's sequential parts, and hand every parallel loop over to them and wait.
+    rayon::scope(|_| complete_in_pool(input, params, cache))
+}
+
+fn complete_in_pool(
+    input: &CompletionInput<'_>,
+    params: &CompletionParams,
+    cache: Option<&SymbolicCache>,
+) -> Result<(Vec<f64>, CompletionInfo), DepthError> {
     let t_start = Instant::now();
     let problem = Problem::new(input, params)?;
     let (w, h) = (problem.size.width, problem.size.height);
@@ -221,7 +232,8 @@ pub fn complete_depth_cached(
 
     // x holds the current depth of every pixel; fixed pixels keep their observation.
     let mut x = problem.obs.clone();
-    let anchoring_roles = match input.solve_mask {
+    let min_w2 = params.anchor_min_weight_sq;
+    let anchored = match input.solve_mask {
         Some(mask) => {
             let m = mask.as_slice();
             let roles = Roles::new(n, |p| m[p] != 0, |p| problem.obs[p] > 0.0);
@@ -238,7 +250,7 @@ pub fn complete_depth_cached(
                 return Err(no_obs(roles.pixels.len()));
             }
             direct_solve(&stencil, &mut x, par, cache, &mut info)?;
-            roles
+            timed_anchoring(&problem, &roles, min_w2, &mut info.timings.anchoring_s)
         }
         None => {
             info.unknowns = n;
@@ -246,7 +258,11 @@ pub fn complete_depth_cached(
                 return Err(no_obs(n));
             }
             match params.strategy {
-                SolveStrategy::FullImage => full_solve(&problem, &mut x, par, cache, &mut info)?,
+                SolveStrategy::FullImage => {
+                    full_solve(&problem, &mut x, par, cache, &mut info)?;
+                    let roles = Roles::new(n, |_| true, |_| false);
+                    timed_anchoring(&problem, &roles, min_w2, &mut info.timings.anchoring_s)
+                }
                 SolveStrategy::Decomposed {
                     ring_px,
                     max_sweeps,
@@ -254,20 +270,19 @@ pub fn complete_depth_cached(
                 } => decomposed_solve(
                     &problem,
                     (ring_px, max_sweeps, tolerance_m),
+                    min_w2,
                     &mut x,
                     par,
                     cache,
                     &mut info,
                 )?,
             }
-            Roles::new(n, |_| true, |_| false)
         }
     };
 
     let t = Instant::now();
-    let anchored = anchoring::analyse(&problem, &anchoring_roles, params.anchor_min_weight_sq);
     info.anchoring = anchoring::report(&problem, &anchored, &x, info.unknowns);
-    info.timings.anchoring_s = t.elapsed().as_secs_f64();
+    info.timings.anchoring_s += t.elapsed().as_secs_f64();
     if let Some(r) = info.anchoring.regions.first() {
         let a = &info.anchoring;
         tracing::warn!(
@@ -373,14 +388,18 @@ fn full_solve(
 /// the whole-image solution (Schwarz 1870; Lions 1988); the overlap makes the contraction
 /// per sweep about the data-weight damping across the ring, twice (measured: a 4 px ring
 /// leaves ~0.3 per sweep at the ring's edge without overlap).
+///
+/// Returns which pixels an observation anchors ([`anchoring::analyse`] over the whole
+/// image), computed beside the factorisations.
 fn decomposed_solve(
     problem: &Problem,
     (ring_px, max_sweeps, tolerance_m): (usize, usize, f64),
+    anchor_min_w2: f64,
     x: &mut [f64],
     par: Par,
     cache: Option<&SymbolicCache>,
     info: &mut CompletionInfo,
-) -> Result<(), DepthError> {
+) -> Result<Vec<bool>, DepthError> {
     let (w, h) = (problem.size.width, problem.size.height);
     let n = w * h;
     let ring_px = if ring_px == 0 {
@@ -390,8 +409,16 @@ fn decomposed_solve(
     };
     let in_u = dilate(&problem.obs, w, h, ring_px);
     let u_count = in_u.iter().filter(|b| **b).count();
+    let whole_image = || Roles::new(n, |_| true, |_| false);
     if u_count == n {
-        return full_solve(problem, x, par, cache, info);
+        full_solve(problem, x, par, cache, info)?;
+        let timing = &mut info.timings.anchoring_s;
+        return Ok(timed_anchoring(
+            problem,
+            &whole_image(),
+            anchor_min_w2,
+            timing,
+        ));
     }
     let t = Instant::now();
     // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
@@ -422,39 +449,72 @@ fn decomposed_solve(
     drop(pairs);
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     // U splits into independent blocks (one per connected group of holes with its ring):
-    // factored and solved in parallel, each with its own (smaller) AMD ordering. O's CG
-    // operator is built beside them.
-    let (blocks, operator_o) = match parts {
-        Some(parts) => {
-            let (factored, operator_o) = rayon::join(
-                || map_largest_first(&parts, Stencil::len, |s| Factor::new(s, par, cache)),
-                || CgOperator::new(&stencil_o),
-            );
-            let blocks: Vec<(Stencil, Factor)> = parts
-                .into_iter()
-                .zip(factored)
-                .map(|(s, f)| f.map(|f| (s, f)))
-                .collect::<Result<_, _>>()?;
-            for (s, f) in &blocks {
-                info.factored_unknowns += s.len();
-                info.nonzeros += s.nonzeros();
-                info.factor_nonzeros += f.factor_nonzeros();
-                info.timings.symbolic_s += f.symbolic_s;
-                info.timings.numeric_s += f.numeric_s;
-            }
-            solve_blocks(&blocks, x, par, info);
-            (blocks, operator_o)
-        }
-        None => (Vec::new(), CgOperator::new(&stencil_o)),
+    // factored and solved in parallel, each with its own (smaller) AMD ordering. The
+    // anchoring analysis needs only the problem: it is one more job in the same list, so
+    // that it fills a thread that would wait for the largest block. O's CG operator is
+    // built beside them.
+    enum Job<'a> {
+        Factor(&'a Stencil),
+        Anchoring,
+    }
+    enum Done {
+        Factor(Result<Factor, DepthError>),
+        Anchoring(Vec<bool>, f64),
+    }
+    let parts = parts.unwrap_or_default();
+    let mut jobs: Vec<Job> = parts.iter().map(Job::Factor).collect();
+    jobs.push(Job::Anchoring);
+    // Measured at 640x360: the analysis takes about what factoring a block of n/64
+    // unknowns takes (4 ms).
+    let cost = |job: &Job| match job {
+        Job::Factor(s) => s.len(),
+        Job::Anchoring => n / 64,
     };
+    let (done, operator_o) = rayon::join(
+        || {
+            map_largest_first(&jobs, cost, |job| match job {
+                Job::Factor(s) => Done::Factor(Factor::new(s, par, cache)),
+                Job::Anchoring => {
+                    let t = Instant::now();
+                    let anchored = anchoring::analyse(problem, &whole_image(), anchor_min_w2);
+                    Done::Anchoring(anchored, t.elapsed().as_secs_f64())
+                }
+            })
+        },
+        || CgOperator::new(&stencil_o),
+    );
+    let mut factors = Vec::with_capacity(parts.len());
+    let mut anchored = Vec::new();
+    for d in done {
+        match d {
+            Done::Factor(f) => factors.push(f?),
+            Done::Anchoring(a, seconds) => {
+                anchored = a;
+                info.timings.anchoring_s += seconds;
+            }
+        }
+    }
+    let blocks: Vec<(Stencil, Factor)> = parts.into_iter().zip(factors).collect();
+    for (s, f) in &blocks {
+        info.factored_unknowns += s.len();
+        info.nonzeros += s.nonzeros();
+        info.factor_nonzeros += f.factor_nonzeros();
+        info.timings.symbolic_s += f.symbolic_s;
+        info.timings.numeric_s += f.numeric_s;
+    }
+    if !blocks.is_empty() {
+        solve_blocks(&blocks, x, par, info);
+    }
     let mut xo: Vec<f64> = stencil_o.pixels.iter().map(|p| x[*p as usize]).collect();
+    let mut work = CgWork::default();
+    let mut b = Vec::new();
     for _ in 0..max_sweeps.max(1) {
         let t = Instant::now();
-        let b = stencil_o.rhs(x);
+        stencil_o.rhs_into(x, &mut b);
         // A residual r on this block (every pixel observed) means an error of ≈ r / w_D²,
         // spread over a few pixels: aim 10× below the tolerance.
         let residual_tol = 0.1 * tolerance_m * problem.data_w2;
-        let iterations = operator_o.cg(&b, &mut xo, residual_tol, MAX_CG_ITERATIONS);
+        let iterations = operator_o.cg(&b, &mut xo, residual_tol, MAX_CG_ITERATIONS, &mut work);
         info.cg_iterations += iterations;
         info.not_converged |= iterations >= MAX_CG_ITERATIONS;
         // Only O's values outside U feed the U solve: if they did not move, U is converged.
@@ -488,7 +548,15 @@ fn decomposed_solve(
             "depth completion: the iterative part stopped at its cap before converging; the depth may be off by more than the tolerance ({tolerance_m} m); --full-image solves exactly"
         );
     }
-    Ok(())
+    Ok(anchored)
+}
+
+/// [`anchoring::analyse`], its time added to `seconds`.
+fn timed_anchoring(problem: &Problem, roles: &Roles, min_w2: f64, seconds: &mut f64) -> Vec<bool> {
+    let t = Instant::now();
+    let anchored = anchoring::analyse(problem, roles, min_w2);
+    *seconds += t.elapsed().as_secs_f64();
+    anchored
 }
 
 /// Conjugate-gradient iterations per sweep before the solve gives up and says so.

@@ -9,6 +9,7 @@ use super::{CompletionInput, CompletionParams};
 use crate::DepthError;
 use a4t_core::ImageSize;
 use a4t_core::pose::dot;
+use rayon::prelude::*;
 
 /// Per-pixel inputs in the form the assembly needs, all f64.
 pub(crate) struct Problem {
@@ -24,11 +25,10 @@ pub(crate) struct Problem {
     pub data_w2: f64,
     /// `2·w_S²` (each unordered pair is counted once from each side).
     pub smooth_w2x2: f64,
-    /// Intrinsics (OpenCV meaning).
-    fx: f64,
-    fy: f64,
-    cx: f64,
-    cy: f64,
+    /// The rays' x component per column, `(x − cx)/fx`, and y component per row,
+    /// `(y − cy)/fy` (tabulated: the assembly asks for every pixel's ray four times).
+    ray_x: Vec<f64>,
+    ray_y: Vec<f64>,
     /// Pixels with an observation.
     pub observed: usize,
     /// Depth inputs that were non-finite or negative and were ignored.
@@ -73,66 +73,75 @@ impl Problem {
         }
 
         let n = size.area();
-        let mut obs = Vec::with_capacity(n);
-        let mut ignored_depth = 0;
-        for &d in input.observed_depth.as_slice() {
-            if d.is_finite() && d > 0.0 && (d as f64) <= MAX_OBSERVED_DEPTH_M {
-                obs.push(d as f64);
-            } else {
-                if d != 0.0 {
-                    ignored_depth += 1;
-                }
-                obs.push(0.0);
+        // Per pixel and independent: in parallel (rayon's ordered collect and chunked
+        // zips keep every value where the sequential loop put it).
+        let keep = |d: f32| d.is_finite() && d > 0.0 && (d as f64) <= MAX_OBSERVED_DEPTH_M;
+        let depth = input.observed_depth.as_slice();
+        let obs: Vec<f64> = depth
+            .par_iter()
+            .map(|&d| if keep(d) { d as f64 } else { 0.0 })
+            .collect();
+        let ignored_depth = depth.par_iter().filter(|&&d| !keep(d) && d != 0.0).count();
+        let observed = obs.par_iter().filter(|d| **d > 0.0).count();
+
+        let weights = input.boundary_weight.map(|b| b.as_slice());
+        if let Some(w) = weights {
+            // The first invalid weight in row-major order is the one reported.
+            if let Some(p) = w
+                .par_iter()
+                .position_first(|b| !(b.is_finite() && *b >= 0.0))
+            {
+                return Err(DepthError::InvalidPixel {
+                    what: "boundary_weight",
+                    y: p / size.width,
+                    x: p % size.width,
+                    value: w[p],
+                });
             }
         }
-        let observed = obs.iter().filter(|d| **d > 0.0).count();
-
-        let mut normal = Vec::with_capacity(n);
-        let mut tangent = Vec::with_capacity(n);
-        let mut non_finite_normals = 0;
-        let mut rescaled_normals = 0;
+        let mut normal = vec![[0.0f64; 3]; n];
+        let mut tangent = vec![0.0f64; n];
         let t_fx = params.tangent_weight * k.fx;
         let normals = input.normals.as_slice();
-        let weights = input.boundary_weight.map(|b| b.as_slice());
-        for p in 0..n {
-            let nv = [normals[3 * p], normals[3 * p + 1], normals[3 * p + 2]];
-            let b = match weights {
-                Some(w) => {
-                    let b = w[p];
-                    if !(b.is_finite() && b >= 0.0) {
-                        return Err(DepthError::InvalidPixel {
-                            what: "boundary_weight",
-                            y: p / size.width,
-                            x: p % size.width,
-                            value: b,
-                        });
+        const CHUNK: usize = 8192;
+        let (non_finite_normals, rescaled_normals) = normal
+            .par_chunks_mut(CHUNK)
+            .zip(tangent.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, (normal, tangent))| {
+                let (mut non_finite, mut rescaled) = (0usize, 0usize);
+                for (k, (normal, tangent)) in normal.iter_mut().zip(tangent.iter_mut()).enumerate()
+                {
+                    let p = c * CHUNK + k;
+                    let nv = [normals[3 * p], normals[3 * p + 1], normals[3 * p + 2]];
+                    let b = weights.map_or(1.0, |w| w[p] as f64);
+                    let finite = nv.iter().all(|v| v.is_finite());
+                    if !finite {
+                        non_finite += 1;
                     }
-                    b as f64
+                    let mut nf = [nv[0] as f64, nv[1] as f64, nv[2] as f64];
+                    // The energy weighs each tangent term by |n|² (depth2depth uses the
+                    // normals as given): a normal of length 1e10 would outweigh everything
+                    // and stall the solve, so non-unit normals are rescaled (zero stays
+                    // zero: no normal there).
+                    let len = (nf[0] * nf[0] + nf[1] * nf[1] + nf[2] * nf[2]).sqrt();
+                    if finite && len > 0.0 && (len - 1.0).abs() > 1e-3 {
+                        nf = nf.map(|v| v / len);
+                        rescaled += 1;
+                    }
+                    // Facing the camera: n_z > 1e-6 in ClearGrasp's convention (z towards
+                    // the camera), i.e. n_z < −1e-6 in the OpenCV frame. Zero-length
+                    // (invalid) normals fail this test and emit no terms, as in depth2depth.
+                    let facing = finite && -nf[2] > 1e-6;
+                    *tangent = if facing && b != 0.0 { t_fx * b } else { 0.0 };
+                    if finite {
+                        *normal = nf;
+                    }
                 }
-                None => 1.0,
-            };
-            let finite = nv.iter().all(|v| v.is_finite());
-            if !finite {
-                non_finite_normals += 1;
-            }
-            let mut nf = [nv[0] as f64, nv[1] as f64, nv[2] as f64];
-            // The energy weighs each tangent term by |n|² (depth2depth uses the normals as
-            // given): a normal of length 1e10 would outweigh everything and stall the solve,
-            // so non-unit normals are rescaled (zero stays zero: no normal there).
-            let len = (nf[0] * nf[0] + nf[1] * nf[1] + nf[2] * nf[2]).sqrt();
-            if finite && len > 0.0 && (len - 1.0).abs() > 1e-3 {
-                nf = nf.map(|v| v / len);
-                rescaled_normals += 1;
-            }
-            // Facing the camera: n_z > 1e-6 in ClearGrasp's convention (z towards the
-            // camera), i.e. n_z < −1e-6 in the OpenCV frame. Zero-length (invalid) normals
-            // fail this test and emit no terms, as in depth2depth.
-            let facing = finite && -nf[2] > 1e-6;
-            let c = if facing && b != 0.0 { t_fx * b } else { 0.0 };
-            normal.push(if finite { nf } else { [0.0; 3] });
-            tangent.push(c);
-        }
-        let tangent_pixels = tangent.iter().filter(|c| **c != 0.0).count();
+                (non_finite, rescaled)
+            })
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        let tangent_pixels = tangent.par_iter().filter(|c| **c != 0.0).count();
         Ok(Self {
             size,
             obs,
@@ -140,10 +149,8 @@ impl Problem {
             tangent,
             data_w2: params.data_weight * params.data_weight,
             smooth_w2x2: 2.0 * params.smoothness_weight * params.smoothness_weight,
-            fx: k.fx,
-            fy: k.fy,
-            cx: k.cx,
-            cy: k.cy,
+            ray_x: (0..size.width).map(|x| (x as f64 - k.cx) / k.fx).collect(),
+            ray_y: (0..size.height).map(|y| (y as f64 - k.cy) / k.fy).collect(),
             observed,
             ignored_depth,
             non_finite_normals,
@@ -156,11 +163,7 @@ impl Problem {
     /// integer indices, no +0.5, as depth2depth).
     #[inline]
     pub fn ray(&self, y: usize, x: usize) -> [f64; 3] {
-        [
-            (x as f64 - self.cx) / self.fx,
-            (y as f64 - self.cy) / self.fy,
-            1.0,
-        ]
+        [self.ray_x[x], self.ray_y[y], 1.0]
     }
 
     /// Normal-equation contributions `(h_pp, h_qq, h_pq)` of every residual that involves

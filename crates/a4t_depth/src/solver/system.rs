@@ -69,11 +69,18 @@ impl Stencil {
 
     /// The right-hand side with the fixed pixels at `values` (full-image slice).
     pub fn rhs(&self, values: &[f64]) -> Vec<f64> {
-        let mut b = self.rhs_base.clone();
+        let mut b = Vec::new();
+        self.rhs_into(values, &mut b);
+        b
+    }
+
+    /// [`Stencil::rhs`] into `b` (its allocation reused).
+    pub fn rhs_into(&self, values: &[f64], b: &mut Vec<f64>) {
+        b.clear();
+        b.extend_from_slice(&self.rhs_base);
         for &(j, p, h) in &self.couplings {
             b[j as usize] -= h * values[p as usize];
         }
-        b
     }
 
     /// The first unknown (as pixel) whose diagonal is zero: no term determines it.
@@ -174,24 +181,46 @@ impl<'a> CgOperator<'a> {
     /// Each iteration makes three passes over the vectors (the matrix product with `pᵀHp`;
     /// the updates of x and r with `rᵀD⁻¹r` and `‖r‖∞`; the new direction), the
     /// preconditioner `D⁻¹` applied by division rather than read from memory.
-    pub fn cg(&self, b: &[f64], x: &mut [f64], residual_tol: f64, max_iter: usize) -> usize {
+    /// `work` holds the iteration's vectors, kept between calls.
+    pub fn cg(
+        &self,
+        b: &[f64],
+        x: &mut [f64],
+        residual_tol: f64,
+        max_iter: usize,
+        work: &mut CgWork,
+    ) -> usize {
         use rayon::prelude::*;
         let m = self.len();
         let d = self.diag;
-        let mut r = vec![0.0; m];
-        self.matvec(x, &mut r);
-        for (ri, bi) in r.iter_mut().zip(b) {
-            *ri = bi - *ri;
+        let CgWork { r, p, ap } = work;
+        for v in [&mut *r, &mut *p, &mut *ap] {
+            v.resize(m, 0.0);
         }
-        let mut p: Vec<f64> = r.iter().zip(d).map(|(a, d)| a / d).collect();
-        let mut rz: f64 = r.iter().zip(&p).map(|(a, b)| a * b).sum();
-        let mut rmax = r.iter().fold(0.0f64, |a, v| a.max(v.abs()));
-        let mut ap = vec![0.0; m];
+        self.matvec(x, r);
+        // r = b − Hx, p = D⁻¹r, with rᵀD⁻¹r and ‖r‖∞, in one parallel pass.
+        let parts: Vec<(f64, f64)> = r
+            .par_chunks_mut(CG_CHUNK)
+            .zip(p.par_chunks_mut(CG_CHUNK))
+            .zip(b.par_chunks(CG_CHUNK).zip(d.par_chunks(CG_CHUNK)))
+            .map(|((rs, ps), (bs, ds))| {
+                let (mut rz, mut rmax) = (0.0f64, 0.0f64);
+                for (((ri, pi), bi), di) in rs.iter_mut().zip(ps.iter_mut()).zip(bs).zip(ds) {
+                    *ri = bi - *ri;
+                    *pi = *ri / di;
+                    rz += *ri * *pi;
+                    rmax = rmax.max(ri.abs());
+                }
+                (rz, rmax)
+            })
+            .collect();
+        let mut rz: f64 = parts.iter().map(|t| t.0).sum();
+        let mut rmax = parts.iter().fold(0.0f64, |a, t| a.max(t.1));
         for it in 0..max_iter {
             if rmax <= residual_tol {
                 return it;
             }
-            let pap = self.matvec(&p, &mut ap);
+            let pap = self.matvec(p, ap);
             if pap.is_nan() || pap <= 0.0 {
                 return it;
             }
@@ -228,6 +257,14 @@ impl<'a> CgOperator<'a> {
         }
         max_iter
     }
+}
+
+/// The vectors of [`CgOperator::cg`]'s iteration, reused across calls.
+#[derive(Default)]
+pub(crate) struct CgWork {
+    r: Vec<f64>,
+    p: Vec<f64>,
+    ap: Vec<f64>,
 }
 
 /// Symbolic factorisations kept per sparsity pattern (the set of unknown pixels and the
@@ -499,7 +536,7 @@ mod tests {
             .expect("diagonally dominant: positive definite")
             .solve_in_place(&mut direct, Par::Seq);
         let mut x = vec![0.0; s.len()];
-        let iterations = CgOperator::new(&s).cg(&b, &mut x, 1e-12, 1000);
+        let iterations = CgOperator::new(&s).cg(&b, &mut x, 1e-12, 1000, &mut CgWork::default());
         assert!(
             iterations > 0 && iterations < 1000,
             "{iterations} iterations"
