@@ -176,7 +176,7 @@ fn run_native(m: NativeMode) -> anyhow::Result<()> {
     };
     let normals = match m.normals_convention {
         Convention::A4t => raw_normals,
-        Convention::Cleargrasp => dropin::normals_from_cleargrasp(&raw_normals),
+        Convention::Cleargrasp => dropin::normals_from_cleargrasp(raw_normals),
     };
     // Any format a4t_io reads (ClearGrasp's camera_intrinsics.yaml, Open3D, a4t JSON),
     // scaled to the depth when only the resolution differs.

@@ -197,8 +197,13 @@ pub fn intrinsics_from_depth2depth(
 /// Normals in ClearGrasp's convention (x right, y up, z towards the camera) to a4t's
 /// (OpenCV frame): `(x, −y, −z)`, values kept as they are (invalid markers such as
 /// (−1,−1,−1) or (0,0,0) stay invalid: they do not face the camera in either frame).
-pub fn normals_from_cleargrasp(src: &NormalMap) -> NormalMap {
-    src.map(|p| a4t_core::normals::cleargrasp_to_opencv([p[0], p[1], p[2]]))
+/// Converted in place (the map is 2.7 MB at 640x360).
+pub fn normals_from_cleargrasp(mut normals: NormalMap) -> NormalMap {
+    for p in normals.as_mut_slice().chunks_exact_mut(3) {
+        let n = a4t_core::normals::cleargrasp_to_opencv([p[0], p[1], p[2]]);
+        p.copy_from_slice(&n);
+    }
+    normals
 }
 
 /// depth2depth's output quantisation: `floor(clip(scale · D, 0, 65535))`.
@@ -264,10 +269,10 @@ fn normals_from_array(path: &Path, arr: a4t_io::npy::NpyArray) -> Result<NormalM
 /// alone would exhaust any workstation's memory.
 pub const MAX_DROPIN_PIXELS: usize = 1 << 26;
 
-fn resample_like_depth2depth(src: &Image<u16, 1>, dst: ImageSize) -> Image<u16, 1> {
+fn resample_like_depth2depth(src: Image<u16, 1>, dst: ImageSize) -> Image<u16, 1> {
     let (sw, sh) = (src.width(), src.height());
     if (sw, sh) == (dst.width, dst.height) {
-        return src.clone();
+        return src;
     }
     let xs = sw as f64 / dst.width as f64;
     let ys = sh as f64 / dst.height as f64;
@@ -366,7 +371,7 @@ pub fn run_depth2depth(
                     n.size()
                 )));
             }
-            normals_from_cleargrasp(&n)
+            normals_from_cleargrasp(n)
         }
         _ => NormalMap::filled(size, 0.0),
     };
@@ -385,7 +390,7 @@ pub fn run_depth2depth(
     };
     // Resampled only now that the other inputs are known to match: a wrong -xres/-yres
     // fails on the size check above instead of after allocating the resampled depth.
-    let raw = resample_like_depth2depth(&raw, size);
+    let raw = resample_like_depth2depth(raw, size);
     let depth: DepthMap = raw.map(|v| [(v[0] as f64 / args.png_depth_scale) as f32]);
     let input = CompletionInput {
         intrinsics: &k,

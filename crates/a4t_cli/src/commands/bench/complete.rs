@@ -313,7 +313,7 @@ fn load(data: &Path, frame: &str, scale: usize, grow_px: usize) -> anyhow::Resul
     let m = &meta[frame];
     let g = |key: &str| m[key].as_f64().context("meta.json field");
     let k = dropin::intrinsics_from_depth2depth(size, g("fx")?, g("fy")?, g("cx")?, g("cy")?)?;
-    let normals = dropin::normals_from_cleargrasp(&dropin::read_cleargrasp_normals(
+    let normals = dropin::normals_from_cleargrasp(dropin::read_cleargrasp_normals(
         &dir.join("normals-cleargrasp-convention.npy"),
     )?);
     let weight =
