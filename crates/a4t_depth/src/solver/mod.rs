@@ -644,3 +644,48 @@ fn dilate(obs: &[f64], w: usize, h: usize, ring: usize) -> Vec<bool> {
     }
     inside
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_largest_first_maps_every_item_once_in_the_items_order() {
+        // Costs in no order, with ties, more items than threads.
+        let items: Vec<usize> = (0..97).map(|i| (i * 37) % 11).collect();
+        let calls = std::sync::atomic::AtomicUsize::new(0);
+        let got = map_largest_first(
+            &items,
+            |c| *c,
+            |c| {
+                calls.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                c * 10 + 1
+            },
+        );
+        let want: Vec<usize> = items.iter().map(|c| c * 10 + 1).collect();
+        assert_eq!(got, want);
+        assert_eq!(calls.into_inner(), items.len());
+        assert!(map_largest_first(&[] as &[usize], |c| *c, |c| *c).is_empty());
+    }
+
+    #[test]
+    fn test_largest_first_starts_with_the_costliest_items() {
+        // On a pool of one thread the schedule is the list itself: costliest first.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .expect("a one-thread pool");
+        let items = [3usize, 9, 1, 7, 5];
+        let started = std::sync::Mutex::new(Vec::new());
+        pool.install(|| {
+            map_largest_first(
+                &items,
+                |c| *c,
+                |c| {
+                    started.lock().expect("not poisoned").push(*c);
+                },
+            )
+        });
+        assert_eq!(started.into_inner().expect("not poisoned"), [9, 7, 5, 3, 1]);
+    }
+}

@@ -132,6 +132,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 /// depth2depth's published time per frame at 640x360 (ClearGrasp's fixtures, DESIGN.md).
 const DEPTH2DEPTH_640X360_S: f64 = 5.4;
+/// depth2depth's published time per frame at 1280x720 (DESIGN.md).
+const DEPTH2DEPTH_1280X720_S: f64 = 36.6;
+
+/// A fixture's three input files upscaled `scale`× by nearest neighbour (each pixel
+/// repeated, as [`load`] upscales in process) into `dir`: the depth and weight PNGs and
+/// the normals `.npy`, as ClearGrasp would write them at that resolution.
+fn upscaled_inputs(fixture: &Path, scale: usize, dir: &Path) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for name in ["input-depth.png", "weight-gtbound.png"] {
+        let img = a4t_io::png::read_u16(&fixture.join(name))?;
+        let big = ImageSize::new(img.width() * scale, img.height() * scale);
+        a4t_io::png::write_u16(&dir.join(name), &img.resize_nearest(big))?;
+    }
+    let name = "normals-cleargrasp-convention.npy";
+    let normals = dropin::read_cleargrasp_normals(&fixture.join(name))?;
+    let big = ImageSize::new(normals.width() * scale, normals.height() * scale);
+    let normals = normals.resize_nearest(big);
+    let arr = a4t_io::npy::NpyArray {
+        shape: vec![big.height, big.width, 3],
+        data: normals.into_vec(),
+    };
+    a4t_io::npy::write_f32(&dir.join(name), &arr)?;
+    Ok(())
+}
 
 /// The drop-in as ClearGrasp runs it, a new process per frame: the lean `depth2depth`
 /// executable (built beside this one by `cargo build --release -p a4t_depth2depth`) and
@@ -160,27 +184,46 @@ fn process_table(exe: &Path, data: &Path, repeats: usize) -> anyhow::Result<()> 
     );
     let tmp = std::env::temp_dir().join(format!("a4t-bench-process-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    for frame in ["000000080_640x360", "000000123_640x360"] {
-        let dir = data.join("depth2depth-reference").join(frame);
+    let cases = [
+        ("000000080_640x360", 1),
+        ("000000123_640x360", 1),
+        ("000000080_640x360", 2),
+        ("000000123_640x360", 2),
+    ];
+    for (fixture, scale) in cases {
+        let fixture_dir = data.join("depth2depth-reference").join(fixture);
+        let (dir, frame, depth2depth_s) = if scale == 1 {
+            (fixture_dir, fixture.to_string(), DEPTH2DEPTH_640X360_S)
+        } else {
+            let frame = fixture.replace("640x360", "1280x720");
+            let dir = tmp.join(&frame);
+            upscaled_inputs(&fixture_dir, scale, &dir)?;
+            (dir, frame, DEPTH2DEPTH_1280X720_S)
+        };
+        // The fixtures' camera (meta.json: fx = fy = 462.5, principal point at the centre)
+        // scaled with the image.
+        let num = |v: f64| format!("{}", v * scale as f64);
         let argv: Vec<String> = [
             dir.join("input-depth.png").display().to_string(),
             tmp.join("out.png").display().to_string(),
         ]
         .into_iter()
+        .chain([
+            "-xres".into(),
+            num(640.0),
+            "-yres".into(),
+            num(360.0),
+            "-fx".into(),
+            num(462.5),
+            "-fy".into(),
+            num(462.5),
+            "-cx".into(),
+            num(320.0),
+            "-cy".into(),
+            num(180.0),
+        ])
         .chain(
             [
-                "-xres",
-                "640",
-                "-yres",
-                "360",
-                "-fx",
-                "462.5",
-                "-fy",
-                "462.5",
-                "-cx",
-                "320",
-                "-cy",
-                "180",
                 "-inertia_weight",
                 "1000",
                 "-smoothness_weight",
@@ -226,7 +269,7 @@ fn process_table(exe: &Path, data: &Path, repeats: usize) -> anyhow::Result<()> 
                 frame,
                 median,
                 times[0],
-                DEPTH2DEPTH_640X360_S / median
+                depth2depth_s / median
             );
         }
     }
@@ -238,7 +281,7 @@ fn process_table(exe: &Path, data: &Path, repeats: usize) -> anyhow::Result<()> 
         );
     }
     println!(
-        "per process: wall time of one run as ClearGrasp starts it (start-up, reading, solve, writing); vs depth2depth = {DEPTH2DEPTH_640X360_S} s / median"
+        "per process: wall time of one run as ClearGrasp starts it (start-up, reading, solve, writing); 1280x720: the fixtures upscaled 2x (nearest); vs depth2depth = {DEPTH2DEPTH_640X360_S} s (640x360) or {DEPTH2DEPTH_1280X720_S} s (1280x720) / median"
     );
     Ok(())
 }
