@@ -7,9 +7,12 @@
 //! right pair, down pair), so every coefficient has the same bits as that scatter gives
 //! (checked by the tests against one).
 //!
-//! Pair coefficients come from a [`PairSource`]: the [`Problem`] itself (each pair computed
-//! where it is needed, twice when both ends are unknown) or a [`PairTable`] computed once
-//! for the whole image, which the decomposed solve shares between its blocks.
+//! Each pair's coefficients are computed once: every unknown first computes the pairs
+//! with its right and down neighbours (in parallel), then reads those of its up and left
+//! neighbours from them, or computes them where that neighbour is fixed (a fixed pixel has
+//! no row). That is the scatter's count of pair evaluations, at any mask size (measured: a
+//! table of every pair of the image cost the pipeline's small masked solves 10 % of the
+//! a4t stage, computing all four pairs per unknown cost the drop-in 6 ms per frame).
 
 use super::problem::Problem;
 use super::system::{NONE, Stencil};
@@ -90,183 +93,33 @@ impl Components {
     }
 }
 
-/// Normal-equation coefficients `[h_pp, h_qq, h_pq]` of the pair of pixel p and its right
-/// neighbour (`right`) or its down neighbour (`down`), from [`Problem::pair`]. Only asked
-/// for pairs inside the image.
-pub(crate) trait PairSource: Sync {
-    fn right(&self, p: usize) -> [f64; 3];
-    fn down(&self, p: usize) -> [f64; 3];
-}
-
-impl PairSource for Problem {
+impl Problem {
+    /// Coefficients `[h_pp, h_qq, h_pq]` of the pair of pixel p and its right neighbour
+    /// ([`Problem::pair`]).
     #[inline]
-    fn right(&self, p: usize) -> [f64; 3] {
+    fn right_pair(&self, p: usize) -> [f64; 3] {
         let w = self.size.width;
         let (y, x) = (p / w, p % w);
         self.pair(p, p + 1, self.ray(y, x), self.ray(y, x + 1))
     }
 
+    /// Coefficients of the pair of pixel p and its down neighbour.
     #[inline]
-    fn down(&self, p: usize) -> [f64; 3] {
+    fn down_pair(&self, p: usize) -> [f64; 3] {
         let w = self.size.width;
         let (y, x) = (p / w, p % w);
         self.pair(p, p + w, self.ray(y, x), self.ray(y + 1, x))
     }
 }
 
-/// Every pair's coefficients, computed once, in parallel over rows (0 where the neighbour
-/// would be outside the image).
-pub(crate) struct PairTable {
-    right: Vec<[f64; 3]>,
-    down: Vec<[f64; 3]>,
-}
-
-impl PairTable {
-    pub fn new(problem: &Problem) -> Self {
-        let (w, h) = (problem.size.width, problem.size.height);
-        let mut right = vec![[0.0; 3]; w * h];
-        let mut down = vec![[0.0; 3]; w * h];
-        right
-            .par_chunks_mut(w)
-            .zip(down.par_chunks_mut(w))
-            .enumerate()
-            .for_each(|(y, (right, down))| {
-                for x in 0..w {
-                    let p = y * w + x;
-                    if x + 1 < w {
-                        right[x] = problem.right(p);
-                    }
-                    if y + 1 < h {
-                        down[x] = problem.down(p);
-                    }
-                }
-            });
-        Self { right, down }
-    }
-}
-
-impl PairSource for PairTable {
-    #[inline]
-    fn right(&self, p: usize) -> [f64; 3] {
-        self.right[p]
-    }
-
-    #[inline]
-    fn down(&self, p: usize) -> [f64; 3] {
-        self.down[p]
-    }
-}
-
 /// Unknowns per parallel chunk of the assembly.
-const ASSEMBLY_CHUNK: usize = 4096;
+const ASSEMBLY_CHUNK: usize = super::problem::PAR_MIN;
 
 impl Stencil {
-    /// Assembles the unknowns of `roles`, computing each pair where it is needed.
-    pub fn assemble(problem: &Problem, roles: &Roles) -> Self {
-        Self::gather(problem, problem, &roles.index, roles.pixels.clone())
-    }
-
-    /// Assembles the unknowns `pixels` (row-major), where `index[q]` is the unknown index
-    /// of pixel q, or [`FIXED`] / [`ABSENT`], for every pixel q of `pixels` and their
-    /// 4-neighbours. Terms (DESIGN.md, "Global optimisation"): E_D on every observed
-    /// unknown, and for each pair with at least one unknown end and no absent end its
-    /// smoothness and tangent coefficients ([`Problem::pair`]); a fixed end moves its part
-    /// to the right-hand side (a coupling).
-    pub fn gather(
-        problem: &Problem,
-        pairs: &impl PairSource,
-        index: &[u32],
-        pixels: Vec<u32>,
-    ) -> Self {
-        let (w, h) = (problem.size.width, problem.size.height);
-        let mut s = Self::unlinked(w, pixels);
-        let Stencil {
-            pixels,
-            diag,
-            up,
-            up_val,
-            left,
-            left_val,
-            rhs_base,
-            couplings,
-            ..
-        } = &mut s;
-        let chunk_couplings: Vec<Vec<(u32, u32, f64)>> = pixels
-            .par_chunks(ASSEMBLY_CHUNK)
-            .zip(diag.par_chunks_mut(ASSEMBLY_CHUNK))
-            .zip(up.par_chunks_mut(ASSEMBLY_CHUNK))
-            .zip(up_val.par_chunks_mut(ASSEMBLY_CHUNK))
-            .zip(left.par_chunks_mut(ASSEMBLY_CHUNK))
-            .zip(left_val.par_chunks_mut(ASSEMBLY_CHUNK))
-            .zip(rhs_base.par_chunks_mut(ASSEMBLY_CHUNK))
-            .enumerate()
-            .map(
-                |(c, ((((((pixels, diag), up), up_val), left), left_val), rhs))| {
-                    let mut out = Vec::new();
-                    for k in 0..pixels.len() {
-                        let j = (c * ASSEMBLY_CHUNK + k) as u32;
-                        let p = pixels[k] as usize;
-                        let (y, x) = (p / w, p % w);
-                        let mut d = 0.0;
-                        // The pairs whose other end comes first in row-major order: p is their
-                        // second end (h_qq), the link is stored on p's row.
-                        if y > 0 && index[p - w] != ABSENT {
-                            let [_, hqq, hpq] = pairs.down(p - w);
-                            d += hqq;
-                            match index[p - w] {
-                                FIXED => out.push((j, (p - w) as u32, hpq)),
-                                i => (up[k], up_val[k]) = (i, hpq),
-                            }
-                        }
-                        if x > 0 && index[p - 1] != ABSENT {
-                            let [_, hqq, hpq] = pairs.right(p - 1);
-                            d += hqq;
-                            match index[p - 1] {
-                                FIXED => out.push((j, (p - 1) as u32, hpq)),
-                                i => (left[k], left_val[k]) = (i, hpq),
-                            }
-                        }
-                        // E_D: w_D (D_p − d_p).
-                        if problem.obs[p] > 0.0 {
-                            d += problem.data_w2;
-                            rhs[k] = problem.data_w2 * problem.obs[p];
-                        }
-                        // The pairs whose other end comes later: p is their first end (h_pp);
-                        // an unknown other end stores the link on its own row.
-                        if x + 1 < w && index[p + 1] != ABSENT {
-                            let [hpp, _, hpq] = pairs.right(p);
-                            d += hpp;
-                            if index[p + 1] == FIXED {
-                                out.push((j, (p + 1) as u32, hpq));
-                            }
-                        }
-                        if y + 1 < h && index[p + w] != ABSENT {
-                            let [hpp, _, hpq] = pairs.down(p);
-                            d += hpp;
-                            if index[p + w] == FIXED {
-                                out.push((j, (p + w) as u32, hpq));
-                            }
-                        }
-                        diag[k] = d;
-                    }
-                    out
-                },
-            )
-            .collect();
-        *couplings = chunk_couplings.concat();
-        s
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::solver::{CompletionInput, CompletionParams};
-    use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, NormalMap};
-
-    /// The assembly as a row-major scatter over pairs (the implementation this module
-    /// replaced): each pair computed once, its three coefficients added to both rows.
-    fn scatter(problem: &Problem, roles: &Roles) -> Stencil {
+    /// The assembly as a row-major scatter over pairs, on the calling thread: each pair
+    /// computed once, its three coefficients added to both rows (the sequential form,
+    /// for small images; [`Stencil::gather`] gives the same bits in parallel).
+    pub fn scatter(problem: &Problem, roles: &Roles) -> Stencil {
         let (w, h) = (problem.size.width, problem.size.height);
         let mut s = Stencil::unlinked(w, roles.pixels.clone());
         let role = &roles.index;
@@ -318,6 +171,133 @@ mod tests {
         }
         s
     }
+
+    /// Assembles the unknowns `pixels` (row-major), where `index[q]` is the unknown index
+    /// of pixel q, or [`FIXED`] / [`ABSENT`], for every pixel q of `pixels` and their
+    /// 4-neighbours. Terms (DESIGN.md, "Global optimisation"): E_D on every observed
+    /// unknown, and for each pair with at least one unknown end and no absent end its
+    /// smoothness and tangent coefficients ([`Problem::pair`]); a fixed end moves its part
+    /// to the right-hand side (a coupling).
+    pub fn gather(problem: &Problem, index: &[u32], pixels: Vec<u32>) -> Self {
+        let (w, h) = (problem.size.width, problem.size.height);
+        // The pairs each unknown owns: with its right and with its down neighbour (zero
+        // where there is none or it is absent).
+        let own: Vec<[[f64; 3]; 2]> = pixels
+            .par_iter()
+            .with_min_len(ASSEMBLY_CHUNK)
+            .map(|&p| {
+                let p = p as usize;
+                let (y, x) = (p / w, p % w);
+                let right = if x + 1 < w && index[p + 1] != ABSENT {
+                    problem.right_pair(p)
+                } else {
+                    [0.0; 3]
+                };
+                let down = if y + 1 < h && index[p + w] != ABSENT {
+                    problem.down_pair(p)
+                } else {
+                    [0.0; 3]
+                };
+                [right, down]
+            })
+            .collect();
+        let mut s = Self::unlinked(w, pixels);
+        let Stencil {
+            pixels,
+            diag,
+            up,
+            up_val,
+            left,
+            left_val,
+            rhs_base,
+            couplings,
+            ..
+        } = &mut s;
+        let chunk_couplings: Vec<Vec<(u32, u32, f64)>> = pixels
+            .par_chunks(ASSEMBLY_CHUNK)
+            .zip(diag.par_chunks_mut(ASSEMBLY_CHUNK))
+            .zip(up.par_chunks_mut(ASSEMBLY_CHUNK))
+            .zip(up_val.par_chunks_mut(ASSEMBLY_CHUNK))
+            .zip(left.par_chunks_mut(ASSEMBLY_CHUNK))
+            .zip(left_val.par_chunks_mut(ASSEMBLY_CHUNK))
+            .zip(rhs_base.par_chunks_mut(ASSEMBLY_CHUNK))
+            .enumerate()
+            .map(
+                |(c, ((((((pixels, diag), up), up_val), left), left_val), rhs))| {
+                    let mut out = Vec::new();
+                    for k in 0..pixels.len() {
+                        let j = (c * ASSEMBLY_CHUNK + k) as u32;
+                        let p = pixels[k] as usize;
+                        let (y, x) = (p / w, p % w);
+                        let mut d = 0.0;
+                        // The pairs whose other end comes first in row-major order: p is their
+                        // second end (h_qq), the link is stored on p's row.
+                        if y > 0 && index[p - w] != ABSENT {
+                            match index[p - w] {
+                                FIXED => {
+                                    let [_, hqq, hpq] = problem.down_pair(p - w);
+                                    d += hqq;
+                                    out.push((j, (p - w) as u32, hpq));
+                                }
+                                i => {
+                                    let [_, hqq, hpq] = own[i as usize][1];
+                                    d += hqq;
+                                    (up[k], up_val[k]) = (i, hpq);
+                                }
+                            }
+                        }
+                        if x > 0 && index[p - 1] != ABSENT {
+                            match index[p - 1] {
+                                FIXED => {
+                                    let [_, hqq, hpq] = problem.right_pair(p - 1);
+                                    d += hqq;
+                                    out.push((j, (p - 1) as u32, hpq));
+                                }
+                                i => {
+                                    let [_, hqq, hpq] = own[i as usize][0];
+                                    d += hqq;
+                                    (left[k], left_val[k]) = (i, hpq);
+                                }
+                            }
+                        }
+                        // E_D: w_D (D_p − d_p).
+                        if problem.obs[p] > 0.0 {
+                            d += problem.data_w2;
+                            rhs[k] = problem.data_w2 * problem.obs[p];
+                        }
+                        // The pairs whose other end comes later: p is their first end (h_pp);
+                        // an unknown other end stores the link on its own row.
+                        let [right, down] = own[j as usize];
+                        if x + 1 < w && index[p + 1] != ABSENT {
+                            let [hpp, _, hpq] = right;
+                            d += hpp;
+                            if index[p + 1] == FIXED {
+                                out.push((j, (p + 1) as u32, hpq));
+                            }
+                        }
+                        if y + 1 < h && index[p + w] != ABSENT {
+                            let [hpp, _, hpq] = down;
+                            d += hpp;
+                            if index[p + w] == FIXED {
+                                out.push((j, (p + w) as u32, hpq));
+                            }
+                        }
+                        diag[k] = d;
+                    }
+                    out
+                },
+            )
+            .collect();
+        *couplings = chunk_couplings.concat();
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::{CompletionInput, CompletionParams};
+    use a4t_core::{DepthMap, Image, ImageSize, Intrinsics, NormalMap};
 
     /// A 97x61 problem (more unknowns than one assembly chunk) with holes, pseudo-random
     /// normals (some facing away, some invalid) and boundary weights (some 0).
@@ -398,12 +378,9 @@ mod tests {
             Roles::new(n, |_| true, |_| false),
             Roles::new(n, |p| (p * 7) % 5 < 2, |p| obs[p] > 0.0),
         ];
-        let table = PairTable::new(&problem);
         for roles in &cases {
-            let want = scatter(&problem, roles);
-            assert_identical(&Stencil::assemble(&problem, roles), &want);
-            let from_table = Stencil::gather(&problem, &table, &roles.index, roles.pixels.clone());
-            assert_identical(&from_table, &want);
+            let gathered = Stencil::gather(&problem, &roles.index, roles.pixels.clone());
+            assert_identical(&gathered, &Stencil::scatter(&problem, roles));
         }
     }
 

@@ -63,7 +63,7 @@ pub use params::{CompletionParams, PoorlyAnchoredPolicy, SolveStrategy};
 
 use crate::DepthError;
 use a4t_core::{DepthMap, Image, Intrinsics, LabelMap, NormalMap};
-use assembly::{Components, PairTable, Roles};
+use assembly::{Components, Roles};
 use faer::Par;
 use problem::Problem;
 use serde::{Deserialize, Serialize};
@@ -181,10 +181,16 @@ pub fn complete_depth_cached(
     params: &CompletionParams,
     cache: Option<&SymbolicCache>,
 ) -> Result<(Vec<f64>, CompletionInfo), DepthError> {
-    // On the pool's own threads (in place when called from one): from any other thread,
-    // the caller would compete with the pool's threads for the cores while it runs the
-    // solve's sequential parts, and hand every parallel loop over to them and wait.
-    rayon::scope(|_| complete_in_pool(input, params, cache))
+    // A large image is solved on the pool's own threads (in place when called from one):
+    // from any other thread, the caller would compete with the pool's threads for the
+    // cores while it runs the solve's sequential parts, and hand every parallel loop over
+    // to them and wait. A small one runs on the calling thread without parallel loops
+    // (`problem::SEQUENTIAL_BELOW`).
+    if problem::runs_in_parallel(input) {
+        rayon::scope(|_| complete_in_pool(input, params, cache))
+    } else {
+        complete_in_pool(input, params, cache)
+    }
 }
 
 fn complete_in_pool(
@@ -243,7 +249,7 @@ fn complete_in_pool(
                 return Ok((x, info));
             }
             let t = Instant::now();
-            let stencil = Stencil::assemble(&problem, &roles);
+            let stencil = Stencil::scatter(&problem, &roles);
             info.timings.assembly_s = t.elapsed().as_secs_f64();
             let any_obs = roles.pixels.iter().any(|p| problem.obs[*p as usize] > 0.0);
             if !any_obs && stencil.couplings.is_empty() {
@@ -369,13 +375,7 @@ fn full_solve(
     let n = problem.size.area();
     let roles = Roles::new(n, |_| true, |_| false);
     let t = Instant::now();
-    // Every pair has two unknown ends: computed once.
-    let stencil = Stencil::gather(
-        problem,
-        &PairTable::new(problem),
-        &roles.index,
-        roles.pixels,
-    );
+    let stencil = Stencil::gather(problem, &roles.index, roles.pixels);
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     direct_solve(&stencil, x, par, cache, info)?;
     Ok(())
@@ -422,31 +422,24 @@ fn decomposed_solve(
     }
     let t = Instant::now();
     // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
-    // so each sweep contracts the error by the decay across the whole ring twice. Both
-    // read the pair coefficients from one table (the ring's pairs are in both).
-    let (pairs, (roles_o, components)) = rayon::join(
-        || PairTable::new(problem),
-        || {
-            rayon::join(
-                || Roles::new(n, |p| problem.obs[p] > 0.0, |_| true),
-                || Components::of_mask(&in_u, w, h),
-            )
-        },
+    // so each sweep contracts the error by the decay across the whole ring twice.
+    let (roles_o, components) = rayon::join(
+        || Roles::new(n, |p| problem.obs[p] > 0.0, |_| true),
+        || Components::of_mask(&in_u, w, h),
     );
     let (stencil_o, parts) = rayon::join(
-        || Stencil::gather(problem, &pairs, &roles_o.index, roles_o.pixels),
+        || Stencil::gather(problem, &roles_o.index, roles_o.pixels),
         || {
             (u_count > 0).then(|| {
                 use rayon::prelude::*;
                 components
                     .pixels
                     .into_par_iter()
-                    .map(|pixels| Stencil::gather(problem, &pairs, &components.index, pixels))
+                    .map(|pixels| Stencil::gather(problem, &components.index, pixels))
                     .collect::<Vec<_>>()
             })
         },
     );
-    drop(pairs);
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     // U splits into independent blocks (one per connected group of holes with its ring):
     // factored and solved in parallel, each with its own (smaller) AMD ordering. The
