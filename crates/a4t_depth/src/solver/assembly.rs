@@ -1,18 +1,17 @@
 //! Assembly of the normal equations `AᵀA x = Aᵀb` of the depth2depth energy over a subset
 //! of pixels (the others fixed at given values or absent), as a 5-point [`Stencil`].
 //!
-//! The assembly gathers: each unknown reads the coefficients of its four pairs and writes
-//! only its own row, so rows are built in parallel without conflicts. The additions are
-//! made in the order of a row-major scatter over pairs (up pair, left pair, data term,
-//! right pair, down pair), so every coefficient has the same bits as that scatter gives
-//! (checked by the tests against one).
+//! Two forms with the same bits: [`Stencil::scatter`], a row-major pass over pairs on the
+//! calling thread (small and masked solves), and [`Stencil::gather`] for large images:
+//! each unknown reads the coefficients of its four pairs and writes only its own row, so
+//! rows are built in parallel without conflicts, the additions made in the scatter's order
+//! (up pair, left pair, data term, right pair, down pair; checked by the tests).
 //!
-//! Each pair's coefficients are computed once: every unknown first computes the pairs
-//! with its right and down neighbours (in parallel), then reads those of its up and left
-//! neighbours from them, or computes them where that neighbour is fixed (a fixed pixel has
-//! no row). That is the scatter's count of pair evaluations, at any mask size (measured: a
-//! table of every pair of the image cost the pipeline's small masked solves 10 % of the
-//! a4t stage, computing all four pairs per unknown cost the drop-in 6 ms per frame).
+//! The gather computes each pair once, as the scatter does: every unknown first computes
+//! the pairs with its right and down neighbours (in parallel), then reads those of its up
+//! and left neighbours from them, or computes them where that neighbour is fixed (a fixed
+//! pixel has no row). Measured on the drop-in: computing all four pairs per unknown cost
+//! 6 ms per 640x360 frame more.
 
 use super::problem::Problem;
 use super::system::{NONE, Stencil};
