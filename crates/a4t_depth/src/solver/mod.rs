@@ -265,9 +265,7 @@ fn complete_in_pool(
             }
             match params.strategy {
                 SolveStrategy::FullImage => {
-                    full_solve(&problem, &mut x, par, cache, &mut info)?;
-                    let roles = Roles::new(n, |_| true, |_| false);
-                    timed_anchoring(&problem, &roles, min_w2, &mut info.timings.anchoring_s)
+                    full_solve(&problem, min_w2, &mut x, par, cache, &mut info)?
                 }
                 SolveStrategy::Decomposed {
                     ring_px,
@@ -364,21 +362,28 @@ fn direct_solve(
     Ok(factor)
 }
 
-/// depth2depth's solve: every pixel an unknown, one factorisation.
+/// depth2depth's solve: every pixel an unknown, one factorisation. Returns which pixels
+/// an observation anchors (over the same roles).
 fn full_solve(
     problem: &Problem,
+    anchor_min_w2: f64,
     x: &mut [f64],
     par: Par,
     cache: Option<&SymbolicCache>,
     info: &mut CompletionInfo,
-) -> Result<(), DepthError> {
+) -> Result<Vec<bool>, DepthError> {
     let n = problem.size.area();
     let roles = Roles::new(n, |_| true, |_| false);
     let t = Instant::now();
-    let stencil = Stencil::gather(problem, &roles.index, roles.pixels);
+    let stencil = Stencil::gather(problem, &roles.index, roles.pixels.clone());
     info.timings.assembly_s += t.elapsed().as_secs_f64();
     direct_solve(&stencil, x, par, cache, info)?;
-    Ok(())
+    Ok(timed_anchoring(
+        problem,
+        &roles,
+        anchor_min_w2,
+        &mut info.timings.anchoring_s,
+    ))
 }
 
 /// Alternating Schwarz between two overlapping blocks: U = pixels without observation
@@ -409,16 +414,8 @@ fn decomposed_solve(
     };
     let in_u = dilate(&problem.obs, w, h, ring_px);
     let u_count = in_u.iter().filter(|b| **b).count();
-    let whole_image = || Roles::new(n, |_| true, |_| false);
     if u_count == n {
-        full_solve(problem, x, par, cache, info)?;
-        let timing = &mut info.timings.anchoring_s;
-        return Ok(timed_anchoring(
-            problem,
-            &whole_image(),
-            anchor_min_w2,
-            timing,
-        ));
+        return full_solve(problem, anchor_min_w2, x, par, cache, info);
     }
     let t = Instant::now();
     // Overlapping blocks (alternating Schwarz): O = every observed pixel, ring included,
@@ -469,7 +466,8 @@ fn decomposed_solve(
                 Job::Factor(s) => Done::Factor(Factor::new(s, par, cache)),
                 Job::Anchoring => {
                     let t = Instant::now();
-                    let anchored = anchoring::analyse(problem, &whole_image(), anchor_min_w2);
+                    let whole_image = Roles::new(n, |_| true, |_| false);
+                    let anchored = anchoring::analyse(problem, &whole_image, anchor_min_w2);
                     Done::Anchoring(anchored, t.elapsed().as_secs_f64())
                 }
             })

@@ -48,10 +48,11 @@ pub const MAX_OBSERVED_DEPTH_M: f64 = 1000.0;
 /// Pixels per parallel piece of the per-pixel loops (and the assembly's).
 pub(crate) const PAR_MIN: usize = 8192;
 
-/// Images smaller than this are solved on the calling thread with no parallel loop
-/// (measured: the pipeline's multi-step reconstruction, 98 solves on object crops per 18
-/// frames, took 0.60–0.66 s sequentially and 0.70–0.88 s with the loops handed to the
-/// pool, the hand-over and the waiting threads costing more than the loops).
+/// Below this many pixels (and for every masked solve) the per-pixel setup runs on the
+/// calling thread and the solve is not moved onto the pool (measured: the pipeline's
+/// multi-step reconstruction, 98 masked solves on object crops per 18 frames, took
+/// 0.60–0.66 s that way and 0.70–0.88 s with its loops handed to the pool, the hand-over
+/// and the waiting threads costing more than the loops).
 pub(crate) const SEQUENTIAL_BELOW: usize = 1 << 17;
 
 /// Whether a completion runs its loops in parallel: whole images of at least
