@@ -14,12 +14,24 @@ use a4t_depth::solver::dropin::{self, Depth2DepthArgs};
 use std::io::IsTerminal;
 use std::process::ExitCode;
 
+/// mimalloc instead of glibc's malloc. ClearGrasp starts a new process per frame, so every
+/// buffer is fresh memory: on glibc that is ~17k page faults per 640x360 frame (2.5-3 µs each on
+/// our VM, a quarter of the CPU time); mimalloc's arenas are backed by transparent huge pages,
+/// a few hundred faults. Measured (#14 note, alternated with glibc): 0.122 -> 0.094 s per process
+/// (frame 123, 640x360), 0.63 -> 0.50-0.57 s (1280x720), output byte-identical, peak memory
+/// 58 -> 105 MB. In a long-running process glibc reuses a warm heap, and the `a4t` binary with
+/// mimalloc was no faster in `a4t bench run`, so only this binary uses it. Feature `mimalloc`
+/// (default); without it, glibc's malloc and a pure-Rust build.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 const USAGE: &str = "\
 usage: depth2depth [--exit-zero] [--full-image] in.png out.png -xres W -yres H -fx FX -fy FY \\
          -cx CX -cy CY -inertia_weight 1000 -smoothness_weight 0.001 -tangent_weight 1 \\
          -input_normals normals.h5 -input_tangent_weight weight.png [-v]
 
-ClearGrasp's depth2depth, by a4t (pure Rust). Normals: HDF5 (/result, as ClearGrasp writes
+ClearGrasp's depth2depth, by a4t (Rust, no libtorch). Normals: HDF5 (/result, as ClearGrasp writes
 it), .npy or .exr, in ClearGrasp's convention. Exits with 255 on success, as depth2depth
 does (ClearGrasp checks it); --exit-zero exits with 0 instead. --full-image solves the whole
 image in one factorisation, as depth2depth does (the default gives the same depth faster).";
