@@ -31,7 +31,7 @@ usage: depth2depth [--exit-zero] [--full-image] in.png out.png -xres W -yres H -
          -cx CX -cy CY -inertia_weight 1000 -smoothness_weight 0.001 -tangent_weight 1 \\
          -input_normals normals.h5 -input_tangent_weight weight.png [-v]
 
-ClearGrasp's depth2depth, by a4t (Rust, no libtorch). Normals: HDF5 (/result, as ClearGrasp writes
+ClearGrasp's depth2depth, by a4t (Rust, no network code). Normals: HDF5 (/result, as ClearGrasp writes
 it), .npy or .exr, in ClearGrasp's convention. Exits with 255 on success, as depth2depth
 does (ClearGrasp checks it); --exit-zero exits with 0 instead. --full-image solves the whole
 image in one factorisation, as depth2depth does (the default gives the same depth faster).";
