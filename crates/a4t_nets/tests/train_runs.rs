@@ -286,6 +286,40 @@ fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
 }
 
 #[test]
+fn test_training_on_crops_then_predicting_whole_frames() {
+    // Issue #15: a DeepLab task trains on crops of the cached frames (64x48 here) and its
+    // network then runs on whole frames of any size.
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let mut cfg = config("ci-glass.toml");
+    cfg.augment.crop = Some([32, 24]);
+    cfg.augment.crop_on_object = 0.8;
+    cfg.validate("test").unwrap();
+    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    assert!(train.samples().iter().any(|s| !s.objects.is_empty()));
+    let run = tmp.path().join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    let task = GlassTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = Trainer::new(task, cfg, train, val, &run)
+        .unwrap()
+        .run()
+        .unwrap();
+    let h = &summary.history;
+    assert_eq!(h.len(), 4);
+    assert!(h.iter().all(|r| r.train_loss.is_finite()), "{h:#?}");
+    assert!(h[3].train_loss < h[0].train_loss, "{h:#?}");
+    // Validation ran on whole frames: its IoU is a number.
+    assert!(h[3].score.is_some(), "{h:#?}");
+    let ds = Dataset::open(&data).unwrap();
+    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let net = GlassPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
+    let pred = net.predict(&scene.rgb).unwrap();
+    assert_eq!(pred.mask.size(), ImageSize::new(96, 54));
+}
+
+#[test]
 fn test_affordance_training_runs_and_validates_with_fw() {
     let _turn = serial();
     tch::set_num_threads(2);

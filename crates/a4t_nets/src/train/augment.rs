@@ -18,12 +18,20 @@
 //!   result clamped to [0, 1]. They stand in for what differs between rendered and real
 //!   frames (issue #15): colour casts, defocus, noise.
 //!
+//! - Crops (DeepLab tasks, `augment.crop`; issue #15 "train on crops, infer on full
+//!   frames"): a window of the configured size, holding a randomly chosen object whole
+//!   with probability `crop_on_object` (where it fits; else centred on it), else anywhere;
+//!   drawn last, four draws, only where configured. Images, targets and normals are cut
+//!   to it before the jitter and the flip.
+//!
 //! Random numbers come from a ChaCha8 stream (keyed by the run's seed, stream = epoch), so
 //! an epoch sees the same flips and factors whether the run was resumed or not.
 
 use rand_chacha::ChaCha8Rng;
 use rand_chacha::rand_core::Rng;
 use tch::{Kind, Tensor};
+
+use a4t_core::ImageSize;
 
 use crate::train::config::AugmentConfig;
 
@@ -58,6 +66,8 @@ pub struct SampleAugment {
     pub blur_sigma: f64,
     /// Standard deviation of the added Gaussian noise (0 = none).
     pub noise_std: f64,
+    /// The crop window `[x0, y0, width, height]` (none = the whole frame).
+    pub crop: Option<[usize; 4]>,
 }
 
 impl SampleAugment {
@@ -70,6 +80,7 @@ impl SampleAugment {
         gains: [1.0; 3],
         blur_sigma: 0.0,
         noise_std: 0.0,
+        crop: None,
     };
 
     /// Draws the choices for one image: always four draws for the flip and the jitter,
@@ -103,9 +114,67 @@ impl SampleAugment {
         aug
     }
 
-    /// Applies the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
+    /// Draws the crop window of a `frame`-sized image whose objects have the boxes
+    /// `objects` (`[x0, y0, x1, y1)`, pixels): four draws where `config.crop` is set, none
+    /// (and no crop) otherwise.
+    pub fn with_crop(
+        mut self,
+        config: &AugmentConfig,
+        frame: ImageSize,
+        objects: &[[usize; 4]],
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let Some([cw, ch]) = config.crop else {
+            return self;
+        };
+        let (cw, ch) = (cw.min(frame.width), ch.min(frame.height));
+        let (u_object, u_pick, u_x, u_y) = (uniform(rng), uniform(rng), uniform(rng), uniform(rng));
+        // A start in [lo, hi], drawn by u (hi ≥ lo).
+        let pick = |lo: usize, hi: usize, u: f64| lo + ((hi - lo + 1) as f64 * u) as usize;
+        let (x0, y0) = if !objects.is_empty() && u_object < config.crop_on_object {
+            let k = ((objects.len() as f64 * u_pick) as usize).min(objects.len() - 1);
+            let [bx0, by0, bx1, by1] = objects[k];
+            // Starts that keep [b0, b1) inside the window and the window inside the frame;
+            // where the object is larger than the window, the window centred on it.
+            let axis = |b0: usize, b1: usize, c: usize, side: usize, u: f64| {
+                let max_start = side - c;
+                if b1 - b0 <= c {
+                    let lo = b1.saturating_sub(c).min(max_start);
+                    let hi = b0.min(max_start);
+                    pick(lo, hi.max(lo), u).min(max_start)
+                } else {
+                    ((b0 + b1) / 2).saturating_sub(c / 2).min(max_start)
+                }
+            };
+            (
+                axis(bx0, bx1, cw, frame.width, u_x),
+                axis(by0, by1, ch, frame.height, u_y),
+            )
+        } else {
+            (
+                pick(0, frame.width - cw, u_x).min(frame.width - cw),
+                pick(0, frame.height - ch, u_y).min(frame.height - ch),
+            )
+        };
+        self.crop = Some([x0, y0, cw, ch]);
+        self
+    }
+
+    /// Cuts the crop window out of any `[…, H, W]` tensor (a view; unchanged without one).
+    pub fn crop(&self, t: &Tensor) -> Tensor {
+        match self.crop {
+            Some([x0, y0, w, h]) => {
+                let d = t.dim() as i64;
+                t.narrow(d - 2, y0 as i64, h as i64)
+                    .narrow(d - 1, x0 as i64, w as i64)
+            }
+            None => t.shallow_clone(),
+        }
+    }
+
+    /// Applies the crop, the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
     pub fn apply_image(&self, image: &Tensor) -> Tensor {
-        let mut x = image.shallow_clone();
+        let mut x = self.crop(image);
         if self.brightness != 1.0 {
             x = (x * self.brightness).clamp(0.0, 1.0);
         }
@@ -343,5 +412,58 @@ mod tests {
         assert!(with.gains.iter().all(|g| (0.9..=1.1).contains(g)));
         assert!(with.blur_sigma == 0.0 || (0.5..=1.5).contains(&with.blur_sigma));
         assert!((0.0..=0.03).contains(&with.noise_std));
+    }
+
+    #[test]
+    fn test_crops_hold_the_object_and_draw_only_where_configured() {
+        let frame = ImageSize::new(64, 48);
+        let objects = [[40usize, 30, 50, 44], [2, 3, 6, 9]];
+        let base = AugmentConfig::none();
+        // Without `crop`: no draw, no window (configurations before crops draw as before).
+        let mut a = ChaCha8Rng::seed_from_u64(4);
+        let mut b = ChaCha8Rng::seed_from_u64(4);
+        let plain = SampleAugment::IDENTITY.with_crop(&base, frame, &objects, &mut a);
+        assert_eq!(plain.crop, None);
+        assert_eq!(uniform(&mut a), uniform(&mut b));
+        let always = AugmentConfig {
+            crop: Some([24, 16]),
+            crop_on_object: 1.0,
+            ..base.clone()
+        };
+        let mut seen = [false; 2];
+        for seed in 0..200 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let aug = SampleAugment::IDENTITY.with_crop(&always, frame, &objects, &mut rng);
+            let [x0, y0, w, h] = aug.crop.unwrap();
+            assert_eq!((w, h), (24, 16));
+            assert!(x0 + w <= 64 && y0 + h <= 48, "{:?}", aug.crop);
+            // One of the two objects lies whole inside the window.
+            let inside =
+                |o: &[usize; 4]| x0 <= o[0] && o[2] <= x0 + w && y0 <= o[1] && o[3] <= y0 + h;
+            assert!(objects.iter().any(inside), "{:?}", aug.crop);
+            for (k, o) in objects.iter().enumerate() {
+                seen[k] |= inside(o);
+            }
+        }
+        assert_eq!(seen, [true, true]);
+        // An object taller than the window: centred on it vertically, inside the frame.
+        let tall = [[10usize, 0, 20, 48]];
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let aug = SampleAugment::IDENTITY.with_crop(&always, frame, &tall, &mut rng);
+        let [x0, y0, _, _] = aug.crop.unwrap();
+        assert_eq!(y0, 24 - 8);
+        assert!(x0 <= 10 && 20 <= x0 + 24);
+        // The window cuts images, labels and normals alike, before the flip.
+        let img = Tensor::arange(3 * 48 * 64, (Kind::Float, Device::Cpu)).view([3, 48, 64]);
+        let cut = SampleAugment {
+            crop: Some([5, 7, 24, 16]),
+            flip: true,
+            ..SampleAugment::IDENTITY
+        };
+        let got = cut.apply_image(&(&img / (3.0 * 48.0 * 64.0)));
+        assert_eq!(got.size(), [3, 16, 24]);
+        let want = hflip(&img.narrow(1, 7, 16).narrow(2, 5, 24)) / (3.0 * 48.0 * 64.0);
+        assert!(got.allclose(&want, 1e-6, 1e-7, false));
+        assert_eq!(cut.crop(&img.get(0)).size(), [16, 24]);
     }
 }

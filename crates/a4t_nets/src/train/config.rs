@@ -99,6 +99,16 @@ pub struct AugmentConfig {
     /// Largest blur σ, pixels (at most 2: the kernel is 5 wide at σ ≤ 1, else 9).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub blur_sigma: f64,
+    /// Train on crops of this `(width, height)` of the frames at `model.input_size`
+    /// (DeepLab tasks; issue #15): a step costs what a frame of the crop's size costs while
+    /// every object keeps the input size's resolution, and the fully convolutional network
+    /// then runs on whole frames. Validation sees whole frames. Absent: whole frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crop: Option<[usize; 2]>,
+    /// Probability that a crop holds a randomly chosen object whole (where it fits; else it
+    /// is centred on it) instead of lying anywhere in the frame.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub crop_on_object: f64,
 }
 
 /// Whether an optional jitter is off (kept out of the serialised config, so configs and
@@ -119,6 +129,8 @@ impl Default for AugmentConfig {
             noise_std: 0.0,
             blur_prob: 0.0,
             blur_sigma: 0.0,
+            crop: None,
+            crop_on_object: 0.0,
         }
     }
 }
@@ -376,6 +388,30 @@ impl TrainConfig {
                 return bad(key, format!("{v} must be finite and >= 0"));
             }
         }
+        if let Some([cw, ch]) = a.crop {
+            if self.task == TaskKind::Affordance {
+                return bad(
+                    "augment.crop",
+                    "applies to the DeepLab tasks (normals, boundaries, glass), not affordance"
+                        .into(),
+                );
+            }
+            let [w, h] = self.model.input_size;
+            if !(16..=w).contains(&cw) || !(16..=h).contains(&ch) {
+                return bad(
+                    "augment.crop",
+                    format!(
+                        "is [{cw}, {ch}]; each side must be at least 16 and at most model.input_size [{w}, {h}]"
+                    ),
+                );
+            }
+        }
+        if !(0.0..=1.0).contains(&a.crop_on_object) {
+            return bad(
+                "augment.crop_on_object",
+                format!("{} is not in [0, 1]", a.crop_on_object),
+            );
+        }
         if let Err((key, reason)) = self.optim.validate() {
             return bad(&format!("optim.{key}"), reason);
         }
@@ -471,6 +507,26 @@ pub(crate) mod tests {
             "{MINIMAL}\n[augment]\nhflip_prob = 2.0\nbrightness = 0.0\ncontrast = 0.0\nsaturation = 0.0\n"
         ));
         assert!(flip.contains("`augment.hflip_prob`"), "{flip}");
+        let aug =
+            "[augment]\nhflip_prob = 0.5\nbrightness = 0.0\ncontrast = 0.0\nsaturation = 0.0\n";
+        let crop = err(&format!("{MINIMAL}\n{aug}crop = [65, 32]\n"));
+        assert!(
+            crop.contains("`augment.crop`") && crop.contains("[64, 48]"),
+            "{crop}"
+        );
+        let on_object = err(&format!(
+            "{MINIMAL}\n{aug}crop = [32, 32]\ncrop_on_object = 1.5\n"
+        ));
+        assert!(
+            on_object.contains("`augment.crop_on_object`"),
+            "{on_object}"
+        );
+        let ok = TrainConfig::from_toml(
+            &format!("{MINIMAL}\n{aug}crop = [32, 24]\ncrop_on_object = 0.8\n"),
+            "test.toml",
+        )
+        .unwrap();
+        assert_eq!(ok.augment.crop, Some([32, 24]));
     }
 
     #[test]

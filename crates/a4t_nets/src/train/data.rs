@@ -32,6 +32,8 @@ pub struct CachedSample {
     pub affordance: Tensor,
     /// `(instance id, detector class id)` of every object of the scene.
     pub class_ids: Vec<(u8, i64)>,
+    /// Each object's box at this size, `[x0, y0, x1, y1)` pixels (where crops are drawn).
+    pub objects: Vec<[usize; 4]>,
 }
 
 impl CachedSample {
@@ -53,16 +55,32 @@ impl CachedSample {
             .iter()
             .map(|o| (o.instance_id, o.class_id as i64))
             .collect();
+        let instances = resize_nearest(&scene.instances, size);
         CachedSample {
             id: scene.id,
             image,
             normals,
             boundary: labels(&scene.boundary),
-            instances: labels(&scene.instances),
+            objects: object_boxes(&instances),
+            instances: labels_to_tensor(&instances),
             affordance: labels(&scene.affordance),
             class_ids,
         }
     }
+}
+
+/// The box `[x0, y0, x1, y1)` of every instance id present, in id order.
+fn object_boxes(instances: &LabelMap) -> Vec<[usize; 4]> {
+    let w = instances.width();
+    let mut boxes = [[usize::MAX, usize::MAX, 0, 0]; 256];
+    for (p, &id) in instances.as_slice().iter().enumerate() {
+        if id > 0 {
+            let (x, y) = (p % w, p / w);
+            let b = &mut boxes[id as usize];
+            *b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+        }
+    }
+    boxes.into_iter().filter(|b| b[2] > 0).collect()
 }
 
 fn resize_nearest(l: &LabelMap, size: ImageSize) -> LabelMap {
@@ -184,18 +202,12 @@ impl SampleCache {
             let s = &self.samples[i];
             images.push(aug.apply_image(&s.image));
             let label = |t: &Tensor| {
-                if aug.flip {
-                    hflip(t)
-                } else {
-                    t.shallow_clone()
-                }
+                let t = aug.crop(t);
+                if aug.flip { hflip(&t) } else { t }
             };
             if let Some(n) = &s.normals {
-                normals.push(if aug.flip {
-                    hflip_normals(n)
-                } else {
-                    n.shallow_clone()
-                });
+                let n = aug.crop(n);
+                normals.push(if aug.flip { hflip_normals(&n) } else { n });
             }
             boundary.push(label(&s.boundary));
             instances.push(label(&s.instances));

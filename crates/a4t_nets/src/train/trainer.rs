@@ -301,9 +301,18 @@ impl<T: Task> Trainer<T> {
                 let step = (epoch - 1) * spe + s;
                 lr = self.config.schedule.lr_at(peak, step, spe, total_steps);
                 opt.set_lr(lr);
+                let a = &self.config.augment;
                 let augment: Vec<SampleAugment> = chunk
                     .iter()
-                    .map(|_| SampleAugment::draw(&self.config.augment, &mut rng))
+                    .map(|&i| {
+                        let objects = &self.train.samples()[i].objects;
+                        SampleAugment::draw(a, &mut rng).with_crop(
+                            a,
+                            self.train.size(),
+                            objects,
+                            &mut rng,
+                        )
+                    })
                     .collect();
                 let batch = self.train.batch(chunk, &augment, device);
                 let loss = self.task.train_loss(&batch)?;
