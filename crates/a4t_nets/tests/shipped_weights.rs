@@ -120,13 +120,13 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     assert!(fw > FW_MIN, "affordance F^w {fw:.3}");
 }
 
-// Measured here (8 scenes, seed 9001): normals 10.1° over all valid pixels, 30.2° on the
-// objects against 84.6° for the table normal (the first stage alone: 9.1°, 34.4°; the last
-// release's second stage 11.4°, 33.2°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
+// Measured here (8 scenes, seed 9001): normals 16.1° over all valid pixels, 26.7° on the
+// objects against 84.6° for the table normal (trained on crops at 480x270; the 320x180
+// network before it: 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
 // shipped detector alone: 0.746; the one shipped before it, 12 epochs with per-class
 // scoring at 0.15: 0.473).
 
-/// README: 10.4° on the test split; an untrained network is at 40–60°.
+/// README: 14.5° on `/tmp/ds200`'s test split; an untrained network is at 40–60°.
 const ALL_MEAN_DEG_MAX: f64 = 20.0;
 /// About half the measured gap between the network on the objects and the table normal.
 const OBJECT_MARGIN_DEG: f64 = 25.0;
@@ -170,11 +170,12 @@ fn test_shipped_normals_on_real_glass() {
     );
 }
 
-/// The weights trained on the default scenes alone scored 53.5° here; the last release's
-/// fine-tune for real frames (12 epochs on the real-like scenes alone) 38.2°, this
-/// release's (configs/train/normals-real.toml: 20 epochs on those and default scenes)
-/// 35.9°. About halfway between the last two, so either older file fails.
-const REAL_GLASS_MEAN_DEG_MAX: f64 = 37.0;
+/// The weights trained on the default scenes alone scored 53.5° here; the fine-tunes for
+/// real frames: 12 epochs on the real-like scenes alone 38.2°, configs/train/normals-real.toml
+/// (20 epochs on those and default scenes) 35.9°, this release's configs/train/normals-crop.toml
+/// (crops of 480x270 frames, run at 480x270) 31.2°. About halfway between the last two, so
+/// every older file fails.
+const REAL_GLASS_MEAN_DEG_MAX: f64 = 33.5;
 
 /// The region detector (`affordance-real-small.safetensors`, configs/train/affordance-real.toml
 /// on default and real-like scenes) on ClearGrasp's real D435 frames at 640x360: the IoU of
@@ -273,7 +274,7 @@ const REAL_GLASS_IOU_MIN: f64 = 0.25;
 fn test_shipped_weights_embed_their_recipes() {
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
     for (file, recipe) in [
-        ("normals-small.safetensors", "normals-real.toml"),
+        ("normals-small.safetensors", "normals-crop.toml"),
         ("boundaries-small.safetensors", "boundaries.toml"),
         ("affordance-small.safetensors", "affordance-fpn.toml"),
         (
