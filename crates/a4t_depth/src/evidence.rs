@@ -174,7 +174,7 @@ pub struct PreparedEvidence {
     /// ([`SceneEvidence::opaque_depth`]).
     pub opaque_depth: DepthMap,
     /// The table plane (camera frame) fitted to the opaque depth, if one holds at least
-    /// 30 % of it: the frame's dominant plane ([`fit_table_plane`]).
+    /// 30 % of it: the frame's dominant plane (`fit_table_plane`).
     pub table: Option<Plane>,
     /// B_p: the scene's own weight, else [`boundary_weight_from_labels`] of its boundary
     /// labels; negative and non-finite values set to 0.
