@@ -14,7 +14,9 @@ use a4t_nets::checkpoint::{Checkpoint, LoadMode};
 use a4t_nets::infer::{BoundaryPredictor, GlassPredictor, NormalsPredictor};
 use a4t_nets::train::log::files;
 use a4t_nets::train::tasks::{BoundariesTask, GlassTask, NormalsTask};
-use a4t_nets::train::{Task, TrainConfig, Trainer, load_caches, load_caches_from};
+use a4t_nets::train::{
+    SampleCache, Task, TrainConfig, TrainSummary, Trainer, load_caches, load_caches_from,
+};
 use a4t_synth::{SynthConfig, generate_dataset};
 use tch::Device;
 
@@ -41,6 +43,20 @@ static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
 fn serial() -> std::sync::MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// Creates `run` and trains `task` there for the configured epochs.
+fn train_to_end<T: Task>(
+    task: T,
+    cfg: TrainConfig,
+    (train, val): (SampleCache, SampleCache),
+    run: &Path,
+) -> TrainSummary {
+    std::fs::create_dir_all(run).unwrap();
+    Trainer::new(task, cfg, train, val, run)
+        .unwrap()
+        .run()
+        .unwrap()
 }
 
 fn variables_equal(a: &tch::nn::VarStore, b: &tch::nn::VarStore) -> bool {
@@ -194,14 +210,10 @@ fn test_boundary_training_runs_and_predicts_labels() {
     let data = dataset(tmp.path());
     let mut cfg = config("ci-boundaries.toml");
     cfg.train.epochs = 4;
-    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let caches = load_caches(&cfg, &data, false, false).unwrap();
     let run = tmp.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
     let task = BoundariesTask::new(&cfg, Device::Cpu).unwrap();
-    let summary = Trainer::new(task, cfg, train, val, &run)
-        .unwrap()
-        .run()
-        .unwrap();
+    let summary = train_to_end(task, cfg, caches, &run);
     let h = &summary.history;
     assert_eq!(h.len(), 4);
     eprintln!(
@@ -244,14 +256,10 @@ fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
     let cfg = config("ci-glass.toml");
-    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let caches = load_caches(&cfg, &data, false, false).unwrap();
     let run = tmp.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
     let task = GlassTask::new(&cfg, Device::Cpu).unwrap();
-    let summary = Trainer::new(task, cfg, train, val, &run)
-        .unwrap()
-        .run()
-        .unwrap();
+    let summary = train_to_end(task, cfg, caches, &run);
     let h = &summary.history;
     assert_eq!(h.len(), 4);
     assert!(h[3].train_loss < 0.8 * h[0].train_loss, "{h:#?}");
@@ -297,15 +305,11 @@ fn test_training_on_crops_then_predicting_whole_frames() {
     cfg.augment.crop = Some([32, 24]);
     cfg.augment.crop_on_object = 0.8;
     cfg.validate("test").unwrap();
-    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
-    assert!(train.samples().iter().any(|s| !s.objects.is_empty()));
+    let caches = load_caches(&cfg, &data, false, false).unwrap();
+    assert!(caches.0.samples().iter().any(|s| !s.objects.is_empty()));
     let run = tmp.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
     let task = GlassTask::new(&cfg, Device::Cpu).unwrap();
-    let summary = Trainer::new(task, cfg, train, val, &run)
-        .unwrap()
-        .run()
-        .unwrap();
+    let summary = train_to_end(task, cfg, caches, &run);
     let h = &summary.history;
     assert_eq!(h.len(), 4);
     assert!(h.iter().all(|r| r.train_loss.is_finite()), "{h:#?}");
@@ -326,14 +330,10 @@ fn test_affordance_training_runs_and_validates_with_fw() {
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
     let cfg = config("ci-affordance.toml");
-    let (train, val) = load_caches(&cfg, &data, false, false).unwrap();
+    let caches = load_caches(&cfg, &data, false, false).unwrap();
     let run = tmp.path().join("run");
-    std::fs::create_dir_all(&run).unwrap();
     let task = a4t_nets::train::tasks::AffordanceTask::new(&cfg, Device::Cpu).unwrap();
-    let summary = Trainer::new(task, cfg.clone(), train, val, &run)
-        .unwrap()
-        .run()
-        .unwrap();
+    let summary = train_to_end(task, cfg.clone(), caches, &run);
     let h = &summary.history;
     eprintln!(
         "affordance train loss per epoch: {:?}",
