@@ -129,19 +129,20 @@ impl SampleAugment {
         };
         let (cw, ch) = (cw.min(frame.width), ch.min(frame.height));
         let (u_object, u_pick, u_x, u_y) = (uniform(rng), uniform(rng), uniform(rng), uniform(rng));
-        // A start in [lo, hi], drawn by u (hi ≥ lo).
+        // An integer in [lo, hi] (lo ≤ hi), drawn by u ∈ [0, 1).
         let pick = |lo: usize, hi: usize, u: f64| lo + ((hi - lo + 1) as f64 * u) as usize;
         let (x0, y0) = if !objects.is_empty() && u_object < config.crop_on_object {
-            let k = ((objects.len() as f64 * u_pick) as usize).min(objects.len() - 1);
+            let k = pick(0, objects.len() - 1, u_pick);
             let [bx0, by0, bx1, by1] = objects[k];
-            // Starts that keep [b0, b1) inside the window and the window inside the frame;
-            // where the object is larger than the window, the window centred on it.
+            // Starts that keep [b0, b1) inside the window and the window inside the frame
+            // (lo ≤ hi: b1 − c ≤ b0 when the object fits); where the object is larger than
+            // the window, the window centred on it.
             let axis = |b0: usize, b1: usize, c: usize, side: usize, u: f64| {
                 let max_start = side - c;
                 if b1 - b0 <= c {
                     let lo = b1.saturating_sub(c).min(max_start);
                     let hi = b0.min(max_start);
-                    pick(lo, hi.max(lo), u).min(max_start)
+                    pick(lo, hi, u)
                 } else {
                     ((b0 + b1) / 2).saturating_sub(c / 2).min(max_start)
                 }
@@ -152,8 +153,8 @@ impl SampleAugment {
             )
         } else {
             (
-                pick(0, frame.width - cw, u_x).min(frame.width - cw),
-                pick(0, frame.height - ch, u_y).min(frame.height - ch),
+                pick(0, frame.width - cw, u_x),
+                pick(0, frame.height - ch, u_y),
             )
         };
         self.crop = Some([x0, y0, cw, ch]);
