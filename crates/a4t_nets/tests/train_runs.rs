@@ -11,7 +11,12 @@ use std::path::{Path, PathBuf};
 use a4t_core::ImageSize;
 use a4t_io::dataset::Dataset;
 use a4t_nets::checkpoint::{Checkpoint, LoadMode};
-use a4t_nets::infer::{BoundaryPredictor, GlassPredictor, NormalsPredictor};
+use a4t_nets::det::targets::DetTarget;
+use a4t_nets::infer::{
+    AffordancePredictor, BoundaryPredictor, DetectionOverrides, GlassPredictor, NormalsPredictor,
+    tensor_to_labels,
+};
+use a4t_nets::train::augment::SampleAugment;
 use a4t_nets::train::log::files;
 use a4t_nets::train::tasks::{BoundariesTask, GlassTask, NormalsTask};
 use a4t_nets::train::{
@@ -363,6 +368,104 @@ fn test_affordance_training_runs_and_validates_with_fw() {
     ckpt.load_into(again.var_store(), LoadMode::Strict).unwrap();
     let csv = std::fs::read_to_string(run.join(files::METRICS_CSV)).unwrap();
     assert_eq!(csv.lines().count(), 4);
+}
+
+#[test]
+fn test_affordance_trains_on_crops_whose_cut_objects_are_their_visible_part() {
+    // Issue #15: the affordance task trains on crops too. The targets come from the cut
+    // instance map, so an object the window cuts is the part of it inside (box clipped to
+    // the window) and an object outside it is no target; validation and detection then
+    // run on whole frames.
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let mut cfg = config("ci-affordance.toml");
+    cfg.augment.crop = Some([48, 32]);
+    cfg.augment.crop_on_object = 0.8;
+    cfg.validate("test").unwrap();
+    let caches = load_caches(&cfg, &data, false, false).unwrap();
+
+    // A window whose left edge runs through the middle of an object's box.
+    let cuttable = |b: &&[usize; 4]| b[2] - b[0] >= 4 && (b[0] + b[2]) / 2 + 48 <= 96;
+    let (i, s) = caches
+        .0
+        .samples()
+        .iter()
+        .enumerate()
+        .find(|(_, s)| s.objects.iter().any(|b| cuttable(&b)))
+        .expect("a scene with an object at least 4 px wide left of the middle");
+    let cut = *s.objects.iter().find(cuttable).unwrap();
+    let x0 = (cut[0] + cut[2]) / 2;
+    let y0 = cut[1].min(54 - 32);
+    let aug = SampleAugment {
+        crop: Some([x0, y0, 48, 32]),
+        ..SampleAugment::IDENTITY
+    };
+    let batch = caches.0.batch(&[i], &[aug], Device::Cpu);
+    assert_eq!(batch.images.size(), [1, 3, 32, 48]);
+    let instances = tensor_to_labels(&batch.instances.get(0)).unwrap();
+    let affordance = tensor_to_labels(&batch.affordance.get(0)).unwrap();
+    let target = DetTarget::from_labels(&instances, &affordance, &batch.class_ids[0], 3).unwrap();
+    let full = |b: &[usize; 4]| [b[0] as f32, b[1] as f32, b[2] as f32, b[3] as f32];
+    let window = [x0 as f32, y0 as f32, (x0 + 48) as f32, (y0 + 32) as f32];
+    // Every target is a box of the window's frame, inside the window and inside (the clip
+    // of) one of the frame's object boxes; the cut object starts at the window's left edge.
+    assert!(!target.boxes.is_empty());
+    for b in &target.boxes {
+        assert!(
+            b[0] >= 0.0 && b[1] >= 0.0 && b[2] <= 48.0 && b[3] <= 32.0,
+            "{b:?}"
+        );
+        let in_frame = [
+            b[0] + window[0],
+            b[1] + window[1],
+            b[2] + window[0],
+            b[3] + window[1],
+        ];
+        assert!(
+            s.objects.iter().map(full).any(|o| o[0] <= in_frame[0]
+                && o[1] <= in_frame[1]
+                && in_frame[2] <= o[2]
+                && in_frame[3] <= o[3]),
+            "{in_frame:?} in none of {:?}",
+            s.objects
+        );
+    }
+    assert!(
+        target.boxes.iter().any(|b| b[0] == 0.0),
+        "{:?}",
+        target.boxes
+    );
+    // Objects wholly outside the window are no targets.
+    let outside = s
+        .objects
+        .iter()
+        .filter(|o| o[2] <= x0 || o[0] >= x0 + 48 || o[3] <= y0 || o[1] >= y0 + 32)
+        .count();
+    assert!(target.len() <= s.objects.len() - outside);
+
+    let run = tmp.path().join("run");
+    let task = a4t_nets::train::tasks::AffordanceTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = train_to_end(task, cfg, caches, &run);
+    let h = &summary.history;
+    assert_eq!(h.len(), 3);
+    assert!(h.iter().all(|r| r.train_loss.is_finite()), "{h:#?}");
+    // Validation ran on whole frames: its F^w is a number.
+    assert!(
+        h.iter().all(|r| r.score.is_some_and(f64::is_finite)),
+        "{h:#?}"
+    );
+    let ds = Dataset::open(&data).unwrap();
+    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let net = AffordancePredictor::load(
+        &summary.last_checkpoint,
+        Device::Cpu,
+        DetectionOverrides::default(),
+    )
+    .unwrap();
+    let map = net.predict(&scene.rgb).unwrap();
+    assert_eq!(map.size(), ImageSize::new(96, 54));
 }
 
 /// Issue #13 item 7: `lr = 1e30` used to exit 0 with a NaN `best.safetensors`, and a NaN

@@ -18,11 +18,12 @@
 //!   result clamped to [0, 1]. They stand in for what differs between rendered and real
 //!   frames (issue #15): colour casts, defocus, noise.
 //!
-//! - Crops (DeepLab tasks, `augment.crop`; issue #15 "train on crops, infer on full
-//!   frames"): a window of the configured size, holding a randomly chosen object whole
-//!   with probability `crop_on_object` (where it fits; else centred on it), else anywhere;
-//!   drawn last, four draws, only where configured. Images, targets and normals are cut
-//!   to it before the jitter and the flip.
+//! - Crops (`augment.crop`; issue #15 "train on crops, infer on full frames"): a window of
+//!   the configured size, holding a randomly chosen object whole with probability
+//!   `crop_on_object` (where it fits; else centred on it), else anywhere; drawn last, four
+//!   draws, only where configured. Images, label maps and normals are cut to it before the
+//!   jitter and the flip; the affordance task builds its boxes from the cut instance map,
+//!   so an object the window cuts is its visible part.
 //!
 //! Random numbers come from a ChaCha8 stream (keyed by the run's seed, stream = epoch), so
 //! an epoch sees the same flips and factors whether the run was resumed or not.

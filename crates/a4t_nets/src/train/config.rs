@@ -100,9 +100,13 @@ pub struct AugmentConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub blur_sigma: f64,
     /// Train on crops of this `(width, height)` of the frames at `model.input_size`
-    /// (DeepLab tasks; issue #15): a step costs what a frame of the crop's size costs while
-    /// every object keeps the input size's resolution, and the fully convolutional network
-    /// then runs on whole frames. Validation sees whole frames. Absent: whole frames.
+    /// (issue #15): a step costs what a frame of the crop's size costs while every object
+    /// keeps the input size's resolution, and the network (fully convolutional, or for
+    /// affordance anchors and RoIs laid over whatever size it is given) then runs on whole
+    /// frames. For affordance an object the window cuts is the part of it inside, box and
+    /// mask, and one outside is no object, as detectron2's `RandomCrop` clips instances
+    /// and `filter_empty_instances` drops the empty ones. Validation sees whole frames.
+    /// Absent: whole frames.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crop: Option<[usize; 2]>,
     /// Probability that a crop holds a randomly chosen object whole (where it fits; else it
@@ -389,13 +393,6 @@ impl TrainConfig {
             }
         }
         if let Some([cw, ch]) = a.crop {
-            if self.task == TaskKind::Affordance {
-                return bad(
-                    "augment.crop",
-                    "applies to the DeepLab tasks (normals, boundaries, glass), not affordance"
-                        .into(),
-                );
-            }
             let [w, h] = self.model.input_size;
             if !(16..=w).contains(&cw) || !(16..=h).contains(&ch) {
                 return bad(
