@@ -122,9 +122,9 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
 
 // Measured here (8 scenes, seed 9001): normals 16.1° over all valid pixels, 26.7° on the
 // objects against 84.6° for the table normal (trained on crops at 480x270; the 320x180
-// network before it: 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.765 (stage 1 of the
-// shipped detector alone: 0.746; the one shipped before it, 12 epochs with per-class
-// scoring at 0.15: 0.473).
+// network before it: 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.803
+// (the detector trained on crops at 480x270; the 320x180 one before it 0.765, its stage 1
+// alone 0.746, the one shipped before that, 12 epochs with per-class scoring at 0.15: 0.473).
 
 /// README: 14.5° on `/tmp/ds200`'s test split; an untrained network is at 40–60°.
 const ALL_MEAN_DEG_MAX: f64 = 20.0;
@@ -132,9 +132,46 @@ const ALL_MEAN_DEG_MAX: f64 = 20.0;
 const OBJECT_MARGIN_DEG: f64 = 25.0;
 /// README: 0.332 on the test split; an all-background map scores 0.
 const OCCLUSION_IOU_MIN: f64 = 0.18;
-/// README: 0.758 on the test split; an empty map scores 0. Above the 12-epoch detector's
-/// 0.473 here, so that stale file fails too (stage 1 alone, at 0.746, would pass).
+/// README: 0.78 on the test split; an empty map scores 0. Above the 12-epoch detector's
+/// 0.473 here, so that stale file fails too (the 320x180 detectors, at 0.746 and 0.765,
+/// would pass: [`FW_640_MIN`] tells them apart).
 const FW_MIN: f64 = 0.6;
+
+/// The detector at the pipeline's 640x360 (issue #15): trained on crops of 480x270 frames
+/// and run at 480x270, its masks keep detail that a 320x180 network's, upsampled twice,
+/// lose (the thin support band most), so here the two files differ by much more than on
+/// 320x180 scenes.
+#[test]
+fn test_shipped_detector_at_640x360() {
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let mut cfg = SynthConfig::default();
+    cfg.output.write_preview = false;
+    let out = tmp.path().join("data");
+    generate_dataset(&out, &cfg, 9001, 8, &|| ()).unwrap();
+    let ds = Dataset::open(&out).unwrap();
+    let affordance = AffordancePredictor::load(
+        weights("affordance-small.safetensors"),
+        Device::Cpu,
+        DetectionOverrides::default(),
+    )
+    .unwrap();
+    let mut fw = AffordanceFwAccumulator::new();
+    for id in ds.all_ids() {
+        let s = ds.load(id).unwrap();
+        assert_eq!(s.rgb.size(), a4t_core::ImageSize::new(640, 360));
+        fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
+            .unwrap();
+    }
+    let fw = fw.average().unwrap();
+    eprintln!("affordance F^w at 640x360: {fw:.3}");
+    assert!(fw > FW_640_MIN, "affordance F^w at 640x360 {fw:.3}");
+}
+
+/// Measured here (8 scenes of seed 9001 at 640x360): 0.825 for this release's detector
+/// (configs/train/affordance-crop.toml), 0.669 for the 320x180 one before it
+/// (affordance-fpn.toml); about halfway, so the older file fails.
+const FW_640_MIN: f64 = 0.75;
 
 /// ClearGrasp's real D435 frames (issue #15), at the pipeline's 640x360 (nearest, as
 /// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the
@@ -276,7 +313,7 @@ fn test_shipped_weights_embed_their_recipes() {
     for (file, recipe) in [
         ("normals-small.safetensors", "normals-crop.toml"),
         ("boundaries-small.safetensors", "boundaries.toml"),
-        ("affordance-small.safetensors", "affordance-fpn.toml"),
+        ("affordance-small.safetensors", "affordance-crop.toml"),
         (
             "affordance-real-small.safetensors",
             "affordance-region.toml",
