@@ -32,12 +32,17 @@ fn weights(name: &str) -> PathBuf {
         .join(name)
 }
 
-/// 8 scenes at the networks' 320x180, seed 9001 (the shipped weights trained on seed 7).
+/// 8 scenes at 320x180, seed 9001 (the shipped weights trained on seeds 7, 11 and 17).
 fn scenes() -> Vec<SceneSample> {
+    scenes_at(320, 180)
+}
+
+/// 8 scenes of seed 9001 at `width` x `height`.
+fn scenes_at(width: usize, height: usize) -> Vec<SceneSample> {
     let tmp = tempfile::tempdir().unwrap();
     let mut cfg = SynthConfig::default();
-    cfg.image.width = 320;
-    cfg.image.height = 180;
+    cfg.image.width = width;
+    cfg.image.height = height;
     cfg.output.write_preview = false;
     let out = tmp.path().join("data");
     generate_dataset(&out, &cfg, 9001, 8, &|| ()).unwrap();
@@ -144,12 +149,6 @@ const FW_MIN: f64 = 0.6;
 #[test]
 fn test_shipped_detector_at_640x360() {
     tch::set_num_threads(2);
-    let tmp = tempfile::tempdir().unwrap();
-    let mut cfg = SynthConfig::default();
-    cfg.output.write_preview = false;
-    let out = tmp.path().join("data");
-    generate_dataset(&out, &cfg, 9001, 8, &|| ()).unwrap();
-    let ds = Dataset::open(&out).unwrap();
     let affordance = AffordancePredictor::load(
         weights("affordance-small.safetensors"),
         Device::Cpu,
@@ -157,9 +156,7 @@ fn test_shipped_detector_at_640x360() {
     )
     .unwrap();
     let mut fw = AffordanceFwAccumulator::new();
-    for id in ds.all_ids() {
-        let s = ds.load(id).unwrap();
-        assert_eq!(s.rgb.size(), a4t_core::ImageSize::new(640, 360));
+    for s in scenes_at(640, 360) {
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
     }
