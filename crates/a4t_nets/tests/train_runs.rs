@@ -9,7 +9,7 @@
 use std::path::{Path, PathBuf};
 
 use a4t_core::ImageSize;
-use a4t_io::dataset::Dataset;
+use a4t_io::dataset::{Dataset, SceneSample};
 use a4t_nets::checkpoint::{Checkpoint, LoadMode};
 use a4t_nets::det::targets::DetTarget;
 use a4t_nets::infer::{
@@ -41,6 +41,22 @@ fn dataset(dir: &Path) -> PathBuf {
     let out = dir.join("data");
     generate_dataset(&out, &cfg, 5, 20, &|| ()).unwrap();
     out
+}
+
+/// The first scene of `data`'s test split, for inference on a whole frame.
+fn first_test_scene(data: &Path) -> SceneSample {
+    let ds = Dataset::open(data).unwrap();
+    ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap()
+}
+
+/// The `name` configuration training on `crop`-sized crops, each holding an object whole
+/// 4 times in 5 (issue #15), validated.
+fn on_crops(name: &str, crop: [usize; 2]) -> TrainConfig {
+    let mut cfg = config(name);
+    cfg.augment.crop = Some(crop);
+    cfg.augment.crop_on_object = 0.8;
+    cfg.validate("test").unwrap();
+    cfg
 }
 
 /// libtorch's seed is global: the tests take turns so that each run is deterministic.
@@ -169,8 +185,7 @@ fn test_normals_training_learns_checkpoints_and_resumes() {
     assert_eq!(csv2.lines().count(), 1 + 7);
 
     // Inference at the dataset's own frame size (96x54, not the 64x48 input size).
-    let ds = Dataset::open(&data).unwrap();
-    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let scene = first_test_scene(&data);
     let net = NormalsPredictor::load(&summary.best_checkpoint, Device::Cpu).unwrap();
     let normals = net.predict(&scene.rgb).unwrap();
     assert_eq!(normals.size(), ImageSize::new(96, 54));
@@ -236,8 +251,7 @@ fn test_boundary_training_runs_and_predicts_labels() {
             "val_mean_boundary_iou"
         ]
     );
-    let ds = Dataset::open(&data).unwrap();
-    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let scene = first_test_scene(&data);
     let net = BoundaryPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
     let pred = net.predict(&scene.rgb).unwrap();
     assert_eq!(pred.labels.size(), ImageSize::new(96, 54));
@@ -273,8 +287,7 @@ fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
         names,
         ["val_iou_glass", "val_precision_glass", "val_recall_glass"]
     );
-    let ds = Dataset::open(&data).unwrap();
-    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let scene = first_test_scene(&data);
     let net = GlassPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
     let pred = net.predict(&scene.rgb).unwrap();
     assert_eq!(pred.mask.size(), ImageSize::new(96, 54));
@@ -306,10 +319,7 @@ fn test_training_on_crops_then_predicting_whole_frames() {
     tch::set_num_threads(2);
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
-    let mut cfg = config("ci-glass.toml");
-    cfg.augment.crop = Some([32, 24]);
-    cfg.augment.crop_on_object = 0.8;
-    cfg.validate("test").unwrap();
+    let cfg = on_crops("ci-glass.toml", [32, 24]);
     let caches = load_caches(&cfg, &data, false, false).unwrap();
     assert!(caches.0.samples().iter().any(|s| !s.objects.is_empty()));
     let run = tmp.path().join("run");
@@ -321,8 +331,7 @@ fn test_training_on_crops_then_predicting_whole_frames() {
     assert!(h[3].train_loss < h[0].train_loss, "{h:#?}");
     // Validation ran on whole frames: its IoU is a number.
     assert!(h[3].score.is_some(), "{h:#?}");
-    let ds = Dataset::open(&data).unwrap();
-    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let scene = first_test_scene(&data);
     let net = GlassPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
     let pred = net.predict(&scene.rgb).unwrap();
     assert_eq!(pred.mask.size(), ImageSize::new(96, 54));
@@ -380,22 +389,18 @@ fn test_affordance_trains_on_crops_whose_cut_objects_are_their_visible_part() {
     tch::set_num_threads(2);
     let tmp = tempfile::tempdir().unwrap();
     let data = dataset(tmp.path());
-    let mut cfg = config("ci-affordance.toml");
-    cfg.augment.crop = Some([48, 32]);
-    cfg.augment.crop_on_object = 0.8;
-    cfg.validate("test").unwrap();
+    let cfg = on_crops("ci-affordance.toml", [48, 32]);
     let caches = load_caches(&cfg, &data, false, false).unwrap();
 
     // A window whose left edge runs through the middle of an object's box.
     let cuttable = |b: &&[usize; 4]| b[2] - b[0] >= 4 && (b[0] + b[2]) / 2 + 48 <= 96;
-    let (i, s) = caches
+    let (i, s, cut) = caches
         .0
         .samples()
         .iter()
         .enumerate()
-        .find(|(_, s)| s.objects.iter().any(|b| cuttable(&b)))
+        .find_map(|(i, s)| s.objects.iter().find(cuttable).map(|b| (i, s, *b)))
         .expect("a scene with an object at least 4 px wide left of the middle");
-    let cut = *s.objects.iter().find(cuttable).unwrap();
     let x0 = (cut[0] + cut[2]) / 2;
     let y0 = cut[1].min(54 - 32);
     let aug = SampleAugment {
@@ -456,8 +461,7 @@ fn test_affordance_trains_on_crops_whose_cut_objects_are_their_visible_part() {
         h.iter().all(|r| r.score.is_some_and(f64::is_finite)),
         "{h:#?}"
     );
-    let ds = Dataset::open(&data).unwrap();
-    let scene = ds.load(ds.ids(a4t_io::dataset::Split::Test)[0]).unwrap();
+    let scene = first_test_scene(&data);
     let net = AffordancePredictor::load(
         &summary.last_checkpoint,
         Device::Cpu,
