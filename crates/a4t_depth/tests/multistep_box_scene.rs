@@ -515,8 +515,8 @@ fn test_readings_behind_the_fit_are_trimmed_when_nothing_else_anchors_the_object
 /// The background past the box's silhouette is a wall 2.5 m away, a tenth of the box's
 /// pixels read the glass itself, and the boundary labels are lost (a predicted boundary
 /// map marks few of them): the links from the box to the wall are cut by depth alone
-/// (`silhouette_extent_m`), and the box keeps its depth; with only labelled boundaries
-/// cut, the wall drags the box back towards it.
+/// (`silhouette_extent_m`, `footprint_margin_m`), and the box keeps its depth; with only
+/// labelled boundaries cut, the wall drags the box back towards it.
 #[test]
 fn test_links_to_a_far_background_are_cut_without_boundary_labels() {
     let mut s = box_scene(160, 120, 300.0);
@@ -545,6 +545,7 @@ fn test_links_to_a_far_background_are_cut_without_boundary_labels() {
     let cut = rmse_with(&MultistepParams::default());
     let labels_only = rmse_with(&MultistepParams {
         silhouette_extent_m: None,
+        footprint_margin_m: None,
         ..MultistepParams::default()
     });
     // One step (no boundary label, so no region order): a one-step solve's few centimetres

@@ -452,21 +452,51 @@ pub(super) fn object_front_depth(
     Some(*near)
 }
 
-/// Adds to `cut` the non-target pixels next to a target pixel whose observation lies more
-/// than `extent_m` behind the object's front `front`: the background seen past the
-/// object's silhouette, which no surface of the object reaches (a container's depth extent
-/// is under `extent_m`), so a link to it is an occlusion edge whether or not a boundary
-/// label says so (predicted boundaries miss most of them: the top of a tall cup linked to
-/// the wall 2 m behind came out 0.5 m deep, `a4t eval depth --inputs predicted`, scene
+/// The farthest depth any surface of an object standing on `table` can have: the depth
+/// at which the ray through the bottom of its mask meets the table (its contact, the front
+/// of its footprint, or a table point behind that when the base is hidden or the object
+/// does not stand on the table) plus its width in metres at that depth (a container's
+/// footprint is about as deep as it is wide) plus `margin_m`. A point of an upright
+/// cylinder of diameter D seen from above the table has z ≤ z_contact + D·cos(elevation),
+/// so a pixel observed beyond this is the background past the silhouette. `None` without
+/// a table plane or when the ray misses it.
+pub(super) fn object_footprint_far_depth(
+    ev: &ObjectEvidence,
+    table: Option<&Plane>,
+    margin_m: f64,
+) -> Option<f64> {
+    let table = table?;
+    let (w, mask) = (ev.mask.width(), ev.mask.as_slice());
+    let on: Vec<usize> = (0..mask.len()).filter(|&p| mask[p] != 0).collect();
+    let bottom = on.iter().map(|&p| p / w).max()?;
+    let (left, right) = on
+        .iter()
+        .fold((usize::MAX, 0), |(l, r), &p| (l.min(p % w), r.max(p % w)));
+    let mut bottom_xs: Vec<usize> = on
+        .iter()
+        .filter(|&&p| p / w == bottom)
+        .map(|&p| p % w)
+        .collect();
+    let mid = bottom_xs.len() / 2;
+    let (_, &mut x, _) = bottom_xs.select_nth_unstable(mid);
+    let (z_contact, _) = table.intersect_pixel(&ev.intrinsics, x as f64, bottom as f64)?;
+    let width_m = (right - left + 1) as f64 * z_contact / ev.intrinsics.fx;
+    Some(z_contact + width_m + margin_m)
+}
+
+/// Adds to `cut` the non-target pixels next to a target pixel whose observation lies
+/// beyond `far`: the background seen past the object's silhouette, which no surface of the
+/// object reaches, so a link to it is an occlusion edge whether or not a boundary label
+/// says so (predicted boundaries miss most of them: the top of a tall cup linked to the
+/// wall 2 m behind came out 0.5 m deep, `a4t eval depth --inputs predicted`, scene
 /// 000022).
 pub(super) fn cut_behind_the_object(
     cut: &mut [bool],
     target: &[bool],
     obs: &[f32],
-    (front, extent_m): (f32, f64),
+    far: f64,
     (w, h): (usize, usize),
 ) {
-    let far = front as f64 + extent_m;
     for p in (0..w * h).filter(|&p| target[p]) {
         for q in neighbours(p, w, h) {
             if !target[q] && obs[q] as f64 > far {

@@ -36,8 +36,10 @@
 //!   surface behind it (ClearGrasp damps the same links with B = (1 − P_occ)³). So are
 //!   links to a pixel observed more than a container's depth extent behind the object's
 //!   front (its nearest raw readings), labelled or not
-//!   ([`MultistepParams::silhouette_extent_m`]): predicted boundaries miss most occlusion
-//!   edges, and that pixel is the background past the object's silhouette.
+//!   ([`MultistepParams::silhouette_extent_m`]), or beyond its footprint on the table
+//!   ([`MultistepParams::footprint_margin_m`]), labelled or not: predicted boundaries
+//!   miss most occlusion edges, and that pixel is the background past the object's
+//!   silhouette.
 //! - **Continuous regions solved together.** The first step solves the contact regions
 //!   with every region joined to them by continuous edges
 //!   ([`regions::RegionParams::merge_continuous`]); the literal one-region-per-step order
@@ -88,7 +90,9 @@ use plausibility::{PlausibilityParams, assess};
 use regions::{PlannedStep, RegionGraph, RegionParams, StepKind, plan_steps};
 
 pub use attempts::{RawLocalFilter, RawTrim};
-use attempts::{cut_behind_the_object, object_front_depth, occlusion_cut};
+use attempts::{
+    cut_behind_the_object, object_footprint_far_depth, object_front_depth, occlusion_cut,
+};
 
 /// A rectangle of the full frame (the object's crop).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -304,6 +308,15 @@ pub struct MultistepParams {
     /// behind the object's front (its nearest raw readings) are cut as well, labelled or
     /// not (metres; a container's depth extent; `None`: only labelled boundaries cut).
     pub silhouette_extent_m: Option<f64>,
+    /// With `cut_occlusion_links`: links from the object to pixels observed beyond its
+    /// footprint on the table plane (the table depth under the bottom of its mask plus its
+    /// width in metres) plus this margin are cut as well (metres; `None`: off). The table
+    /// seen beside a bottle's upper half is 10–20 cm behind it, nearer than
+    /// `silhouette_extent_m`, and a link to it pulls the glass onto the table. Predicted
+    /// Table II a4t all RMSE (`a4t eval depth --inputs predicted`), off → 0.03 m: seeds 1,
+    /// 2, 3 test / val 0.0283 / 0.0262, 0.0243 / 0.0282, 0.0238 / 0.0281 → 0.0280 /
+    /// 0.0260, 0.0242 / 0.0279, 0.0236 / 0.0280; ClearGrasp's real frames 0.0429 → 0.0424.
+    pub footprint_margin_m: Option<f64>,
     /// Solve the crop's opaque pixels without depth (sensor holes) together with each
     /// step, as a whole-image solve does, so that a contact edge next to a hole is still
     /// anchored by the table beyond it.
@@ -410,6 +423,7 @@ impl Default for MultistepParams {
             raw_margin_m: 0.01,
             raw_extent_m: 0.15,
             silhouette_extent_m: Some(0.25),
+            footprint_margin_m: Some(0.03),
             subpixel_rim: true,
             min_view_cos: 0.2,
             max_plane_depth_ratio: 1.5,
@@ -640,7 +654,20 @@ pub fn reconstruct_object(
         RimPlaneMode::TableParallel => table.map(|t| t.normal),
         RimPlaneMode::Free => None,
     };
-    let front = object_front_depth(ev, params, table.as_ref());
+    // How far behind the object a neighbour must be to be past its silhouette: a
+    // container's depth extent behind its nearest readings, or behind its footprint on
+    // the table, whichever is nearer.
+    let behind_front = params
+        .silhouette_extent_m
+        .zip(object_front_depth(ev, params, table.as_ref()))
+        .map(|(extent, front)| front as f64 + extent);
+    let behind_footprint = params
+        .footprint_margin_m
+        .and_then(|m| object_footprint_far_depth(ev, table.as_ref(), m));
+    let behind = match (behind_front, behind_footprint) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    };
     let aff_of = |rs: &[usize]| -> Vec<Affordance> {
         rs.iter().map(|&r| graph.regions[r].affordance).collect()
     };
@@ -677,8 +704,8 @@ pub fn reconstruct_object(
         // boundary from a target pixel (module doc).
         let cut = if params.cut_occlusion_links {
             let mut cut = occlusion_cut(&target, &occl, w, h);
-            if let (Some(extent), Some(front)) = (params.silhouette_extent_m, front) {
-                cut_behind_the_object(&mut cut, &target, &obs, (front, extent), (w, h));
+            if let Some(far) = behind {
+                cut_behind_the_object(&mut cut, &target, &obs, far, (w, h));
             }
             cut
         } else {
