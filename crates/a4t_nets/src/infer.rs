@@ -225,28 +225,63 @@ impl<N: SegHead> SegModel<N> {
 
 /// A trained surface-normals network.
 #[derive(Debug)]
-pub struct NormalsPredictor(SegModel<NormalsNet>);
+pub struct NormalsPredictor {
+    model: SegModel<NormalsNet>,
+    flip_average: bool,
+}
 
 impl NormalsPredictor {
-    /// Loads a `normals` checkpoint onto `device`.
+    /// Loads a `normals` checkpoint onto `device`, averaging each prediction with that of
+    /// the mirrored image ([`NormalsPredictor::with_flip_average`]).
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        SegModel::load(path.as_ref(), device).map(Self)
+        let model = SegModel::load(path.as_ref(), device)?;
+        Ok(Self {
+            model,
+            flip_average: true,
+        })
+    }
+
+    /// Whether each prediction is averaged with the network's prediction on the
+    /// left-right mirrored image, mirrored back (flip test-time augmentation, as DeepLab's
+    /// evaluation, Chen et al. ECCV 2018 Section 4.1): twice the inference for an error a
+    /// single view does not average out. Mean angle on the transparent objects with the
+    /// shipped weights (`a4t eval normals --flip-average false|true`): test splits of
+    /// seeds 1–3 29.0 / 28.3 / 28.7° → 28.8 / 27.8 / 28.3°, seed 1's val split 29.1 →
+    /// 27.9°, ClearGrasp's real glass 31.2 → 30.2°; over all pixels 14.5 / 14.3 / 13.5 →
+    /// 13.8 / 13.7 / 13.1°.
+    pub fn with_flip_average(mut self, on: bool) -> Self {
+        self.flip_average = on;
+        self
     }
 
     /// The model configuration embedded in the checkpoint (presets spelt out).
     pub fn model(&self) -> &ModelConfig {
-        &self.0.model
+        &self.model.model
     }
 
     /// The network's variables.
     pub fn var_store(&self) -> &VarStore {
-        &self.0.vs
+        &self.model.vs
     }
 
     /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
     /// `[N, 3, H, W]` in [0, 1], at the images' own size.
     pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
-        Ok(l2_normalize(&self.0.run(images)?))
+        if !self.flip_average {
+            return Ok(l2_normalize(&self.model.run(images)?));
+        }
+        let n = check_images(images)?[0];
+        let both = self
+            .model
+            .run(&Tensor::cat(&[images, &images.flip([3])], 0))?;
+        let direct = l2_normalize(&both.narrow(0, 0, n));
+        // Mirroring the image about its vertical axis maps a camera-frame normal
+        // (x right, y down, z forward) to (-x, y, z): mirror the map back, negate x.
+        let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0])
+            .view([1, 3, 1, 1])
+            .to_device(both.device());
+        let mirrored = l2_normalize(&both.narrow(0, n, n).flip([3])) * mirror_x;
+        Ok(l2_normalize(&(direct + mirrored)))
     }
 
     /// Unit normals of one RGB frame, at its size.

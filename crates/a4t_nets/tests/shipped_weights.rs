@@ -173,31 +173,38 @@ const FW_640_MIN: f64 = 0.75;
 /// ClearGrasp's real D435 frames (issue #15), at the pipeline's 640x360 (nearest, as
 /// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the
 /// glass, mean over the transparent mask, averaged over the frames, against ClearGrasp's
-/// own normals. Scored here with the library's angle.
+/// own normals, flip-averaged as loaded and in one pass. Scored here with the library's
+/// angle. The flip average must beat the single pass (30.2° vs 31.2° when measured).
 #[test]
 fn test_shipped_normals_on_real_glass() {
     tch::set_num_threads(2);
     let real =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
     let ds = a4t_io::cleargrasp::ClearGraspDataset::open(&real).unwrap();
-    let normals =
+    let flip_averaged =
         NormalsPredictor::load(weights("normals-small.safetensors"), Device::Cpu).unwrap();
+    let single = NormalsPredictor::load(weights("normals-small.safetensors"), Device::Cpu)
+        .unwrap()
+        .with_flip_average(false);
     let size = a4t_core::ImageSize::new(640, 360);
-    let mut glass = AngularAccumulator::new();
+    let (mut glass, mut glass_single) = (AngularAccumulator::new(), AngularAccumulator::new());
     for id in ds.ids() {
         let s = ds.load(id).unwrap();
-        let pred = normals.predict(&s.rgb.resize_nearest(size)).unwrap();
-        glass
-            .add_image(
-                &pred,
-                &s.normals.resize_nearest(size),
-                Some(&s.mask.resize_nearest(size)),
-            )
-            .unwrap();
+        let (rgb, gt) = (s.rgb.resize_nearest(size), s.normals.resize_nearest(size));
+        let mask = s.mask.resize_nearest(size);
+        for (net, acc) in [(&flip_averaged, &mut glass), (&single, &mut glass_single)] {
+            let pred = net.predict(&rgb).unwrap();
+            acc.add_image(&pred, &gt, Some(&mask)).unwrap();
+        }
     }
     assert_eq!(glass.num_images(), 2);
     let mean = glass.mean().unwrap().mean_deg;
-    eprintln!("normals on real glass: {mean:.1}°");
+    let mean_single = glass_single.mean().unwrap().mean_deg;
+    eprintln!("normals on real glass: {mean:.1}° flip-averaged, {mean_single:.1}° one pass");
+    assert!(
+        mean < mean_single,
+        "flip average {mean:.1}° not better than one pass {mean_single:.1}°"
+    );
     assert!(
         mean < REAL_GLASS_MEAN_DEG_MAX,
         "normals on real glass {mean:.1}°"
@@ -207,8 +214,8 @@ fn test_shipped_normals_on_real_glass() {
 /// The weights trained on the default scenes alone scored 53.5° here; the fine-tunes for
 /// real frames: 12 epochs on the real-like scenes alone 38.2°, configs/train/normals-real.toml
 /// (20 epochs on those and default scenes) 35.9°, this release's configs/train/normals-crop.toml
-/// (crops of 480x270 frames, run at 480x270) 31.2°. About halfway between the last two, so
-/// every older file fails.
+/// (crops of 480x270 frames, run at 480x270) 31.2° in one pass, 30.2° flip-averaged. About
+/// halfway between the last two, so every older file fails.
 const REAL_GLASS_MEAN_DEG_MAX: f64 = 33.5;
 
 /// The region detector (`affordance-real-small.safetensors`, configs/train/affordance-real.toml

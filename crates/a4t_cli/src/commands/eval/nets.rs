@@ -42,6 +42,10 @@ pub struct Args {
     /// A checkpoint written by `a4t train` (e.g. weights/normals-small.safetensors).
     #[arg(long)]
     pub weights: PathBuf,
+    /// Normals: average each prediction with the mirrored image's, mirrored back
+    /// (`NormalsPredictor::with_flip_average`; `false`: one pass, half the time).
+    #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
+    pub flip_average: bool,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -76,7 +80,7 @@ pub fn run(which: Which, args: Args) -> anyhow::Result<()> {
         if which == Which::Glass {
             glass_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
         } else {
-            normals_on_cleargrasp(&args.weights, dir, args.out.as_deref())?;
+            normals_on_cleargrasp(&args, dir)?;
         }
     }
     Ok(())
@@ -147,24 +151,27 @@ fn glass_on_cleargrasp(
 
 /// The normals network on ClearGrasp's real frames (module doc).
 #[cfg(feature = "nets")]
-fn normals_on_cleargrasp(
-    weights: &std::path::Path,
-    dir: &std::path::Path,
-    out: Option<&std::path::Path>,
-) -> anyhow::Result<()> {
+fn normals_on_cleargrasp(args: &Args, dir: &std::path::Path) -> anyhow::Result<()> {
     use a4t_eval::normals::AngularAccumulator;
     use a4t_eval::table::Table;
     use a4t_nets::infer::NormalsPredictor;
     use anyhow::Context;
 
     let frames = super::cleargrasp_frames(dir)?;
-    let net = NormalsPredictor::load(weights, a4t_nets::default_device())?;
+    let (weights, out) = (&args.weights, args.out.as_deref());
+    let net = NormalsPredictor::load(weights, a4t_nets::default_device())?
+        .with_flip_average(args.flip_average);
     let mut table = Table::normals_table(&format!(
-        "Surface normals on real frames: {} on {} ({} frames at {}, ClearGrasp's normals and transparent mask)",
+        "Surface normals on real frames: {} on {} ({} frames at {}{}, ClearGrasp's normals and transparent mask)",
         weights.display(),
         dir.display(),
         frames.len(),
-        a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE
+        a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE,
+        if args.flip_average {
+            ", flip-averaged"
+        } else {
+            ""
+        }
     ));
     let (mut all, mut glass) = (AngularAccumulator::new(), AngularAccumulator::new());
     for (id, (frame, truth)) in &frames {
@@ -217,7 +224,8 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
     let mut seconds = 0.0;
     let table = match which {
         Which::Normals => {
-            let net = NormalsPredictor::load(&args.weights, device)?;
+            let net =
+                NormalsPredictor::load(&args.weights, device)?.with_flip_average(args.flip_average);
             let (mut all, mut transparent) = (AngularAccumulator::new(), AngularAccumulator::new());
             for &id in &ids {
                 let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
@@ -230,10 +238,15 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
             }
             let [w, h] = net.model().input_size;
             let mut table = Table::normals_table(&format!(
-                "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
+                "Surface normals: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h}{})",
                 args.weights.display(),
                 data.display(),
-                ids.len()
+                ids.len(),
+                if args.flip_average {
+                    ", flip-averaged"
+                } else {
+                    ""
+                }
             ));
             table.push_normals_row("all valid", &all)?;
             table.push_normals_row("transparent objects", &transparent)?;
