@@ -218,8 +218,9 @@ fn test_shipped_normals_on_real_glass() {
 /// halfway between the last two, so every older file fails.
 const REAL_GLASS_MEAN_DEG_MAX: f64 = 33.5;
 
-/// The region detector (`affordance-real-small.safetensors`, configs/train/affordance-real.toml
-/// on default and real-like scenes) on ClearGrasp's real D435 frames at 640x360: the IoU of
+/// The region detector (`affordance-real-small.safetensors`,
+/// configs/train/affordance-region-crop.toml: crops of default and real-like scenes, run at
+/// 480x270) on ClearGrasp's real D435 frames at 640x360: the IoU of
 /// the union of its detection masks (its own threshold) with the transparent mask, mean over
 /// the frames, counted here pixel by pixel.
 #[test]
@@ -264,9 +265,11 @@ fn pixel_iou(predicted: impl Iterator<Item = bool>, mask: &[u8]) -> f64 {
     inter as f64 / either.max(1) as f64
 }
 
-/// README: 0.372 for the region detector (`a4t eval affordance --cleargrasp`); the main
-/// detector, trained on the default scenes alone, scores 0.123. About halfway.
-const REAL_REGION_IOU_MIN: f64 = 0.25;
+/// README: 0.698 for the region detector trained on crops (`a4t eval affordance
+/// --cleargrasp`), 0.372 for the 320x180 one before it; the main detector, trained on the
+/// default scenes alone, scores 0.104. About halfway between the two region detectors, so
+/// the older file fails.
+const REAL_REGION_IOU_MIN: f64 = 0.53;
 
 /// The glass network (`glass-small.safetensors`, configs/train/glass.toml) on ClearGrasp's
 /// real D435 frames at 640x360: the IoU of its mask with the transparent mask, mean over the
@@ -320,7 +323,7 @@ fn test_shipped_weights_embed_their_recipes() {
         ("affordance-small.safetensors", "affordance-crop.toml"),
         (
             "affordance-real-small.safetensors",
-            "affordance-region.toml",
+            "affordance-region-crop.toml",
         ),
         ("glass-small.safetensors", "glass.toml"),
     ] {
