@@ -54,6 +54,18 @@ pub struct Args {
     pub out: Option<PathBuf>,
 }
 
+#[cfg(feature = "nets")]
+impl Args {
+    /// What a normals table's title adds for `--flip-average`.
+    fn flip_note(&self) -> &'static str {
+        if self.flip_average {
+            ", flip-averaged"
+        } else {
+            ""
+        }
+    }
+}
+
 /// Which network is evaluated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Which {
@@ -167,11 +179,7 @@ fn normals_on_cleargrasp(args: &Args, dir: &std::path::Path) -> anyhow::Result<(
         dir.display(),
         frames.len(),
         a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE,
-        if args.flip_average {
-            ", flip-averaged"
-        } else {
-            ""
-        }
+        args.flip_note()
     ));
     let (mut all, mut glass) = (AngularAccumulator::new(), AngularAccumulator::new());
     for (id, (frame, truth)) in &frames {
@@ -242,11 +250,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 args.weights.display(),
                 data.display(),
                 ids.len(),
-                if args.flip_average {
-                    ", flip-averaged"
-                } else {
-                    ""
-                }
+                args.flip_note()
             ));
             table.push_normals_row("all valid", &all)?;
             table.push_normals_row("transparent objects", &transparent)?;
