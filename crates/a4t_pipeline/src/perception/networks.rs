@@ -92,6 +92,21 @@ pub const GLASS_PROBABILITY_THRESHOLD: f32 = 0.5;
 /// object would be one box if a single detector had seen both.
 pub const POOL_BOX_IOU: f32 = 0.5;
 
+/// An object of the main detector is kept only if the region detector's masks (all its
+/// detections together) cover at least this fraction of its mask ([`pool_detections`]):
+/// the region detector was trained on the real-like scenes as well, among opaque
+/// distractors, and what it does not see at all is rarely glass. On the real frames the
+/// main detector's detections on the blue cloth of 000000080 (covered 0.00–0.05) and on
+/// the wallet and the table edge of 000000123 (0.00) go, the book (0.87) stays; on the
+/// synthetic test and val splits of seeds 1–3, 13 of 532 detections go and Table II and
+/// Table III on predicted inputs are unchanged to the digits they print. Measured with `a4t
+/// eval affordance --cleargrasp` (the pipeline row) and `a4t eval depth --cleargrasp`, 0 →
+/// 0.2 (→ 0.4): real-glass IoU 0.361 → 0.485 (→ 0.503), depth 0.0390 → 0.0403 m (080 0.0569
+/// → 0.0596: the cloth's false positive had been reconstructed beside the lying bottle,
+/// 123 0.0210 → 0.0209). The lenient end is taken: a true object must not go because the
+/// second detector saw only part of it.
+pub const MIN_CONFIRMED_FRACTION: f32 = 0.2;
+
 /// Detections with fewer visible pixels than this, once the more confident ones are
 /// painted over them, are dropped: at 640x360 a container at 1.5 m still covers hundreds.
 pub const MIN_OBJECT_PIXELS: usize = 20;
@@ -185,11 +200,11 @@ impl Perceive for NetworkPerception {
         frame: &RgbdFrame,
         _truth: Option<&GroundTruth>,
     ) -> Result<Objects, PipelineError> {
-        let objects = self.objects.detect(&frame.rgb)?;
-        let candidates = match &self.region_detector {
-            Some(net) => pool_detections(objects, net.detect(&frame.rgb)?, POOL_BOX_IOU),
-            None => objects.into_iter().map(candidate).collect(),
+        let regions = match &self.region_detector {
+            Some(net) => Some(net.detect(&frame.rgb)?),
+            None => None,
         };
+        let candidates = candidates_of(self.objects.detect(&frame.rgb)?, regions);
         let mut objects = Objects::from_candidates(candidates, frame.rgb.size(), MIN_OBJECT_PIXELS);
         if let Some(net) = &self.glass {
             let glass = net.predict(&frame.rgb)?;
@@ -213,8 +228,19 @@ fn candidate(d: Detection) -> Candidate {
     }
 }
 
-/// The objects of the main detector, their reconstruction regions widened by a second
-/// detector's detections. Each region detection (by descending score) whose box overlaps
+/// The pipeline's candidates from the main detector's detections and, when it has one,
+/// the region detector's: [`pool_detections`] at [`POOL_BOX_IOU`] and
+/// [`MIN_CONFIRMED_FRACTION`], or the detections alone.
+pub fn candidates_of(objects: Vec<Detection>, regions: Option<Vec<Detection>>) -> Vec<Candidate> {
+    match regions {
+        Some(regions) => pool_detections(objects, regions, POOL_BOX_IOU, MIN_CONFIRMED_FRACTION),
+        None => objects.into_iter().map(candidate).collect(),
+    }
+}
+
+/// The objects of the main detector that the second detector confirms (at least
+/// `min_confirmed` of an object's mask covered by the union of its masks), their
+/// reconstruction regions widened by its detections. Each region detection (by descending score) whose box overlaps
 /// an object's by IoU > `iou` (the first such object, in the order the objects come) adds
 /// its labelled pixels that the object's region leaves background: two detectors trained
 /// on different scenes miss different parts of a glass (a cut-off top, a missed cup), and
@@ -230,8 +256,14 @@ pub fn pool_detections(
     objects: Vec<Detection>,
     regions: Vec<Detection>,
     iou: f32,
+    min_confirmed: f32,
 ) -> Vec<Candidate> {
-    let mut pooled: Vec<Candidate> = objects.into_iter().map(candidate).collect();
+    let seen = union_of_masks(&regions);
+    let mut pooled: Vec<Candidate> = objects
+        .into_iter()
+        .filter(|o| covered_fraction(&o.mask, seen.as_ref()) >= min_confirmed)
+        .map(candidate)
+        .collect();
     let mut regions = regions;
     regions.sort_by(|a, b| b.score.total_cmp(&a.score));
     for d in regions {
@@ -257,6 +289,42 @@ pub fn pool_detections(
         }
     }
     pooled
+}
+
+/// Where any of `detections` has a labelled pixel (`None` without detections); masks of
+/// another size than the first's are skipped.
+fn union_of_masks(detections: &[Detection]) -> Option<Vec<bool>> {
+    let first = detections.first()?;
+    let mut seen = vec![false; first.mask.as_slice().len()];
+    for d in detections
+        .iter()
+        .filter(|d| d.mask.size() == first.mask.size())
+    {
+        for (s, &a) in seen.iter_mut().zip(d.mask.as_slice()) {
+            *s |= a != 0;
+        }
+    }
+    Some(seen)
+}
+
+/// The fraction of `mask`'s labelled pixels that `seen` marks (0 for an empty mask, for no
+/// `seen`, or for one of another size).
+fn covered_fraction(mask: &LabelMap, seen: Option<&Vec<bool>>) -> f32 {
+    let Some(seen) = seen.filter(|s| s.len() == mask.as_slice().len()) else {
+        return 0.0;
+    };
+    let (mut labelled, mut covered) = (0usize, 0usize);
+    for (&a, &s) in mask.as_slice().iter().zip(seen) {
+        if a != 0 {
+            labelled += 1;
+            covered += usize::from(s);
+        }
+    }
+    if labelled == 0 {
+        0.0
+    } else {
+        covered as f32 / labelled as f32
+    }
 }
 
 #[cfg(test)]
@@ -285,7 +353,12 @@ mod tests {
         let wider = det(0.9, [0.0, 0.0, 2.0, 1.0], &[(1, 1), (2, 3)]);
         // IoU 0 with the object: glass to reconstruct, no object.
         let apart = det(0.8, [4.0, 0.0, 6.0, 1.0], &[(5, 2)]);
-        let pooled = pool_detections(vec![object], vec![apart, wider], POOL_BOX_IOU);
+        let pooled = pool_detections(
+            vec![object],
+            vec![apart, wider],
+            POOL_BOX_IOU,
+            MIN_CONFIRMED_FRACTION,
+        );
         assert_eq!(pooled.len(), 2);
         // The object keeps its own mask, box and score; its region gains pixel 2 and keeps
         // its own labels where it had them.
@@ -311,9 +384,35 @@ mod tests {
     }
 
     #[test]
+    fn test_an_object_the_region_detector_does_not_see_is_dropped() {
+        // Half of the first object's mask is seen, a third of the second's, none of the
+        // third's.
+        let half = det(0.9, [0.0, 0.0, 2.0, 1.0], &[(0, 1), (1, 1)]);
+        let third = det(0.8, [2.0, 0.0, 5.0, 1.0], &[(2, 2), (3, 2), (4, 2)]);
+        let unseen = det(0.7, [5.0, 0.0, 6.0, 1.0], &[(5, 3)]);
+        let region = det(0.6, [1.0, 0.0, 3.0, 1.0], &[(1, 1), (2, 1)]);
+        let objects = vec![half, third, unseen];
+        // The objects kept (the region detection, overlapping none by box IoU > 0.5, is
+        // a region-only candidate with an empty mask).
+        let scores = |c: &[Candidate]| {
+            c.iter()
+                .filter(|c| c.mask.as_slice().iter().any(|&a| a != 0))
+                .map(|c| c.score)
+                .collect::<Vec<_>>()
+        };
+        let pooled = pool_detections(objects.clone(), vec![region.clone()], 0.5, 0.4);
+        assert_eq!(scores(&pooled), [0.9]);
+        let pooled = pool_detections(objects.clone(), vec![region], 0.5, 0.2);
+        assert_eq!(scores(&pooled), [0.9, 0.8]);
+        // A region detector that sees nothing confirms nothing; without one, all stay.
+        assert!(pool_detections(objects.clone(), Vec::new(), 0.5, 0.2).is_empty());
+        assert_eq!(scores(&candidates_of(objects, None)), [0.9, 0.8, 0.7]);
+    }
+
+    #[test]
     fn test_without_region_detections_the_objects_are_the_detections() {
         let object = det(0.6, [0.0, 0.0, 3.0, 1.0], &[(0, 2), (1, 2)]);
-        let pooled = pool_detections(vec![object.clone()], Vec::new(), POOL_BOX_IOU);
+        let pooled = candidates_of(vec![object.clone()], None);
         let o = Objects::from_candidates(pooled, ImageSize::new(6, 1), 1);
         assert!(o.reconstruction.is_none());
         assert_eq!(o.reconstruction_maps().0.as_slice(), o.instances.as_slice());

@@ -13,8 +13,8 @@
 //! but no affordance labels, how much of the glass the detector finds: the detections kept
 //! and the IoU of the union of their masks with the mask (`a4t_eval::region`), per frame
 //! and averaged (issue #15). With `--region-detector FILE`, one more row per checkpoint: the
-//! glass the pipeline reconstructs when that detector widens the checkpoint's objects
-//! (`a4t_pipeline::pool_detections`).
+//! glass the pipeline reconstructs when that detector confirms and widens the checkpoint's
+//! objects (`a4t_pipeline::perception::candidates_of`).
 
 use std::path::PathBuf;
 
@@ -205,14 +205,11 @@ fn detections_on_cleargrasp(
                     anyhow::bail!("ClearGrasp frame {id} without a transparent mask");
                 };
                 let regions = match region_detector {
-                    Some(r) => r.detect(&frame.rgb)?,
-                    None => Vec::new(),
+                    Some(r) => Some(r.detect(&frame.rgb)?),
+                    None => None,
                 };
-                let pooled = a4t_pipeline::perception::pool_detections(
-                    net.detect(&frame.rgb)?,
-                    regions,
-                    a4t_pipeline::perception::POOL_BOX_IOU,
-                );
+                let pooled =
+                    a4t_pipeline::perception::candidates_of(net.detect(&frame.rgb)?, regions);
                 let mut objects = a4t_pipeline::perception::Objects::from_candidates(
                     pooled,
                     size,
