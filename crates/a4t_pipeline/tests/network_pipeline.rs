@@ -167,3 +167,37 @@ fn test_a4t_on_predictions_is_no_worse_than_cleargrasp_style_on_real_frames() {
     // Measured: 0.061 and 0.051 m (the paper's last-resort readings: a4t 0.061).
     assert!(a4t < 0.95 * cg, "a4t {a4t} m vs ClearGrasp-style {cg} m");
 }
+
+/// The glass the pipeline reconstructs on the real frames (its reconstruction maps: the
+/// objects the region detector confirms, widened by its masks and the glass network's)
+/// against the files' transparent mask, IoU counted pixel by pixel and averaged over the
+/// two frames (`a4t eval affordance --cleargrasp`, the pipeline row).
+#[test]
+fn test_the_glass_reconstructed_on_real_frames_is_mostly_glass() {
+    let dir =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/cleargrasp-real-d435");
+    let ds = ClearGraspDataset::open(&dir).unwrap();
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).expect("shipped weights");
+    let mut ious = Vec::new();
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let (frame, truth) = frames::cleargrasp_frame(&s, frames::CLEARGRASP_FRAME_SIZE)
+            .unwrap()
+            .unwrap();
+        let p = a4t_pipeline::Perceive::perceive(&nets, &frame, None).unwrap();
+        let (glass, _) = p.objects.reconstruction_maps();
+        let mask = truth.transparent.as_ref().unwrap();
+        let (mut inter, mut either) = (0usize, 0usize);
+        for (&g, &m) in glass.as_slice().iter().zip(mask.as_slice()) {
+            inter += usize::from(g != 0 && m != 0);
+            either += usize::from(g != 0 || m != 0);
+        }
+        ious.push(inter as f64 / either.max(1) as f64);
+    }
+    let mean = ious.iter().sum::<f64>() / ious.len() as f64;
+    eprintln!("reconstructed glass on real frames: IoU {mean:.3} ({ious:?})");
+    // Measured: 0.485 (0.758 / 0.212); 0.361 when the main detector's objects were kept
+    // whether or not the region detector saw them (its detections on the cloth of 080 and
+    // the wallet of 123).
+    assert!(mean > 0.42, "IoU {mean:.3}");
+}
