@@ -8,8 +8,9 @@
 //! - Objects: the AffordanceNet's detections (its own scoring, kept above
 //!   [`DETECTION_SCORE_THRESHOLD`]) painted into instance and affordance maps
 //!   ([`Objects::from_candidates`]); their union is the transparent mask. With a second,
-//!   region detector ([`NetworkWeights::region_detector`]), its detections widen the glass
-//!   the reconstruction fills ([`pool_detections`]); with a glass network
+//!   region detector ([`NetworkWeights::region_detector`]), the objects its masks do not
+//!   cover are dropped and its detections widen the glass the reconstruction fills
+//!   ([`pool_detections`]); with a glass network
 //!   ([`NetworkWeights::glass`]), so does the glass it sees ([`Objects::add_glass`]).
 //!
 //! Every network resizes the frame to its own input size and its output back, so frames
@@ -240,11 +241,12 @@ pub fn candidates_of(objects: Vec<Detection>, regions: Option<Vec<Detection>>) -
 
 /// The objects of the main detector that the second detector confirms (at least
 /// `min_confirmed` of an object's mask covered by the union of its masks), their
-/// reconstruction regions widened by its detections. Each region detection (by descending score) whose box overlaps
-/// an object's by IoU > `iou` (the first such object, in the order the objects come) adds
-/// its labelled pixels that the object's region leaves background: two detectors trained
-/// on different scenes miss different parts of a glass (a cut-off top, a missed cup), and
-/// where the sensor reads through the glass a pixel left out keeps the wall's depth. The
+/// reconstruction regions widened by its detections. Each region detection (by descending
+/// score) whose box overlaps an object's by IoU > `iou` (the first such object, in the
+/// order the objects come) adds its labelled pixels that the object's region leaves
+/// background: two detectors trained on different scenes miss different parts of a glass
+/// (a cut-off top, a missed cup), and where the sensor reads through the glass a pixel
+/// left out keeps the wall's depth. The
 /// object's mask, box and scores stay the main detector's, so grasps are measured on its
 /// extent (masks united into the objects' own made them wider than either detector's and
 /// cost picking). A region detection that overlaps no object is glass to reconstruct
