@@ -118,7 +118,7 @@ pub fn frame_result(
 }
 
 /// The reconstruction's view of a frame and its perception.
-/// Its instance and affordance maps are [`crate::Objects::reconstruction_maps`].
+/// Its instance and affordance maps are [`crate::perception::Objects::reconstruction_maps`].
 pub fn scene_evidence<'a>(frame: &'a RgbdFrame, perception: &'a Perception) -> SceneEvidence<'a> {
     let (instances, affordance) = perception.objects.reconstruction_maps();
     SceneEvidence {
