@@ -187,12 +187,8 @@ fn test_the_glass_reconstructed_on_real_frames_is_mostly_glass() {
         let p = a4t_pipeline::Perceive::perceive(&nets, &frame, None).unwrap();
         let (glass, _) = p.objects.reconstruction_maps();
         let mask = truth.transparent.as_ref().unwrap();
-        let (mut inter, mut either) = (0usize, 0usize);
-        for (&g, &m) in glass.as_slice().iter().zip(mask.as_slice()) {
-            inter += usize::from(g != 0 && m != 0);
-            either += usize::from(g != 0 || m != 0);
-        }
-        ious.push(inter as f64 / either.max(1) as f64);
+        let iou = a4t_eval::region::region_iou(glass, mask).unwrap();
+        ious.push(iou.unwrap_or(0.0));
     }
     let mean = ious.iter().sum::<f64>() / ious.len() as f64;
     eprintln!("reconstructed glass on real frames: IoU {mean:.3} ({ious:?})");

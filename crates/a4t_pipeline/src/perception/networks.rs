@@ -21,8 +21,8 @@ use super::{BoundaryEvidence, GroundTruth, Objects, Perceive};
 use crate::PipelineError;
 use a4t_core::{LabelMap, NormalMap, RgbdFrame};
 use a4t_depth::evidence::boundary_weight_from_probabilities;
-use a4t_nets::det::Detection;
 use a4t_nets::det::nms::iou as box_iou;
+use a4t_nets::det::{Detection, affordance_map};
 use a4t_nets::infer::{
     AffordancePredictor, BoundaryPredictor, DetectionOverrides, GlassPredictor, NormalsPredictor,
 };
@@ -260,10 +260,14 @@ pub fn pool_detections(
     iou: f32,
     min_confirmed: f32,
 ) -> Vec<Candidate> {
-    let seen = union_of_masks(&regions);
+    // Where any region detection has a labelled pixel, at the objects' size (masks of
+    // another size are skipped).
+    let seen = objects
+        .first()
+        .map(|o| affordance_map(&regions, o.mask.size()));
     let mut pooled: Vec<Candidate> = objects
         .into_iter()
-        .filter(|o| covered_fraction(&o.mask, seen.as_ref()) >= min_confirmed)
+        .filter(|o| seen.as_ref().map_or(0.0, |s| covered_fraction(&o.mask, s)) >= min_confirmed)
         .map(candidate)
         .collect();
     let mut regions = regions;
@@ -293,33 +297,17 @@ pub fn pool_detections(
     pooled
 }
 
-/// Where any of `detections` has a labelled pixel (`None` without detections); masks of
-/// another size than the first's are skipped.
-fn union_of_masks(detections: &[Detection]) -> Option<Vec<bool>> {
-    let first = detections.first()?;
-    let mut seen = vec![false; first.mask.as_slice().len()];
-    for d in detections
-        .iter()
-        .filter(|d| d.mask.size() == first.mask.size())
-    {
-        for (s, &a) in seen.iter_mut().zip(d.mask.as_slice()) {
-            *s |= a != 0;
-        }
-    }
-    Some(seen)
-}
-
-/// The fraction of `mask`'s labelled pixels that `seen` marks (0 for an empty mask, for no
-/// `seen`, or for one of another size).
-fn covered_fraction(mask: &LabelMap, seen: Option<&Vec<bool>>) -> f32 {
-    let Some(seen) = seen.filter(|s| s.len() == mask.as_slice().len()) else {
+/// The fraction of `mask`'s labelled pixels that `seen` labels too (0 for an empty mask or
+/// for a `seen` of another size).
+fn covered_fraction(mask: &LabelMap, seen: &LabelMap) -> f32 {
+    if seen.size() != mask.size() {
         return 0.0;
-    };
+    }
     let (mut labelled, mut covered) = (0usize, 0usize);
-    for (&a, &s) in mask.as_slice().iter().zip(seen) {
+    for (&a, &s) in mask.as_slice().iter().zip(seen.as_slice()) {
         if a != 0 {
             labelled += 1;
-            covered += usize::from(s);
+            covered += usize::from(s != 0);
         }
     }
     if labelled == 0 {
