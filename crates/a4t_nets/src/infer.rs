@@ -179,6 +179,7 @@ trait SegHead: Sized {
     const TASK: TaskKind;
     fn build(path: tch::nn::Path, config: &DeepLabConfig) -> Result<Self>;
     fn forward(&self, image: &Tensor) -> Result<Tensor>;
+    fn fold_batch_norms(&mut self);
 }
 
 macro_rules! seg_head {
@@ -190,6 +191,9 @@ macro_rules! seg_head {
             }
             fn forward(&self, image: &Tensor) -> Result<Tensor> {
                 self.forward_t(image, false)
+            }
+            fn fold_batch_norms(&mut self) {
+                <$net>::fold_batch_norms(self)
             }
         }
     };
@@ -207,12 +211,14 @@ struct SegModel<N> {
 }
 
 impl<N: SegHead> SegModel<N> {
-    /// Loads a checkpoint of `N`'s task onto `device`.
+    /// Loads a checkpoint of `N`'s task onto `device`, its batch norms folded into the
+    /// convolutions (predictors only infer).
     fn load(path: &Path, device: Device) -> Result<Self> {
         let (ckpt, model, deeplab) = load_seg_checkpoint(path, N::TASK)?;
         let vs = VarStore::new(device);
-        let net = N::build(vs.root(), &deeplab)?;
+        let mut net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
+        net.fold_batch_norms();
         Ok(Self { vs, net, model })
     }
 
@@ -450,8 +456,10 @@ impl AffordancePredictor {
             det.score_threshold = t;
         }
         let vs = VarStore::new(device);
-        let net = AffordanceNet::new(vs.root(), &det)?;
+        let mut net = AffordanceNet::new(vs.root(), &det)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
+        // Predictors only infer: one convolution with a bias instead of convolution + batch norm.
+        net.fold_batch_norms();
         Ok(Self { vs, net, model })
     }
 

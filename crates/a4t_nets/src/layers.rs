@@ -88,6 +88,9 @@ pub fn conv2d(path: nn::Path, spec: ConvSpec) -> nn::Conv2D {
 pub struct BatchNorm2d {
     inner: nn::BatchNorm,
     num_batches_tracked: Tensor,
+    /// Set by [`fold_batch_norm`]: the preceding convolution applies this batch norm, so
+    /// its forward pass is the identity.
+    folded: bool,
 }
 
 impl BatchNorm2d {
@@ -102,12 +105,53 @@ impl BatchNorm2d {
         Self {
             inner,
             num_batches_tracked,
+            folded: false,
         }
     }
 }
 
+/// Folds `bn`'s inference-time affine map into `conv`, the convolution it follows, so that an
+/// inference pass runs one convolution with a bias instead of a convolution and a separate
+/// pass over its output (the transform of PyTorch's `torch.nn.utils.fusion.fuse_conv_bn_eval`;
+/// batch norm at inference: Ioffe & Szegedy 2015, Algorithm 2):
+///
+/// `s = γ / sqrt(σ² + ε)`, `W' = W · s` (per output channel), `b' = (b − μ) · s + β`.
+///
+/// For inference only: the folded weights replace the module's tensors, not the var store's
+/// variables, so the var store still holds (and saves) the trained convolution and batch
+/// norm; a folded network must not be trained.
+pub(crate) fn fold_batch_norm(conv: &mut nn::Conv2D, bn: &mut BatchNorm2d) {
+    if bn.folded {
+        return;
+    }
+    let eps = nn::BatchNormConfig::default().eps; // BatchNorm2d::new builds with the default
+    tch::no_grad(|| {
+        let inner = &bn.inner;
+        let inv_std = (&inner.running_var + eps).rsqrt();
+        let scale = match &inner.ws {
+            Some(gamma) => gamma * inv_std,
+            None => inv_std,
+        };
+        let shifted = match &conv.bs {
+            Some(b) => b - &inner.running_mean,
+            None => -&inner.running_mean,
+        };
+        let mut bias = shifted * &scale;
+        if let Some(beta) = &inner.bs {
+            bias += beta;
+        }
+        conv.ws = &conv.ws * scale.view([-1, 1, 1, 1]);
+        conv.bs = Some(bias);
+    });
+    bn.folded = true;
+}
+
 impl ModuleT for BatchNorm2d {
     fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
+        if self.folded {
+            debug_assert!(!train, "a folded batch norm is for inference only");
+            return xs.shallow_clone();
+        }
         if train {
             tch::no_grad(|| {
                 let mut count = self.num_batches_tracked.shallow_clone();
@@ -133,6 +177,13 @@ impl ConvBnRelu {
             conv: conv2d(&path / "conv", spec),
             bn: BatchNorm2d::new(&path / "bn", spec.out_channels),
         }
+    }
+}
+
+impl ConvBnRelu {
+    /// Folds the batch norm into the convolution, for inference ([`fold_batch_norm`]).
+    pub(crate) fn fold_batch_norm(&mut self) {
+        fold_batch_norm(&mut self.conv, &mut self.bn);
     }
 }
 

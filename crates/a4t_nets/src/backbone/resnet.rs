@@ -26,7 +26,7 @@ use tch::Tensor;
 use tch::nn::{self, Module, ModuleT};
 
 use crate::error::{NetsError, Result};
-use crate::layers::{BatchNorm2d, ConvSpec, conv2d, nchw};
+use crate::layers::{BatchNorm2d, ConvSpec, conv2d, fold_batch_norm, nchw};
 
 /// The residual block type of a ResNet.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -301,6 +301,20 @@ impl Block {
     }
 }
 
+impl Block {
+    /// Folds every batch norm into its convolution, for inference ([`fold_batch_norm`]).
+    fn fold_batch_norms(&mut self) {
+        fold_batch_norm(&mut self.conv1, &mut self.bn1);
+        fold_batch_norm(&mut self.conv2, &mut self.bn2);
+        if let Some((conv3, bn3)) = &mut self.conv3 {
+            fold_batch_norm(conv3, bn3);
+        }
+        if let Some(d) = &mut self.downsample {
+            fold_batch_norm(&mut d.conv, &mut d.bn);
+        }
+    }
+}
+
 impl ModuleT for Block {
     fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
         // In-place ReLUs and residual sum, as torchvision (`ReLU(inplace=True)`, `out += identity`).
@@ -395,6 +409,16 @@ impl ResNet {
     /// The configuration the network was built from.
     pub fn config(&self) -> &ResNetConfig {
         &self.config
+    }
+
+    /// Folds every batch norm into the convolution before it, for inference: the same
+    /// outputs in eval mode (to rounding) with one pass less per convolution
+    /// ([`fold_batch_norm`]). The var store keeps the trained values; do not train after it.
+    pub fn fold_batch_norms(&mut self) {
+        fold_batch_norm(&mut self.conv1, &mut self.bn1);
+        for block in self.layers.iter_mut().flatten() {
+            block.fold_batch_norms();
+        }
     }
 
     /// Checks that `image` is `[N, in_channels, H, W]` with N, H, W ≥ 1 and floating point.
@@ -607,7 +631,8 @@ mod tests {
     }
 
     /// The Rust blocks reproduce torchvision's BasicBlock/Bottleneck outputs (eval mode) with
-    /// torchvision's weights and batch-norm statistics, stride/dilation/downsample included.
+    /// torchvision's weights and batch-norm statistics, stride/dilation/downsample included, and
+    /// still do with the batch norms folded into the convolutions.
     #[test]
     fn test_blocks_match_torchvision_outputs() {
         let tensors: HashMap<String, Tensor> =
@@ -639,7 +664,7 @@ mod tests {
                 dilation,
                 downsample,
             };
-            let block = Block::new(vs.root() / case, spec);
+            let mut block = Block::new(vs.root() / case, spec);
             let mut loaded = 0;
             tch::no_grad(|| {
                 for (name, mut var) in vs.variables() {
@@ -667,6 +692,11 @@ mod tests {
             assert_eq!(got.size(), want.size(), "{case}");
             let err = (got - want).abs().max().double_value(&[]);
             assert!(err < 1e-5, "{case}: max abs error {err}");
+            // Batch norms folded into the convolutions: still torchvision's outputs.
+            block.fold_batch_norms();
+            let folded = tch::no_grad(|| block.forward_t(input, false));
+            let err = (folded - want).abs().max().double_value(&[]);
+            assert!(err < 1e-5, "{case}, folded: max abs error {err}");
         }
     }
 

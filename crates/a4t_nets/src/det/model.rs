@@ -172,6 +172,12 @@ impl AffordanceNet {
         &self.config
     }
 
+    /// Folds the backbone's batch norms into its convolutions, for inference (the heads have
+    /// none; [`ResNet::fold_batch_norms`]); do not train after it.
+    pub fn fold_batch_norms(&mut self) {
+        self.backbone.fold_batch_norms();
+    }
+
     /// The normalised images on the model's device and the features of the chosen levels.
     ///
     /// # Shapes

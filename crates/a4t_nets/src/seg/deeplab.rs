@@ -160,6 +160,17 @@ impl Aspp {
     }
 }
 
+impl Aspp {
+    /// Folds every batch norm into its convolution, for inference.
+    fn fold_batch_norms(&mut self) {
+        for unit in self.branches.iter_mut() {
+            unit.fold_batch_norm();
+        }
+        self.pool.fold_batch_norm();
+        self.project.fold_batch_norm();
+    }
+}
+
 impl ModuleT for Aspp {
     fn forward_t(&self, xs: &Tensor, train: bool) -> Tensor {
         let size = xs.size();
@@ -241,6 +252,17 @@ impl DeepLabV3Plus {
         self.out_channels
     }
 
+    /// Folds every batch norm (backbone, ASPP, decoder) into the convolution before it, for
+    /// inference ([`crate::backbone::ResNet::fold_batch_norms`]); do not train after it.
+    pub fn fold_batch_norms(&mut self) {
+        self.backbone.fold_batch_norms();
+        self.aspp.fold_batch_norms();
+        self.reduce.fold_batch_norm();
+        for unit in self.fuse.iter_mut() {
+            unit.fold_batch_norm();
+        }
+    }
+
     /// Raw outputs (logits) at the input resolution.
     ///
     /// # Shapes
@@ -287,6 +309,45 @@ mod tests {
             let one = Tensor::rand([1, 3, h, w], (Kind::Float, Device::Cpu));
             assert_eq!(net.forward_t(&one, false).unwrap().size(), [1, 5, h, w]);
         }
+    }
+
+    /// Folding every batch norm (backbone, ASPP with its image pooling, decoder) leaves the
+    /// eval-mode output unchanged, and the var store keeps the trained values.
+    #[test]
+    fn test_folded_batch_norms_keep_eval_outputs() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(Device::Cpu);
+        let mut net = DeepLabV3Plus::new(vs.root(), &DeepLabConfig::tiny(), 3).unwrap();
+        // Non-trivial statistics and affine parameters: a few training passes move the
+        // running means and variances, then γ and β are drawn away from 1 and 0.
+        for _ in 0..3 {
+            let batch = Tensor::rand([2, 3, 40, 56], (Kind::Float, Device::Cpu)) * 2.0;
+            let _ = net.forward_t(&batch, true).unwrap();
+        }
+        tch::no_grad(|| {
+            // 1-D weights and biases: the batch norms' γ and β (and the classifier's bias).
+            for (name, mut var) in vs.variables() {
+                if var.dim() == 1 && name.ends_with("weight") {
+                    let _ = var.uniform_(0.5, 1.5);
+                } else if var.dim() == 1 && name.ends_with("bias") {
+                    let _ = var.uniform_(-0.3, 0.3);
+                }
+            }
+        });
+        let image = Tensor::rand([1, 3, 40, 56], (Kind::Float, Device::Cpu));
+        let stored = vs.variables()["backbone.conv1.weight"].copy();
+        let want = tch::no_grad(|| net.forward_t(&image, false)).unwrap();
+        net.fold_batch_norms();
+        let got = tch::no_grad(|| net.forward_t(&image, false)).unwrap();
+        let scale = want.abs().max().double_value(&[]);
+        let err = (&got - &want).abs().max().double_value(&[]);
+        assert!(scale > 1e-3, "degenerate output {scale}");
+        assert!(
+            err < 1e-5 * scale.max(1.0),
+            "max abs error {err} (outputs up to {scale})"
+        );
+        let after = &vs.variables()["backbone.conv1.weight"];
+        assert!(after.equal(&stored), "the var store's weights changed");
     }
 
     #[test]

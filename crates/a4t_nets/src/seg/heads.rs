@@ -45,6 +45,12 @@ impl NormalsNet {
         &self.net
     }
 
+    /// Folds the batch norms into the convolutions, for inference
+    /// ([`DeepLabV3Plus::fold_batch_norms`]).
+    pub fn fold_batch_norms(&mut self) {
+        self.net.fold_batch_norms();
+    }
+
     /// Unit normals `[N, 3, H, W]` of `image` `[N, 3, H, W]`, in the frame of the training
     /// targets (a4t uses the camera frame, pointing towards the camera).
     pub fn forward_t(&self, image: &Tensor, train: bool) -> Result<Tensor> {
@@ -69,6 +75,12 @@ impl BoundaryNet {
     /// The underlying DeepLabv3+.
     pub fn deeplab(&self) -> &DeepLabV3Plus {
         &self.net
+    }
+
+    /// Folds the batch norms into the convolutions, for inference
+    /// ([`DeepLabV3Plus::fold_batch_norms`]).
+    pub fn fold_batch_norms(&mut self) {
+        self.net.fold_batch_norms();
     }
 
     /// Class logits `[N, 3, H, W]` of `image` `[N, 3, H, W]`; softmax over dim 1 gives
@@ -156,6 +168,12 @@ impl GlassNet {
     /// The underlying DeepLabv3+.
     pub fn deeplab(&self) -> &DeepLabV3Plus {
         &self.net
+    }
+
+    /// Folds the batch norms into the convolutions, for inference
+    /// ([`DeepLabV3Plus::fold_batch_norms`]).
+    pub fn fold_batch_norms(&mut self) {
+        self.net.fold_batch_norms();
     }
 
     /// Class logits `[N, 2, H, W]` of `image` `[N, 3, H, W]`; softmax over dim 1 gives
