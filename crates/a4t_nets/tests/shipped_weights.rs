@@ -125,9 +125,11 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     assert!(fw > FW_MIN, "affordance F^w {fw:.3}");
 }
 
-// Measured here (8 scenes, seed 9001): normals 16.1° over all valid pixels, 26.7° on the
-// objects against 84.6° for the table normal (trained on crops at 480x270; the 320x180
-// network before it: 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.368; F^w 0.803
+// Measured here (8 scenes, seed 9001): normals 15.7° over all valid pixels, 26.3° on the
+// objects against 84.6° for the table normal, flip-averaged (16.1° and 26.7° in one pass;
+// trained on crops at 480x270; the 320x180 network before it: 10.1°, 30.2°; the first stage
+// alone: 9.1°, 34.4°); occlusion IoU 0.396 (the boundary network trained on crops at
+// 480x270; the 320x180 one before it 0.368: [`OCCLUSION_640_IOU_MIN`] tells them apart); F^w 0.803
 // (the detector trained on crops at 480x270; the 320x180 one before it 0.765, its stage 1
 // alone 0.746, the one shipped before that, 12 epochs with per-class scoring at 0.15: 0.473).
 
@@ -135,7 +137,7 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
 const ALL_MEAN_DEG_MAX: f64 = 20.0;
 /// About half the measured gap between the network on the objects and the table normal.
 const OBJECT_MARGIN_DEG: f64 = 25.0;
-/// README: 0.332 on the test split; an all-background map scores 0.
+/// README: 0.396 on `data/train320`'s test split; an all-background map scores 0.
 const OCCLUSION_IOU_MIN: f64 = 0.18;
 /// README: 0.78 on the test split; an empty map scores 0. Above the 12-epoch detector's
 /// 0.473 here, so that stale file fails too (the 320x180 detectors, at 0.746 and 0.765,
@@ -147,7 +149,7 @@ const FW_MIN: f64 = 0.6;
 /// lose (the thin support band most), so here the two files differ by much more than on
 /// 320x180 scenes.
 #[test]
-fn test_shipped_detector_at_640x360() {
+fn test_shipped_detector_and_boundaries_at_640x360() {
     tch::set_num_threads(2);
     let affordance = AffordancePredictor::load(
         weights("affordance-small.safetensors"),
@@ -155,20 +157,38 @@ fn test_shipped_detector_at_640x360() {
         DetectionOverrides::default(),
     )
     .unwrap();
+    let boundaries =
+        BoundaryPredictor::load(weights("boundaries-small.safetensors"), Device::Cpu).unwrap();
     let mut fw = AffordanceFwAccumulator::new();
+    let mut iou = BoundaryIouAccumulator::new();
     for s in scenes_at(640, 360) {
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
+        iou.add_image(
+            &boundaries.predict(&s.rgb).unwrap().labels,
+            &s.boundary,
+            None,
+        )
+        .unwrap();
     }
     let fw = fw.average().unwrap();
-    eprintln!("affordance F^w at 640x360: {fw:.3}");
+    let occlusion = iou.iou(Boundary::Occlusion).unwrap();
+    eprintln!("affordance F^w at 640x360: {fw:.3}, occlusion IoU {occlusion:.3}");
     assert!(fw > FW_640_MIN, "affordance F^w at 640x360 {fw:.3}");
+    assert!(
+        occlusion > OCCLUSION_640_IOU_MIN,
+        "occlusion IoU at 640x360 {occlusion:.3}"
+    );
 }
 
 /// Measured here (8 scenes of seed 9001 at 640x360): 0.825 for this release's detector
 /// (configs/train/affordance-crop.toml), 0.669 for the 320x180 one before it
 /// (affordance-fpn.toml); about halfway, so the older file fails.
 const FW_640_MIN: f64 = 0.75;
+/// Measured here (8 scenes of seed 9001 at 640x360): occlusion IoU 0.259 for this release's
+/// boundary network (configs/train/boundaries-crop.toml, run at 480x270), 0.184 for the
+/// 320x180 one before it (boundaries.toml); about halfway, so the older file fails.
+const OCCLUSION_640_IOU_MIN: f64 = 0.22;
 
 /// ClearGrasp's real D435 frames (issue #15), at the pipeline's 640x360 (nearest, as
 /// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the
@@ -319,7 +339,7 @@ fn test_shipped_weights_embed_their_recipes() {
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
     for (file, recipe) in [
         ("normals-small.safetensors", "normals-crop.toml"),
-        ("boundaries-small.safetensors", "boundaries.toml"),
+        ("boundaries-small.safetensors", "boundaries-crop.toml"),
         ("affordance-small.safetensors", "affordance-crop.toml"),
         (
             "affordance-real-small.safetensors",
