@@ -178,9 +178,7 @@ impl ConvBnRelu {
             bn: BatchNorm2d::new(&path / "bn", spec.out_channels),
         }
     }
-}
 
-impl ConvBnRelu {
     /// Folds the batch norm into the convolution, for inference ([`fold_batch_norm`]).
     pub(crate) fn fold_batch_norm(&mut self) {
         fold_batch_norm(&mut self.conv, &mut self.bn);

@@ -299,9 +299,7 @@ impl Block {
             }),
         }
     }
-}
 
-impl Block {
     /// Folds every batch norm into its convolution, for inference ([`fold_batch_norm`]).
     fn fold_batch_norms(&mut self) {
         fold_batch_norm(&mut self.conv1, &mut self.bn1);

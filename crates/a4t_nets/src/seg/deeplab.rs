@@ -158,9 +158,7 @@ impl Aspp {
             dropout: config.aspp_dropout,
         }
     }
-}
 
-impl Aspp {
     /// Folds every batch norm into its convolution, for inference.
     fn fold_batch_norms(&mut self) {
         for unit in self.branches.iter_mut() {
