@@ -224,8 +224,17 @@ impl<N: SegHead> SegModel<N> {
 
     /// The network's raw output for `images` `[N, 3, H, W]` in [0, 1], at their size.
     fn run(&self, images: &Tensor) -> Result<Tensor> {
+        self.run_scaled(images, 1.0)
+    }
+
+    /// [`SegModel::run`] with the network's input size scaled by `scale`.
+    fn run_scaled(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
         let size = self.model.input_image_size();
-        run_resized(images, size, self.vs.device(), |x| self.net.forward(x))
+        let scaled = ImageSize::new(
+            ((size.width as f64 * scale).round() as usize).max(1),
+            ((size.height as f64 * scale).round() as usize).max(1),
+        );
+        run_resized(images, scaled, self.vs.device(), |x| self.net.forward(x))
     }
 }
 
@@ -234,6 +243,7 @@ impl<N: SegHead> SegModel<N> {
 pub struct NormalsPredictor {
     model: SegModel<NormalsNet>,
     flip_average: bool,
+    scales: Vec<f64>,
 }
 
 impl NormalsPredictor {
@@ -244,7 +254,25 @@ impl NormalsPredictor {
         Ok(Self {
             model,
             flip_average: true,
+            scales: vec![1.0],
         })
+    }
+
+    /// The input scales whose predictions are averaged (multi-scale test-time
+    /// augmentation, as DeepLab's evaluation, Chen et al. ECCV 2018 Section 4.1): each runs
+    /// the network at the checkpoint's input size times the scale. `[1.0]` by default, and
+    /// the pipeline's: with the shipped normals (`a4t eval normals --scales 0.8333,1`) the
+    /// real frames' glass gains (30.2 → 26.7°) but the synthetic test splits lose (about
+    /// +0.5°) and the reconstructed depth does not follow (README "Real frames").
+    pub fn with_scales(mut self, scales: &[f64]) -> Result<Self> {
+        if scales.is_empty() || scales.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
+            return Err(NetsError::InvalidConfig {
+                field: "normals scales".into(),
+                reason: format!("need at least one, each positive and finite; got {scales:?}"),
+            });
+        }
+        self.scales = scales.to_vec();
+        Ok(self)
     }
 
     /// Whether each prediction is averaged with the network's prediction on the
@@ -273,13 +301,28 @@ impl NormalsPredictor {
     /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
     /// `[N, 3, H, W]` in [0, 1], at the images' own size.
     pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
+        // `with_scales` keeps at least one scale.
+        let (first, rest) = self.scales.split_first().expect("at least one scale");
+        let mut sum = self.predict_at_scale(images, *first)?;
+        for &scale in rest {
+            sum += self.predict_at_scale(images, scale)?;
+        }
+        Ok(if rest.is_empty() {
+            sum
+        } else {
+            l2_normalize(&sum)
+        })
+    }
+
+    /// Unit normals of `images` from the network run at one input scale.
+    fn predict_at_scale(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
         if !self.flip_average {
-            return Ok(l2_normalize(&self.model.run(images)?));
+            return Ok(l2_normalize(&self.model.run_scaled(images, scale)?));
         }
         let n = check_images(images)?[0];
         let both = self
             .model
-            .run(&Tensor::cat(&[images, &images.flip([3])], 0))?;
+            .run_scaled(&Tensor::cat(&[images, &images.flip([3])], 0), scale)?;
         let direct = l2_normalize(&both.narrow(0, 0, n));
         // Mirroring the image about its vertical axis maps a camera-frame normal
         // (x right, y down, z forward) to (-x, y, z): mirror the map back, negate x.

@@ -194,6 +194,43 @@ fn test_normals_training_learns_checkpoints_and_resumes() {
         assert!((norm - 1.0).abs() < 1e-4, "{px:?}");
     }
 
+    // Multi-scale: the normalised sum of the unit normals of each scale run alone; the
+    // checkpoint's own scale is the default; no scale or a non-positive one is refused.
+    let at = |scales: &[f64]| {
+        NormalsPredictor::load(&summary.best_checkpoint, Device::Cpu)
+            .unwrap()
+            .with_scales(scales)
+            .unwrap()
+            .predict(&scene.rgb)
+            .unwrap()
+    };
+    assert_eq!(at(&[1.0]), normals);
+    let (half, both) = (at(&[0.5]), at(&[0.5, 1.0]));
+    assert_ne!(half, normals);
+    for ((a, b), m) in half
+        .as_slice()
+        .chunks(3)
+        .zip(normals.as_slice().chunks(3))
+        .zip(both.as_slice().chunks(3))
+    {
+        let sum = [a[0] + b[0], a[1] + b[1], a[2] + b[2]];
+        let norm = sum.iter().map(|v| v * v).sum::<f32>().sqrt();
+        for k in 0..3 {
+            assert!(
+                (sum[k] / norm - m[k]).abs() < 1e-4,
+                "{a:?} + {b:?} vs {m:?}"
+            );
+        }
+    }
+    for bad in [&[][..], &[0.0], &[1.0, f64::NAN]] {
+        let err = NormalsPredictor::load(&summary.best_checkpoint, Device::Cpu)
+            .unwrap()
+            .with_scales(bad)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("normals scales"), "{err}");
+    }
+
     // Wrong task, corrupt file, missing file: errors name the file and the problem.
     let err = BoundaryPredictor::load(&summary.best_checkpoint, Device::Cpu)
         .unwrap_err()

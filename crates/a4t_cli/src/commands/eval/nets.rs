@@ -46,6 +46,10 @@ pub struct Args {
     /// (`NormalsPredictor::with_flip_average`; `false`: one pass, half the time).
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
     pub flip_average: bool,
+    /// Normals: the input scales whose predictions are averaged
+    /// (`NormalsPredictor::with_scales`; comma-separated factors of the checkpoint's input size).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub scales: Vec<f64>,
     /// Evaluate at most this many scenes of the split.
     #[arg(long)]
     pub limit: Option<usize>,
@@ -56,13 +60,17 @@ pub struct Args {
 
 #[cfg(feature = "nets")]
 impl Args {
-    /// What a normals table's title adds for `--flip-average`.
-    fn flip_note(&self) -> &'static str {
+    /// What a normals table's title adds for `--flip-average` and `--scales`.
+    fn inference_note(&self) -> String {
+        let mut note = String::new();
         if self.flip_average {
-            ", flip-averaged"
-        } else {
-            ""
+            note.push_str(", flip-averaged");
         }
+        if self.scales != [1.0] {
+            let scales: Vec<String> = self.scales.iter().map(|s| format!("{s}")).collect();
+            note.push_str(&format!(", scales {} averaged", scales.join(", ")));
+        }
+        note
     }
 }
 
@@ -172,14 +180,15 @@ fn normals_on_cleargrasp(args: &Args, dir: &std::path::Path) -> anyhow::Result<(
     let frames = super::cleargrasp_frames(dir)?;
     let (weights, out) = (&args.weights, args.out.as_deref());
     let net = NormalsPredictor::load(weights, a4t_nets::default_device())?
-        .with_flip_average(args.flip_average);
+        .with_flip_average(args.flip_average)
+        .with_scales(&args.scales)?;
     let mut table = Table::normals_table(&format!(
         "Surface normals on real frames: {} on {} ({} frames at {}{}, ClearGrasp's normals and transparent mask)",
         weights.display(),
         dir.display(),
         frames.len(),
         a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE,
-        args.flip_note()
+        args.inference_note()
     ));
     let (mut all, mut glass) = (AngularAccumulator::new(), AngularAccumulator::new());
     for (id, (frame, truth)) in &frames {
@@ -232,8 +241,9 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
     let mut seconds = 0.0;
     let table = match which {
         Which::Normals => {
-            let net =
-                NormalsPredictor::load(&args.weights, device)?.with_flip_average(args.flip_average);
+            let net = NormalsPredictor::load(&args.weights, device)?
+                .with_flip_average(args.flip_average)
+                .with_scales(&args.scales)?;
             let (mut all, mut transparent) = (AngularAccumulator::new(), AngularAccumulator::new());
             for &id in &ids {
                 let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
@@ -250,7 +260,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 args.weights.display(),
                 data.display(),
                 ids.len(),
-                args.flip_note()
+                args.inference_note()
             ));
             table.push_normals_row("all valid", &all)?;
             table.push_normals_row("transparent objects", &transparent)?;
