@@ -556,3 +556,40 @@ fn test_links_to_a_far_background_are_cut_without_boundary_labels() {
         "{labels_only} m with labelled cuts only vs {cut} m"
     );
 }
+
+#[test]
+fn test_solves_without_boundary_damping_ignore_the_boundary_weight() {
+    let s = box_scene(160, 120, 300.0);
+    // B_p = 0.001 on a band of columns through the box: the normals there do not count.
+    let size = s.gt.size();
+    let band = a4t_core::Image::<f32, 1>::from_fn(size, |_, x| {
+        [if (70..90).contains(&x) { 0.001 } else { 0.999 }]
+    });
+    let with_band = SceneEvidence {
+        boundary_weight: Some(&band),
+        ..s.evidence()
+    };
+    let undamped = MultistepParams {
+        boundary_damping: Some(false),
+        ..MultistepParams::default()
+    };
+    let damped = reconstruct_scene(&with_band, &MultistepParams::default()).unwrap();
+    let off = reconstruct_scene(&with_band, &undamped).unwrap();
+    // Without a weight of its own the scene's B_p comes from its labels; undamped solves
+    // ignore that one too, so both undamped results are the same.
+    let off_no_band = reconstruct_scene(&s.evidence(), &undamped).unwrap();
+    assert_eq!(off.depth.as_slice(), off_no_band.depth.as_slice());
+    let changed = damped
+        .depth
+        .as_slice()
+        .iter()
+        .zip(off.depth.as_slice())
+        .filter(|(a, b)| (*a - *b).abs() > 1e-5)
+        .count();
+    assert!(changed > 0, "the band of B_p = 0.001 changed no pixel");
+    assert_eq!(
+        MultistepParams::default().boundary_damping,
+        None,
+        "the crate damps unless told"
+    );
+}

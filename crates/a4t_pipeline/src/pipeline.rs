@@ -2,7 +2,7 @@
 //! manipulation proposals → result.
 
 use crate::PipelineError;
-use crate::perception::{GroundTruth, Perceive, Perception};
+use crate::perception::{GroundTruth, OraclePerception, Perceive, Perception};
 use crate::result::{FrameResult, StageTimings};
 use a4t_core::RgbdFrame;
 use a4t_depth::multistep::{MultistepParams, RawReadings};
@@ -156,11 +156,17 @@ pub struct MethodsOutput {
 /// input is predicted (not the oracle's) and `params` does not choose, the object's
 /// plausible raw readings are observations in every step ([`RawReadings::EveryStep`]: its
 /// doc has the measurements). With every input exact the paper's choice stays, so the
-/// oracle Table II is today's.
+/// oracle Table II is today's. Likewise, when the boundaries are predicted and `params`
+/// does not choose, a4t's solves do not damp the normals by B_p
+/// ([`MultistepParams::boundary_damping`]: its doc has why); exact boundaries keep
+/// ClearGrasp's damping.
 pub fn reconstruction_params(perception: &Perception, params: &MultistepParams) -> MultistepParams {
     let mut p = params.clone();
     if p.raw_readings.is_none() && !perception.sources.all_oracle() {
         p.raw_readings = Some(RawReadings::EveryStep);
+    }
+    if p.boundary_damping.is_none() && perception.sources.boundaries != OraclePerception::NAME {
+        p.boundary_damping = Some(false);
     }
     p
 }

@@ -153,6 +153,20 @@ fn test_a4t_on_predictions_is_no_worse_than_cleargrasp_style_on_real_frames() {
             reconstruction_params(&p, &params).raw_readings,
             Some(RawReadings::EveryStep)
         );
+        // Predicted boundaries: a4t's solves do not damp the normals by B_p; a caller's
+        // own choice stays.
+        assert_eq!(
+            reconstruction_params(&p, &params).boundary_damping,
+            Some(false)
+        );
+        let damped = MultistepParams {
+            boundary_damping: Some(true),
+            ..MultistepParams::default()
+        };
+        assert_eq!(
+            reconstruction_params(&p, &damped).boundary_damping,
+            Some(true)
+        );
         let out = reconstruct_methods(&frame, &p, &methods, &params).unwrap();
         let (gt, mask) = (
             truth.depth.as_ref().unwrap(),

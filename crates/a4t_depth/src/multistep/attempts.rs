@@ -518,7 +518,7 @@ fn solve(
         intrinsics: &ev.intrinsics,
         observed_depth: obs,
         normals: &ev.normals,
-        boundary_weight: Some(&ev.boundary_weight),
+        boundary_weight: params.solve_boundary_weight(&ev.boundary_weight),
         solve_mask: Some(mask),
     };
     let completion = CompletionParams {

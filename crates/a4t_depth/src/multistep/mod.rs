@@ -377,6 +377,25 @@ pub struct MultistepParams {
     /// The last-resort attempt's readings behind a weak fit of the step dropped before its
     /// solve ([`RawTrim`]; `None`: solved with the readings as filtered).
     pub raw_trim: Option<RawTrim>,
+    /// Whether a4t's own solves (the steps, the one-step fallback, the frame hole fill)
+    /// damp the normal term by B_p, as ClearGrasp does (`None`: the caller did not choose;
+    /// this crate then damps, and `a4t_pipeline` turns it off when the boundaries are
+    /// predicted). a4t already cuts the links across occlusion labels; with a network's
+    /// boundaries the damping, (1 − P_occlusion)³ on every pixel the network half sees as a
+    /// boundary, frees those pixels from the normals, and the solve lets them drift (a tall
+    /// cup's edge solved 5–85 cm behind it). Measured with `a4t eval depth --inputs
+    /// predicted --boundary-weight on|off` (README "The pipeline").
+    pub boundary_damping: Option<bool>,
+}
+
+impl MultistepParams {
+    /// B_p as a4t's solves use it ([`MultistepParams::boundary_damping`]).
+    pub(crate) fn solve_boundary_weight<'a>(
+        &self,
+        weight: &'a Image<f32, 1>,
+    ) -> Option<&'a Image<f32, 1>> {
+        (self.boundary_damping != Some(false)).then_some(weight)
+    }
 }
 
 /// When the raw sensor readings on an object's own pixels are observations.
@@ -435,6 +454,7 @@ impl Default for MultistepParams {
             raw_readings: None,
             raw_local: RawLocalFilter::default(),
             raw_trim: Some(RawTrim::default()),
+            boundary_damping: None,
         }
     }
 }
@@ -888,7 +908,7 @@ pub fn reconstruct_prepared(
     }
     if !fallbacks.is_empty() {
         let frame = FrameInput {
-            boundary_weight: Some(&prepared.boundary_weight),
+            boundary_weight: params.solve_boundary_weight(&prepared.boundary_weight),
             ..FrameInput::from(scene)
         };
         let one = cleargrasp_style(&frame, &params.completion)?;
@@ -991,7 +1011,7 @@ fn fill_holes(
         intrinsics: scene.intrinsics,
         observed_depth: depth,
         normals: scene.normals,
-        boundary_weight: Some(&prepared.boundary_weight),
+        boundary_weight: params.solve_boundary_weight(&prepared.boundary_weight),
         solve_mask: Some(&holes),
     };
     let completion = CompletionParams {

@@ -58,6 +58,17 @@ pub enum RawReadingsArg {
     EveryStep,
 }
 
+/// Whether a4t's solves damp the normal term by B_p (`MultistepParams::boundary_damping`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum BoundaryDampingArg {
+    /// The pipeline's choice: off with predicted boundaries, on with exact ones.
+    Auto,
+    /// Damped, as ClearGrasp.
+    On,
+    /// Not damped (links across occlusion labels are still cut).
+    Off,
+}
+
 /// Arguments of `a4t eval depth`.
 #[derive(clap::Args)]
 pub struct Args {
@@ -119,6 +130,10 @@ pub struct Args {
     /// choice).
     #[arg(long, value_enum, default_value_t = RawReadingsArg::Auto)]
     raw_readings: RawReadingsArg,
+    /// Whether a4t's solves damp the normals by B_p (`MultistepParams::boundary_damping`;
+    /// ablation of the pipeline's choice: off with predicted boundaries, on with exact ones).
+    #[arg(long, value_enum, default_value_t = BoundaryDampingArg::Auto)]
+    boundary_weight: BoundaryDampingArg,
     /// The frame's remaining holes are filled at the end; `--hole-fill false` is the
     /// ablation that leaves them at 0.
     #[arg(long, default_value_t = true, action = clap::ArgAction::Set)]
@@ -185,6 +200,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         RawReadingsArg::Auto => None,
         RawReadingsArg::LastResort => Some(RawReadings::LastResort),
         RawReadingsArg::EveryStep => Some(RawReadings::EveryStep),
+    };
+    params.boundary_damping = match args.boundary_weight {
+        BoundaryDampingArg::Auto => None,
+        BoundaryDampingArg::On => Some(true),
+        BoundaryDampingArg::Off => Some(false),
     };
     if let Some(dir) = &args.data {
         eval_synthetic(dir, &args, &params, &OraclePerception, "oracle", "table_ii")?;
