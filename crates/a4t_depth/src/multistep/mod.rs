@@ -383,8 +383,10 @@ pub struct MultistepParams {
     /// predicted). a4t already cuts the links across occlusion labels; with a network's
     /// boundaries the damping, (1 − P_occlusion)³ on every pixel the network half sees as a
     /// boundary, frees those pixels from the normals, and the solve lets them drift (a tall
-    /// cup's edge solved 5–85 cm behind it). Measured with `a4t eval depth --inputs
-    /// predicted --boundary-weight on|off` (README "The pipeline").
+    /// cup's edge solved 5–85 cm behind it). With exact boundaries the damping is what
+    /// holds the silhouettes (oracle RMSE 0.0057 m damped, 0.0156 m not). Measured with
+    /// `a4t eval depth [--inputs predicted] --boundary-weight on|off` (README "The
+    /// pipeline").
     pub boundary_damping: Option<bool>,
 }
 
