@@ -23,7 +23,11 @@
 //!   `crop_on_object` (where it fits; else centred on it), else anywhere; drawn last, four
 //!   draws, only where configured. Images, label maps and normals are cut to it before the
 //!   jitter and the flip; the affordance task builds its boxes from the cut instance map,
-//!   so an object the window cuts is its visible part.
+//!   so an object the window cuts is its visible part. With `crop_scale` one draw more,
+//!   first: the window's size is the crop's times a factor, log-uniform in the range, and
+//!   the window is resized to the crop's size (images bilinear, antialiased when shrunk,
+//!   as inference resizes; labels and normals nearest, OpenCV's INTER_NEAREST_EXACT, as
+//!   the cache resizes them).
 //!
 //! Random numbers come from a ChaCha8 stream (keyed by the run's seed, stream = epoch), so
 //! an epoch sees the same flips and factors whether the run was resumed or not.
@@ -34,6 +38,7 @@ use tch::{Kind, Tensor};
 
 use a4t_core::ImageSize;
 
+use crate::infer::resize_bilinear;
 use crate::train::config::AugmentConfig;
 
 /// Uniform in `[0, 1)` from 53 random bits.
@@ -69,6 +74,8 @@ pub struct SampleAugment {
     pub noise_std: f64,
     /// The crop window `[x0, y0, width, height]` (none = the whole frame).
     pub crop: Option<[usize; 4]>,
+    /// The size `[width, height]` the window is resized to (none = its own).
+    pub crop_to: Option<[usize; 2]>,
 }
 
 impl SampleAugment {
@@ -82,6 +89,7 @@ impl SampleAugment {
         blur_sigma: 0.0,
         noise_std: 0.0,
         crop: None,
+        crop_to: None,
     };
 
     /// Draws the choices for one image: always four draws for the flip and the jitter,
@@ -129,6 +137,19 @@ impl SampleAugment {
             return self;
         };
         let (cw, ch) = (cw.min(frame.width), ch.min(frame.height));
+        let out = [cw, ch];
+        let (cw, ch) = match config.crop_scale {
+            Some([lo, hi]) => {
+                // Log-uniform, at most what keeps the window inside the frame.
+                let f = (lo.ln() + (hi.ln() - lo.ln()) * uniform(rng)).exp();
+                let f = f
+                    .min(frame.width as f64 / cw as f64)
+                    .min(frame.height as f64 / ch as f64);
+                let side = |c: usize, max: usize| ((c as f64 * f).round() as usize).clamp(1, max);
+                (side(cw, frame.width), side(ch, frame.height))
+            }
+            None => (cw, ch),
+        };
         let (u_object, u_pick, u_x, u_y) = (uniform(rng), uniform(rng), uniform(rng), uniform(rng));
         // An integer in [lo, hi] (lo ≤ hi), drawn by u ∈ [0, 1).
         let pick = |lo: usize, hi: usize, u: f64| lo + ((hi - lo + 1) as f64 * u) as usize;
@@ -159,11 +180,12 @@ impl SampleAugment {
             )
         };
         self.crop = Some([x0, y0, cw, ch]);
+        self.crop_to = (out != [cw, ch]).then_some(out);
         self
     }
 
     /// Cuts the crop window out of any `[…, H, W]` tensor (a view; unchanged without one).
-    pub fn crop(&self, t: &Tensor) -> Tensor {
+    fn window(&self, t: &Tensor) -> Tensor {
         match self.crop {
             Some([x0, y0, w, h]) => {
                 let d = t.dim() as i64;
@@ -174,9 +196,32 @@ impl SampleAugment {
         }
     }
 
+    /// The crop of a label map `[H, W]` or normal map `[3, H, W]`: the window, resized
+    /// nearest-neighbour to `crop_to` where set (label ids and unit normals kept exact).
+    pub fn crop(&self, t: &Tensor) -> Tensor {
+        let cut = self.window(t);
+        let Some([w, h]) = self.crop_to else {
+            return cut;
+        };
+        let d = cut.dim();
+        let x = match d {
+            2 => cut.view([1, 1, cut.size()[0], cut.size()[1]]),
+            _ => cut.unsqueeze(0),
+        };
+        let y = x.internal_upsample_nearest_exact2d([h as i64, w as i64], None, None);
+        if d == 2 {
+            y.view([h as i64, w as i64])
+        } else {
+            y.squeeze_dim(0)
+        }
+    }
+
     /// Applies the crop, the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
     pub fn apply_image(&self, image: &Tensor) -> Tensor {
-        let mut x = self.crop(image);
+        let mut x = self.window(image);
+        if let Some([w, h]) = self.crop_to {
+            x = resize_bilinear(&x.unsqueeze(0), ImageSize::new(w, h)).squeeze_dim(0);
+        }
         if self.brightness != 1.0 {
             x = (x * self.brightness).clamp(0.0, 1.0);
         }
@@ -467,5 +512,61 @@ mod tests {
         let want = hflip(&img.narrow(1, 7, 16).narrow(2, 5, 24)) / (3.0 * 48.0 * 64.0);
         assert!(got.allclose(&want, 1e-6, 1e-7, false));
         assert_eq!(cut.crop(&img.get(0)).size(), [16, 24]);
+    }
+
+    #[test]
+    fn test_scaled_crops_resize_the_window_to_the_crop() {
+        let frame = ImageSize::new(64, 48);
+        let objects = [[20usize, 10, 30, 20]];
+        let scaled = AugmentConfig {
+            crop: Some([24, 16]),
+            crop_on_object: 1.0,
+            crop_scale: Some([0.5, 2.0]),
+            ..AugmentConfig::none()
+        };
+        let (mut small, mut large) = (false, false);
+        for seed in 0..100 {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let aug = SampleAugment::IDENTITY.with_crop(&scaled, frame, &objects, &mut rng);
+            let [x0, y0, w, h] = aug.crop.unwrap();
+            assert!(
+                (12..=48).contains(&w) && (8..=32).contains(&h),
+                "{:?}",
+                aug.crop
+            );
+            assert!(x0 + w <= 64 && y0 + h <= 48, "{:?}", aug.crop);
+            // Both sides scaled by one factor, to rounding (half a pixel each).
+            let (fw, fh) = (w as f64 / 24.0, h as f64 / 16.0);
+            assert!((fw - fh).abs() <= 0.5 / 24.0 + 0.5 / 16.0, "{:?}", aug.crop);
+            assert_eq!(aug.crop_to.is_some(), [w, h] != [24, 16]);
+            (small, large) = (small || w < 20, large || w > 30);
+        }
+        assert!(small && large, "the factor spans its range");
+        // A window twice the crop: labels take source pixel floor((dst + 0.5) * 2), as
+        // OpenCV's INTER_NEAREST_EXACT; the image is the antialiased bilinear shrink.
+        let cut = SampleAugment {
+            crop: Some([4, 6, 48, 32]),
+            crop_to: Some([24, 16]),
+            ..SampleAugment::IDENTITY
+        };
+        let labels = Tensor::arange(48 * 64, (Kind::Int64, Device::Cpu))
+            .remainder(251)
+            .to_kind(Kind::Uint8)
+            .view([48, 64]);
+        let got = cut.crop(&labels);
+        assert_eq!(got.size(), [16, 24]);
+        for (y, x) in [(0i64, 0i64), (3, 7), (15, 23)] {
+            let want = labels.int64_value(&[6 + 2 * y + 1, 4 + 2 * x + 1]);
+            assert_eq!(got.int64_value(&[y, x]), want, "({y}, {x})");
+        }
+        let normals = Tensor::ones([3, 48, 64], (Kind::Float, Device::Cpu));
+        assert_eq!(cut.crop(&normals).size(), [3, 16, 24]);
+        let img = Tensor::rand([3, 48, 64], (Kind::Float, Device::Cpu));
+        let want = resize_bilinear(
+            &img.narrow(1, 6, 32).narrow(2, 4, 48).unsqueeze(0),
+            ImageSize::new(24, 16),
+        )
+        .squeeze_dim(0);
+        assert!(cut.apply_image(&img).allclose(&want, 1e-6, 1e-7, false));
     }
 }

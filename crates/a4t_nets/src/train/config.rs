@@ -113,6 +113,16 @@ pub struct AugmentConfig {
     /// is centred on it) instead of lying anywhere in the frame.
     #[serde(default, skip_serializing_if = "is_zero")]
     pub crop_on_object: f64,
+    /// Scale jitter of the crops, `[lo, hi]`: the window cut from the frame is the crop's
+    /// size times a factor drawn log-uniformly in this range (clamped to the frame), then
+    /// resized to the crop's size, so objects appear 1/factor times as large. The real
+    /// frames' objects are larger in the image than the generated ones (issue #15: the
+    /// shipped normals score better on them at 5/6 of the input size), and a network that
+    /// has seen several sizes does not depend on the camera's distance. As the
+    /// `RandomResizedCrop`/ scale jitter of torchvision and detectron2's `ResizeScale`.
+    /// Absent: windows of the crop's own size.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crop_scale: Option<[f64; 2]>,
 }
 
 /// Whether an optional jitter is off (kept out of the serialised config, so configs and
@@ -135,6 +145,7 @@ impl Default for AugmentConfig {
             blur_sigma: 0.0,
             crop: None,
             crop_on_object: 0.0,
+            crop_scale: None,
         }
     }
 }
@@ -403,6 +414,17 @@ impl TrainConfig {
                 );
             }
         }
+        if let Some([lo, hi]) = a.crop_scale {
+            if a.crop.is_none() {
+                return bad("augment.crop_scale", "needs augment.crop".into());
+            }
+            if !(lo.is_finite() && hi.is_finite() && 0.25 <= lo && lo <= hi && hi <= 4.0) {
+                return bad(
+                    "augment.crop_scale",
+                    format!("is [{lo}, {hi}]; it must satisfy 0.25 <= lo <= hi <= 4"),
+                );
+            }
+        }
         if !(0.0..=1.0).contains(&a.crop_on_object) {
             return bad(
                 "augment.crop_on_object",
@@ -524,6 +546,21 @@ pub(crate) mod tests {
         )
         .unwrap();
         assert_eq!(ok.augment.crop, Some([32, 24]));
+        let scale_alone = err(&format!("{MINIMAL}\n{aug}crop_scale = [0.8, 1.2]\n"));
+        assert!(
+            scale_alone.contains("`augment.crop_scale`") && scale_alone.contains("augment.crop"),
+            "{scale_alone}"
+        );
+        let reversed = err(&format!(
+            "{MINIMAL}\n{aug}crop = [32, 24]\ncrop_scale = [1.2, 0.8]\n"
+        ));
+        assert!(reversed.contains("`augment.crop_scale`"), "{reversed}");
+        let scaled = TrainConfig::from_toml(
+            &format!("{MINIMAL}\n{aug}crop = [32, 24]\ncrop_scale = [0.8, 1.25]\n"),
+            "test.toml",
+        )
+        .unwrap();
+        assert_eq!(scaled.augment.crop_scale, Some([0.8, 1.25]));
     }
 
     #[test]
