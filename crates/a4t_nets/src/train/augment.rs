@@ -196,24 +196,21 @@ impl SampleAugment {
         }
     }
 
-    /// The crop of a label map `[H, W]` or normal map `[3, H, W]`: the window, resized
-    /// nearest-neighbour to `crop_to` where set (label ids and unit normals kept exact).
+    /// The crop of a label or normal map `[…, H, W]`: the window, resized nearest-neighbour
+    /// to `crop_to` where set (label ids and unit normals kept exact).
     pub fn crop(&self, t: &Tensor) -> Tensor {
         let cut = self.window(t);
         let Some([w, h]) = self.crop_to else {
             return cut;
         };
-        let d = cut.dim();
-        let x = match d {
-            2 => cut.view([1, 1, cut.size()[0], cut.size()[1]]),
-            _ => cut.unsqueeze(0),
-        };
-        let y = x.internal_upsample_nearest_exact2d([h as i64, w as i64], None, None);
-        if d == 2 {
-            y.view([h as i64, w as i64])
-        } else {
-            y.squeeze_dim(0)
-        }
+        // Every leading dimension as a channel of one image, as the resize wants `[N, C, H, W]`.
+        let mut shape = cut.size();
+        let n = shape.len();
+        let planes: i64 = shape[..n - 2].iter().product();
+        let x = cut.reshape([1, planes, shape[n - 2], shape[n - 1]]);
+        (shape[n - 2], shape[n - 1]) = (h as i64, w as i64);
+        x.internal_upsample_nearest_exact2d([h as i64, w as i64], None, None)
+            .reshape(&shape)
     }
 
     /// Applies the crop, the colour jitter and the flip to an image `[3, H, W]` in [0, 1].

@@ -115,11 +115,10 @@ pub struct AugmentConfig {
     pub crop_on_object: f64,
     /// Scale jitter of the crops, `[lo, hi]`: the window cut from the frame is the crop's
     /// size times a factor drawn log-uniformly in this range (clamped to the frame), then
-    /// resized to the crop's size, so objects appear 1/factor times as large. The real
-    /// frames' objects are larger in the image than the generated ones (issue #15: the
-    /// shipped normals score better on them at 5/6 of the input size), and a network that
-    /// has seen several sizes does not depend on the camera's distance. As the
-    /// `RandomResizedCrop`/ scale jitter of torchvision and detectron2's `ResizeScale`.
+    /// resized to the crop's size, so objects appear 1/factor times as large (scale jitter
+    /// as detectron2's `ResizeScale` and torchvision's `RandomResizedCrop`). Tried because
+    /// the shipped normals score better on the real frames at 5/6 of the input size (issue
+    /// #15); it did not help there (README "Networks": the normals with it, not shipped).
     /// Absent: windows of the crop's own size.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crop_scale: Option<[f64; 2]>,
