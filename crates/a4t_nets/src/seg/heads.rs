@@ -418,9 +418,20 @@ mod tests {
         assert!(msg.contains("target") && msg.contains("[1, 1, 3]"), "{msg}");
     }
 
+    /// A smooth random batch (4x4 noise, upsampled): targets that are functions of it are
+    /// spatially coherent, so a network with stride-4 features can fit them. Per-pixel noise
+    /// could not be fitted, and whether 12 steps got below 0.7 of the first loss then depended
+    /// on the initialisation, i.e. on which other test drew from torch's global generator
+    /// first (CI failed at 0.86 once). With this batch, 24 initialisations all reached
+    /// <= 0.47 in 12 steps for both heads.
     fn fixed_batch() -> Tensor {
         tch::manual_seed(7);
-        Tensor::rand([2, 3, 32, 32], (Kind::Float, Device::Cpu))
+        Tensor::rand([2, 3, 4, 4], (Kind::Float, Device::Cpu)).upsample_bilinear2d(
+            [32, 32],
+            false,
+            None,
+            None,
+        )
     }
 
     /// A few Adam steps on one fixed batch lower the loss well below its start.
