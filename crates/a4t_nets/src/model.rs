@@ -140,6 +140,10 @@ pub struct AffordancePresetSpec {
     /// Where the mask head pools from, `"detection"` (the preset's) or `"fpn_c2"`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mask_features: Option<MaskFeatures>,
+    /// Channels of the mask head's convolutions (the preset's when absent: small 32, the
+    /// paper's 256).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_channels: Option<i64>,
 }
 
 fn default_mode() -> AffordanceMode {
@@ -175,6 +179,9 @@ impl AffordanceSpec {
                 }
                 if let Some(m) = p.mask_features {
                     config.mask_features = m;
+                }
+                if let Some(c) = p.mask_channels {
+                    config.heads.mask_channels = c;
                 }
                 config
             }

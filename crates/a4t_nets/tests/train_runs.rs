@@ -16,6 +16,7 @@ use a4t_nets::infer::{
     AffordancePredictor, BoundaryPredictor, DetectionOverrides, GlassPredictor, NormalsPredictor,
     tensor_to_labels,
 };
+use a4t_nets::model::AffordanceSpec;
 use a4t_nets::train::augment::SampleAugment;
 use a4t_nets::train::log::files;
 use a4t_nets::train::tasks::{BoundariesTask, GlassTask, NormalsTask};
@@ -414,6 +415,28 @@ fn test_affordance_training_runs_and_validates_with_fw() {
     ckpt.load_into(again.var_store(), LoadMode::Strict).unwrap();
     let csv = std::fs::read_to_string(run.join(files::METRICS_CSV)).unwrap();
     assert_eq!(csv.lines().count(), 4);
+
+    // A wider mask head warm-starts from it: every tensor of another shape (the mask
+    // head's convolutions; the logits' bias keeps its shape) starts fresh, the rest loads.
+    let mut wide = cfg.clone();
+    let mut net = cfg.affordance_net().unwrap();
+    assert_eq!(net.heads.mask_channels, 8);
+    net.heads.mask_channels = 16;
+    wide.model.affordance = Some(AffordanceSpec::Custom(Box::new(net)));
+    let task = a4t_nets::train::tasks::AffordanceTask::new(&wide, Device::Cpu).unwrap();
+    let variables = task.var_store().variables().len();
+    let caches = load_caches(&wide, &data, false, false).unwrap();
+    let wide_run = tmp.path().join("wide");
+    let mut trainer = Trainer::new(task, wide, caches.0, caches.1, &wide_run).unwrap();
+    let info = trainer.warm_start(&summary.last_checkpoint).unwrap();
+    let mut want: Vec<String> = ["conv1", "conv2", "conv3", "deconv1", "deconv2", "deconv3"]
+        .iter()
+        .flat_map(|l| ["bias", "weight"].map(|p| format!("roi_heads.mask.{l}.{p}")))
+        .chain(["roi_heads.mask.logits.weight".to_string()])
+        .collect();
+    want.sort();
+    assert_eq!(info.missing, want);
+    assert_eq!(info.loaded, variables - want.len());
 }
 
 #[test]

@@ -566,7 +566,7 @@ pub(crate) mod tests {
     fn test_affordance_preset_takes_scoring_threshold_and_mask_features() {
         let text = MINIMAL.replace("\"normals\"", "\"affordance\"").replace(
             "deeplab = \"tiny\"",
-            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\" }",
+            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12 }",
         );
         let c = TrainConfig::from_toml(&text, "t").unwrap();
         let net = c.affordance_net().unwrap();
@@ -575,9 +575,10 @@ pub(crate) mod tests {
         assert_eq!(net.mask_features, MaskFeatures::FpnC2);
         assert_eq!(net.mask_stride(), 4);
         assert_eq!(net.heads.mode, AffordanceMode::AffCFusion);
+        assert_eq!(net.heads.mask_channels, 12);
         // Without the keys: the preset's per-class scoring at 0.05, masks from C3.
         let plain = text.replace(
-            ", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\"",
+            ", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12",
             "",
         );
         let net = TrainConfig::from_toml(&plain, "t")
@@ -588,8 +589,11 @@ pub(crate) mod tests {
         assert_eq!(net.score_threshold, 0.05);
         assert_eq!(net.mask_features, MaskFeatures::Detection);
         assert_eq!(net.mask_stride(), 8);
+        assert_eq!(net.heads.mask_channels, 8);
         let bad = err(&text.replace("score_threshold = 0.5", "score_threshold = 1.5"));
         assert!(bad.contains("score_threshold"), "{bad}");
+        let bad = err(&text.replace("mask_channels = 12", "mask_channels = 0"));
+        assert!(bad.contains("mask_channels"), "{bad}");
     }
 
     #[test]
