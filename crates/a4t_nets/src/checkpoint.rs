@@ -35,8 +35,9 @@ pub enum LoadMode {
     /// are skipped, and variables the file lacks keep their initial values; both are
     /// reported. Shapes and element types must still match where names do.
     WarmStart,
-    /// [`LoadMode::WarmStart`] from a network of another task: a tensor whose shape differs
-    /// (an output layer of another width) is not loaded either, and counts as missing.
+    /// [`LoadMode::WarmStart`] from a network of another task or configuration: a tensor
+    /// whose shape differs (an output layer or a head of another width) is not loaded
+    /// either, and counts as missing.
     Transfer,
 }
 

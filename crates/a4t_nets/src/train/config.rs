@@ -527,38 +527,31 @@ pub(crate) mod tests {
         assert!(flip.contains("`augment.hflip_prob`"), "{flip}");
         let aug =
             "[augment]\nhflip_prob = 0.5\nbrightness = 0.0\ncontrast = 0.0\nsaturation = 0.0\n";
-        let crop = err(&format!("{MINIMAL}\n{aug}crop = [65, 32]\n"));
+        // MINIMAL with this [augment] and `extra` lines: refused (its message) or parsed.
+        let bad_augment = |extra: &str| err(&format!("{MINIMAL}\n{aug}{extra}"));
+        let augmented = |extra: &str| {
+            TrainConfig::from_toml(&format!("{MINIMAL}\n{aug}{extra}"), "test.toml").unwrap()
+        };
+        let crop = bad_augment("crop = [65, 32]\n");
         assert!(
             crop.contains("`augment.crop`") && crop.contains("[64, 48]"),
             "{crop}"
         );
-        let on_object = err(&format!(
-            "{MINIMAL}\n{aug}crop = [32, 32]\ncrop_on_object = 1.5\n"
-        ));
+        let on_object = bad_augment("crop = [32, 32]\ncrop_on_object = 1.5\n");
         assert!(
             on_object.contains("`augment.crop_on_object`"),
             "{on_object}"
         );
-        let ok = TrainConfig::from_toml(
-            &format!("{MINIMAL}\n{aug}crop = [32, 24]\ncrop_on_object = 0.8\n"),
-            "test.toml",
-        )
-        .unwrap();
+        let ok = augmented("crop = [32, 24]\ncrop_on_object = 0.8\n");
         assert_eq!(ok.augment.crop, Some([32, 24]));
-        let scale_alone = err(&format!("{MINIMAL}\n{aug}crop_scale = [0.8, 1.2]\n"));
+        let scale_alone = bad_augment("crop_scale = [0.8, 1.2]\n");
         assert!(
             scale_alone.contains("`augment.crop_scale`") && scale_alone.contains("augment.crop"),
             "{scale_alone}"
         );
-        let reversed = err(&format!(
-            "{MINIMAL}\n{aug}crop = [32, 24]\ncrop_scale = [1.2, 0.8]\n"
-        ));
+        let reversed = bad_augment("crop = [32, 24]\ncrop_scale = [1.2, 0.8]\n");
         assert!(reversed.contains("`augment.crop_scale`"), "{reversed}");
-        let scaled = TrainConfig::from_toml(
-            &format!("{MINIMAL}\n{aug}crop = [32, 24]\ncrop_scale = [0.8, 1.25]\n"),
-            "test.toml",
-        )
-        .unwrap();
+        let scaled = augmented("crop = [32, 24]\ncrop_scale = [0.8, 1.25]\n");
         assert_eq!(scaled.augment.crop_scale, Some([0.8, 1.25]));
     }
 

@@ -183,10 +183,10 @@ impl<T: Task> Trainer<T> {
     /// shipped file) wherever names and shapes agree; variables the file lacks keep their
     /// initial values. The epoch counter and the history start at zero, unlike
     /// [`Self::resume`]. This grows a trained network, e.g. `mask_features = "fpn_c2"` on
-    /// a checkpoint trained without it, or widens a layer (`mask_channels`; the layers whose
-    /// shape changed start fresh and are reported missing). The DeepLabv3+ tasks (normals, boundaries, glass)
-    /// may start from each other: they share the backbone, ASPP and decoder names, and the
-    /// output layer, of another width, keeps its initialisation.
+    /// a checkpoint trained without it, or widens a layer (`mask_channels`: the layers whose
+    /// shape changed start fresh and are reported missing). The DeepLabv3+ tasks (normals,
+    /// boundaries, glass) may start from each other: they share the backbone, ASPP and
+    /// decoder names, and the output layer, of another width, keeps its initialisation.
     pub fn warm_start(&mut self, path: &Path) -> TrainResult<LoadInfo> {
         let ckpt = Checkpoint::read(path)?;
         let bad = |reason: String| TrainError::Checkpoint {
@@ -202,8 +202,9 @@ impl<T: Task> Trainer<T> {
             } else {
                 self.check_same_task(&saved, path)?;
                 // Another width of a layer (e.g. `mask_channels`) is a new layer: it keeps
-                // its initialisation. The same network's file must fit exactly.
-                if saved.resolved().model != self.config.clone().resolved().model {
+                // its initialisation. The same network's file (whatever its input size)
+                // must fit exactly.
+                if saved.network().ok() != self.config.network().ok() {
                     mode = LoadMode::Transfer;
                 }
             }
