@@ -1,22 +1,25 @@
-//! What folding the batch norms into the convolutions saves at inference (the predictors do
-//! it at load, `a4t_nets::layers::fold_batch_norm`): a folded and an unfolded copy of the
-//! shipped architectures, timed alternately in one process so that both see the same
-//! machine, at the pipeline's 480x270 network input, 2 threads.
+//! What the predictors' preparation for inference saves (`a4t_nets::infer`): batch norms
+//! folded into the convolutions (`a4t_nets::layers::fold_batch_norm`), then the weights and
+//! the input stored channels-last (`a4t_nets::layers::to_channels_last`). Three copies of
+//! the shipped architectures with the same weights — as trained, folded, folded and
+//! channels-last — timed round-robin in one process so that all see the same machine, at
+//! the pipeline's 480x270 network input, 2 threads.
 //!
 //!   cargo run --release -p a4t_nets --example bench_fold_batch_norms
 //!
-//! Prints the medians and the median of the paired ratios (folded / unfolded).
+//! Prints the medians and the medians of the paired ratios to the copy as trained.
 
 use std::time::Instant;
 
 use a4t_nets::backbone::{ResNet, ResNetConfig};
+use a4t_nets::layers::{store_channels_last, to_channels_last};
 use a4t_nets::seg::deeplab::{DeepLabConfig, DeepLabV3Plus};
 use tch::{Device, Kind, Tensor, nn};
 
 const WARM_UP: usize = 5;
 const TIMED: usize = 55;
 
-fn seconds(f: impl FnOnce()) -> f64 {
+fn seconds(f: &dyn Fn()) -> f64 {
     let start = Instant::now();
     f();
     start.elapsed().as_secs_f64()
@@ -27,47 +30,77 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Times `unfolded` and `folded` alternately and prints one row.
-fn compare(name: &str, unfolded: impl Fn(), folded: impl Fn()) {
-    let (mut a, mut b) = (Vec::new(), Vec::new());
+/// Times the three variants round-robin and prints one row.
+fn compare(name: &str, variants: [&dyn Fn(); 3]) {
+    let mut times = [Vec::new(), Vec::new(), Vec::new()];
     for i in 0..WARM_UP + TIMED {
-        let (ta, tb) = (seconds(&unfolded), seconds(&folded));
-        if i >= WARM_UP {
-            a.push(ta);
-            b.push(tb);
+        for (t, f) in times.iter_mut().zip(variants) {
+            let s = seconds(f);
+            if i >= WARM_UP {
+                t.push(s);
+            }
         }
     }
-    let ratio = median(a.iter().zip(&b).map(|(x, y)| y / x).collect());
+    let ratio = |k: usize| median(times[0].iter().zip(&times[k]).map(|(a, b)| b / a).collect());
+    let ms = |k: usize| median(times[k].clone()) * 1e3;
     println!(
-        "{name:<45} unfolded {:6.2} ms  folded {:6.2} ms  folded / unfolded {ratio:.3}",
-        median(a) * 1e3,
-        median(b) * 1e3
+        "{name:<45} as trained {:6.2} ms  folded {:6.2} ms ({:.3})  + channels-last {:6.2} ms ({:.3})",
+        ms(0),
+        ms(1),
+        ratio(1),
+        ms(2),
+        ratio(2)
     );
+}
+
+/// Three var stores with the same (random) weights.
+fn three_stores() -> [nn::VarStore; 3] {
+    [0; 3].map(|_| nn::VarStore::new(Device::Cpu))
 }
 
 fn main() {
     tch::set_num_threads(2);
     let _no_grad = tch::no_grad_guard();
     let cpu = Device::Cpu;
-    let (vs_a, vs_b) = (nn::VarStore::new(cpu), nn::VarStore::new(cpu));
-    let deeplab = DeepLabV3Plus::new(vs_a.root(), &DeepLabConfig::small(), 3).unwrap();
-    let mut deeplab_folded = DeepLabV3Plus::new(vs_b.root(), &DeepLabConfig::small(), 3).unwrap();
-    deeplab_folded.fold_batch_norms();
+    let mut vs = three_stores();
+    let config = DeepLabConfig::small();
+    let mut nets = [0, 1, 2].map(|k| DeepLabV3Plus::new(vs[k].root(), &config, 3).unwrap());
+    let (first, rest) = vs.split_at_mut(1);
+    for v in rest.iter_mut() {
+        v.copy(&first[0]).unwrap();
+    }
+    store_channels_last(&vs[2]);
+    nets[1].fold_batch_norms();
+    nets[2].fold_batch_norms();
     // Batch 2: the normals run on the frame and its mirror image together.
     let pair = Tensor::rand([2, 3, 270, 480], (Kind::Float, cpu));
+    let pair_cl = to_channels_last(&pair);
     compare(
         "DeepLabv3+ small, batch 2, 480x270",
-        || drop(deeplab.forward_t(&pair, false).unwrap()),
-        || drop(deeplab_folded.forward_t(&pair, false).unwrap()),
+        [
+            &|| drop(nets[0].forward_t(&pair, false).unwrap()),
+            &|| drop(nets[1].forward_t(&pair, false).unwrap()),
+            &|| drop(nets[2].forward_t(&pair_cl, false).unwrap()),
+        ],
     );
-    let (vs_c, vs_d) = (nn::VarStore::new(cpu), nn::VarStore::new(cpu));
-    let resnet = ResNet::new(vs_c.root(), &ResNetConfig::resnet18_w16()).unwrap();
-    let mut resnet_folded = ResNet::new(vs_d.root(), &ResNetConfig::resnet18_w16()).unwrap();
-    resnet_folded.fold_batch_norms();
+    let mut vs = three_stores();
+    let config = ResNetConfig::resnet18_w16();
+    let mut nets = [0, 1, 2].map(|k| ResNet::new(vs[k].root(), &config).unwrap());
+    let (first, rest) = vs.split_at_mut(1);
+    for v in rest.iter_mut() {
+        v.copy(&first[0]).unwrap();
+    }
+    store_channels_last(&vs[2]);
+    nets[1].fold_batch_norms();
+    nets[2].fold_batch_norms();
     let frame = Tensor::rand([1, 3, 270, 480], (Kind::Float, cpu));
+    let frame_cl = to_channels_last(&frame);
     compare(
         "ResNet-18 w16 features (detectors), 480x270",
-        || drop(resnet.forward_features(&frame, false).unwrap()),
-        || drop(resnet_folded.forward_features(&frame, false).unwrap()),
+        [
+            &|| drop(nets[0].forward_features(&frame, false).unwrap()),
+            &|| drop(nets[1].forward_features(&frame, false).unwrap()),
+            &|| drop(nets[2].forward_features(&frame_cl, false).unwrap()),
+        ],
     );
 }

@@ -22,7 +22,7 @@ use tch::{Device, Kind, Tensor};
 use crate::checkpoint::{Checkpoint, LoadMode};
 use crate::det::{AffordanceNet, Detection, DetectionScore, ScoredBox, affordance_map};
 use crate::error::{NetsError, Result};
-use crate::layers::nchw;
+use crate::layers::{infers_channels_last, nchw, store_channels_last, to_channels_last};
 use crate::model::{ModelConfig, Network, TaskKind, checkpoint_network};
 use crate::seg::heads::l2_normalize;
 use crate::seg::{BoundaryNet, DeepLabConfig, GlassNet, NormalsNet};
@@ -157,7 +157,8 @@ fn load_seg_checkpoint(
     Ok((ckpt, model, deeplab))
 }
 
-/// Runs `forward` on `images` resized to `input_size` and resizes its output back.
+/// Runs `forward` on `images` resized to `input_size` (channels-last where the device
+/// infers so, [`infers_channels_last`]) and resizes its output, contiguous, back.
 fn run_resized(
     images: &Tensor,
     input_size: ImageSize,
@@ -167,10 +168,33 @@ fn run_resized(
     let [_, _, h, w] = check_images(images)?;
     let out = tch::no_grad(|| -> Result<Tensor> {
         let x = resize_bilinear(&images.to_device(device).to_kind(Kind::Float), input_size);
-        let y = forward(&x)?;
+        // Back to the contiguous layout: resizing and normalising 3-channel maps stored
+        // channels-last took 3x as long, more than the network gained.
+        let y = forward(&inference_layout(&x))?.contiguous();
         Ok(resize_bilinear(&y, ImageSize::new(w as usize, h as usize)))
     })?;
     Ok(out)
+}
+
+/// `x` in the layout inference on its device runs in ([`infers_channels_last`]).
+fn inference_layout(x: &Tensor) -> Tensor {
+    if infers_channels_last(x.device()) {
+        to_channels_last(x)
+    } else {
+        x.shallow_clone()
+    }
+}
+
+/// Prepares a loaded network for inference: its weights channels-last where the device
+/// infers so, then its batch norms folded into the convolutions (predictors only infer: one
+/// convolution with a bias instead of convolution + batch norm; the folded weights keep the
+/// layout). Both together: 0.78× (DeepLabv3+ small) and 0.62× (ResNet-18 w16) the time as
+/// trained at 480x270 on 2 cores (`examples/bench_fold_batch_norms.rs`).
+fn prepare_for_inference(vs: &VarStore, fold_batch_norms: impl FnOnce()) {
+    if infers_channels_last(vs.device()) {
+        store_channels_last(vs);
+    }
+    fold_batch_norms();
 }
 
 /// The DeepLabv3+ networks a predictor wraps: the task their checkpoints carry and how
@@ -211,14 +235,14 @@ struct SegModel<N> {
 }
 
 impl<N: SegHead> SegModel<N> {
-    /// Loads a checkpoint of `N`'s task onto `device`, its batch norms folded into the
-    /// convolutions (predictors only infer).
+    /// Loads a checkpoint of `N`'s task onto `device`, prepared for inference
+    /// ([`prepare_for_inference`]).
     fn load(path: &Path, device: Device) -> Result<Self> {
         let (ckpt, model, deeplab) = load_seg_checkpoint(path, N::TASK)?;
         let vs = VarStore::new(device);
         let mut net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
-        net.fold_batch_norms();
+        prepare_for_inference(&vs, || net.fold_batch_norms());
         Ok(Self { vs, net, model })
     }
 
@@ -501,8 +525,7 @@ impl AffordancePredictor {
         let vs = VarStore::new(device);
         let mut net = AffordanceNet::new(vs.root(), &det)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
-        // Predictors only infer: one convolution with a bias instead of convolution + batch norm.
-        net.fold_batch_norms();
+        prepare_for_inference(&vs, || net.fold_batch_norms());
         Ok(Self { vs, net, model })
     }
 
@@ -550,15 +573,17 @@ impl AffordancePredictor {
         )
     }
 
-    /// The frame as the network's input tensor, resized to its input size.
+    /// The frame as the network's input tensor, resized to its input size, in the inference
+    /// layout.
     fn input_image(&self, rgb: &RgbImage) -> Tensor {
         let input = self.model.input_image_size();
         let image = rgb_to_tensor(rgb).to_device(self.vs.device());
-        if rgb.size() == input {
+        let image = if rgb.size() == input {
             image
         } else {
             resize_bilinear(&image, input)
-        }
+        };
+        inference_layout(&image)
     }
 
     /// Maps detections at the input size back to `frame` (boxes scaled per axis, mask
@@ -584,6 +609,7 @@ impl AffordancePredictor {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::det::{AffordanceNetConfig, MaskFeatures};
 
     #[test]
     fn test_tensor_conversions_round_trip() {
@@ -626,5 +652,62 @@ mod tests {
         );
         assert!(check_images(&Tensor::zeros([3, 8, 8], (Kind::Float, Device::Cpu))).is_err());
         assert!(check_images(&Tensor::zeros([1, 3, 8, 8], (Kind::Uint8, Device::Cpu))).is_err());
+    }
+    /// Two copies of the same weights, one prepared for inference contiguous and one
+    /// channels-last (`prepare_for_inference`): a DeepLabv3+ gives the same output and an
+    /// AffordanceNet with the C2 mask merge the same affordances and masks on the same
+    /// boxes (RoIAlign, the heads and the paste included).
+    #[test]
+    fn test_channels_last_inference_matches_contiguous() {
+        let _no_grad = tch::no_grad_guard();
+        let cpu = Device::Cpu;
+        let image = Tensor::rand([1, 3, 96, 128], (Kind::Float, cpu));
+        let (a, mut b) = (VarStore::new(cpu), VarStore::new(cpu));
+        let mut seg_a = NormalsNet::new(a.root(), &DeepLabConfig::tiny()).unwrap();
+        let mut seg_b = NormalsNet::new(b.root(), &DeepLabConfig::tiny()).unwrap();
+        b.copy(&a).unwrap();
+        seg_a.fold_batch_norms();
+        prepare_for_inference(&b, || seg_b.fold_batch_norms());
+        let ya = seg_a.forward_t(&image, false).unwrap();
+        let yb = seg_b.forward_t(&to_channels_last(&image), false).unwrap();
+        assert!(ya.allclose(&yb, 1e-4, 1e-5, false));
+
+        let config = AffordanceNetConfig {
+            mask_features: MaskFeatures::FpnC2,
+            ..AffordanceNetConfig::tiny()
+        };
+        let (c, mut d) = (VarStore::new(cpu), VarStore::new(cpu));
+        let mut det_c = AffordanceNet::new(c.root(), &config).unwrap();
+        let mut det_d = AffordanceNet::new(d.root(), &config).unwrap();
+        d.copy(&c).unwrap();
+        det_c.fold_batch_norms();
+        prepare_for_inference(&d, || det_d.fold_batch_norms());
+        let boxes = [[10.0f32, 8.0, 70.0, 60.0], [50.0, 30.0, 120.0, 90.0]].map(|b| ScoredBox {
+            box_xyxy: b,
+            score: 1.0,
+            class_id: 1,
+        });
+        let dets_c = det_c.detect_in_boxes(&image, &boxes).unwrap();
+        let dets_d = det_d
+            .detect_in_boxes(&to_channels_last(&image), &boxes)
+            .unwrap();
+        assert_eq!(dets_c.len(), 2);
+        assert_eq!(dets_d.len(), 2);
+        for (x, y) in dets_c.iter().zip(&dets_d) {
+            let (sx, sy) = (x.affordance_scores.clone(), y.affordance_scores.clone());
+            for (p, q) in sx.unwrap().iter().zip(&sy.unwrap()) {
+                assert!((p - q).abs() < 1e-4, "{p} vs {q}");
+            }
+            // The argmax may flip only where two classes tie to float rounding.
+            let differing = x
+                .mask
+                .as_slice()
+                .iter()
+                .zip(y.mask.as_slice())
+                .filter(|(p, q)| p != q)
+                .count();
+            assert!(differing <= 2, "{differing} mask pixels differ");
+            assert!(x.mask.as_slice().iter().any(|&l| l != 0));
+        }
     }
 }

@@ -1,8 +1,9 @@
 //! Small building blocks shared by the networks: named convolution specs (instead of rows of
-//! bare integers) and a batch norm that carries torchvision's `num_batches_tracked` buffer.
+//! bare integers), a batch norm that carries torchvision's `num_batches_tracked` buffer, and
+//! the channels-last layout inference runs in.
 
 use tch::nn::{self, Init, Module, ModuleT};
-use tch::{Kind, Tensor};
+use tch::{Device, Kind, Tensor};
 
 /// A 2-D convolution, by field name. Padding is derived from the kernel and the dilation
 /// ("same" for odd kernels at stride 1), as in torchvision's `conv3x3`/`conv1x1` helpers.
@@ -199,10 +200,44 @@ pub(crate) fn nchw(xs: &Tensor) -> Option<[i64; 4]> {
     }
 }
 
+/// `xs` `[N, C, H, W]` with the same shape and values, stored channels-last (`[N, H, W, C]`
+/// in memory); other tensors as they are. PyTorch's CPU convolutions (oneDNN) run in the
+/// layout of their input or weight and give their output in it, so a network whose input and
+/// weights are channels-last runs channels-last throughout, without reordering each
+/// convolution's operands (PyTorch's "Channels Last Memory Format" tutorial). Inference only:
+/// measured here (`a4t bench run`), training steps did not gain.
+pub fn to_channels_last(xs: &Tensor) -> Tensor {
+    if xs.dim() == 4 {
+        xs.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
+    } else {
+        xs.shallow_clone()
+    }
+}
+
+/// Whether inference on `device` runs channels-last ([`to_channels_last`]): on the CPU, where
+/// it was measured; elsewhere the contiguous layout as trained.
+pub fn infers_channels_last(device: Device) -> bool {
+    device == Device::Cpu
+}
+
+/// Stores every 4-D variable of `vs` (the convolution weights) channels-last in place
+/// ([`to_channels_last`]); values and shapes are unchanged, so the networks built on `vs`
+/// see the same weights. Call it before folding the batch norms, whose folded weights then
+/// keep the layout.
+pub fn store_channels_last(vs: &nn::VarStore) {
+    tch::no_grad(|| {
+        for (_, mut t) in vs.variables() {
+            if t.dim() == 4 {
+                let stored = to_channels_last(&t);
+                t.set_data(&stored);
+            }
+        }
+    });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use tch::Device;
 
     #[test]
     fn test_padding_keeps_size_at_stride_one() {
@@ -226,6 +261,31 @@ mod tests {
         let want = (2.0f64 / (128.0 * 9.0)).sqrt();
         assert!((std / want - 1.0).abs() < 0.02, "{std} vs {want}");
         assert!(conv.bs.is_none());
+    }
+
+    /// Channels-last keeps shape and values and puts C innermost in memory; a convolution
+    /// on it gives the contiguous layout's output.
+    #[test]
+    fn test_channels_last_same_values_and_convolution() {
+        tch::manual_seed(3);
+        let xs = Tensor::rand([2, 5, 7, 9], (Kind::Float, Device::Cpu));
+        let cl = to_channels_last(&xs);
+        assert_eq!(cl.size(), xs.size());
+        assert_eq!(cl.stride(), [7 * 9 * 5, 1, 9 * 5, 5]);
+        assert!(cl.equal(&xs));
+        let flat = Tensor::from_slice(&[1f32, 2., 3.]);
+        assert_eq!(to_channels_last(&flat).stride(), [1]);
+        let (a, mut b) = (
+            nn::VarStore::new(Device::Cpu),
+            nn::VarStore::new(Device::Cpu),
+        );
+        let spec = ConvSpec::new(5, 4, 3).dilation(2).with_bias();
+        let (conv_a, conv_b) = (conv2d(a.root(), spec), conv2d(b.root(), spec));
+        b.copy(&a).unwrap();
+        store_channels_last(&b);
+        assert_eq!(conv_b.ws.stride(), [5 * 9, 1, 3 * 5, 5]);
+        let (ya, yb) = (conv_a.forward(&xs), conv_b.forward(&cl));
+        assert!(ya.allclose(&yb, 1e-5, 1e-5, false));
     }
 
     #[test]
