@@ -53,25 +53,32 @@ fn compare(name: &str, variants: [&dyn Fn(); 3]) {
     );
 }
 
-/// Three var stores with the same (random) weights.
-fn three_stores() -> [nn::VarStore; 3] {
-    [0; 3].map(|_| nn::VarStore::new(Device::Cpu))
+/// Three copies of one network with the same (random) weights: as trained, folded, and
+/// channels-last then folded (as the predictors load); the var stores hold the weights.
+fn three_copies<T>(
+    build: impl Fn(nn::Path) -> T,
+    fold: impl Fn(&mut T),
+) -> ([nn::VarStore; 3], [T; 3]) {
+    let mut vs = [0; 3].map(|_| nn::VarStore::new(Device::Cpu));
+    let mut nets = [0, 1, 2].map(|k| build(vs[k].root()));
+    let (first, rest) = vs.split_at_mut(1);
+    for v in rest {
+        v.copy(&first[0]).unwrap();
+    }
+    store_channels_last(&vs[2]);
+    fold(&mut nets[1]);
+    fold(&mut nets[2]);
+    (vs, nets)
 }
 
 fn main() {
     tch::set_num_threads(2);
     let _no_grad = tch::no_grad_guard();
     let cpu = Device::Cpu;
-    let mut vs = three_stores();
-    let config = DeepLabConfig::small();
-    let mut nets = [0, 1, 2].map(|k| DeepLabV3Plus::new(vs[k].root(), &config, 3).unwrap());
-    let (first, rest) = vs.split_at_mut(1);
-    for v in rest.iter_mut() {
-        v.copy(&first[0]).unwrap();
-    }
-    store_channels_last(&vs[2]);
-    nets[1].fold_batch_norms();
-    nets[2].fold_batch_norms();
+    let (_vs, nets) = three_copies(
+        |p| DeepLabV3Plus::new(p, &DeepLabConfig::small(), 3).unwrap(),
+        DeepLabV3Plus::fold_batch_norms,
+    );
     // Batch 2: the normals run on the frame and its mirror image together.
     let pair = Tensor::rand([2, 3, 270, 480], (Kind::Float, cpu));
     let pair_cl = to_channels_last(&pair);
@@ -83,16 +90,10 @@ fn main() {
             &|| drop(nets[2].forward_t(&pair_cl, false).unwrap()),
         ],
     );
-    let mut vs = three_stores();
-    let config = ResNetConfig::resnet18_w16();
-    let mut nets = [0, 1, 2].map(|k| ResNet::new(vs[k].root(), &config).unwrap());
-    let (first, rest) = vs.split_at_mut(1);
-    for v in rest.iter_mut() {
-        v.copy(&first[0]).unwrap();
-    }
-    store_channels_last(&vs[2]);
-    nets[1].fold_batch_norms();
-    nets[2].fold_batch_norms();
+    let (_vs, nets) = three_copies(
+        |p| ResNet::new(p, &ResNetConfig::resnet18_w16()).unwrap(),
+        ResNet::fold_batch_norms,
+    );
     let frame = Tensor::rand([1, 3, 270, 480], (Kind::Float, cpu));
     let frame_cl = to_channels_last(&frame);
     compare(

@@ -138,5 +138,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         if nets.total <= 0.25 { "met" } else { "not met" },
         nets.total / truth.total
     );
+    // The stages' medians summed: the networks' share of a frame (their own target).
+    let networks_s = nets.normals + nets.boundaries + nets.objects;
+    println!(
+        "the three networks: {networks_s:.3} s per frame (target ≤ 0.25 s: {})",
+        if networks_s <= 0.25 { "met" } else { "not met" }
+    );
     Ok(())
 }
