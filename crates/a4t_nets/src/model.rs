@@ -144,6 +144,13 @@ pub struct AffordancePresetSpec {
     /// paper's 256).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mask_channels: Option<i64>,
+    /// RoIAlign output of the mask head (the preset's when absent: 14).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_pool: Option<i64>,
+    /// Convolution + deconvolution stages of the mask head (the preset's when absent: 3);
+    /// masks come out `mask_pool · 2^mask_stages` wide.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask_stages: Option<i64>,
 }
 
 fn default_mode() -> AffordanceMode {
@@ -182,6 +189,12 @@ impl AffordanceSpec {
                 }
                 if let Some(c) = p.mask_channels {
                     config.heads.mask_channels = c;
+                }
+                if let Some(pool) = p.mask_pool {
+                    config.heads.mask_pool = pool;
+                }
+                if let Some(stages) = p.mask_stages {
+                    config.heads.mask_stages = stages;
                 }
                 config
             }

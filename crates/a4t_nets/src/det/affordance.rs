@@ -37,8 +37,13 @@ pub struct AffordanceHeadsConfig {
     pub in_channels: i64,
     /// RoIAlign output of the box and affordance heads (7).
     pub box_pool: i64,
-    /// RoIAlign output of the mask head (14); masks come out 8× larger.
+    /// RoIAlign output of the mask head (14); masks come out `2^mask_stages` times larger.
     pub mask_pool: i64,
+    /// Convolution + 2× deconvolution stages of the mask head (3, Mask R-CNN's 14 → 112
+    /// of AffordanceNet, Do et al. 2018 Section III-C); absent in files written before the
+    /// key, which have 3.
+    #[serde(default = "default_mask_stages")]
+    pub mask_stages: i64,
     /// Width of the fully connected layers (1024).
     pub fc_dim: i64,
     /// Object classes including background.
@@ -51,6 +56,10 @@ pub struct AffordanceHeadsConfig {
     pub mode: AffordanceMode,
 }
 
+fn default_mask_stages() -> i64 {
+    3
+}
+
 impl AffordanceHeadsConfig {
     /// The paper's sizes over `in_channels` RoI features.
     pub fn paper(in_channels: i64, num_object_classes: i64) -> Self {
@@ -58,6 +67,7 @@ impl AffordanceHeadsConfig {
             in_channels,
             box_pool: 7,
             mask_pool: 14,
+            mask_stages: default_mask_stages(),
             fc_dim: 1024,
             num_object_classes,
             num_affordances: 3,
@@ -74,6 +84,7 @@ impl AffordanceHeadsConfig {
             ("in_channels", self.in_channels, 4096),
             ("box_pool", self.box_pool, 64),
             ("mask_pool", self.mask_pool, 64),
+            ("mask_stages", self.mask_stages, 5),
             ("fc_dim", self.fc_dim, 16384),
             ("num_object_classes", self.num_object_classes, 1024),
             ("num_affordances", self.num_affordances, 64),
@@ -87,6 +98,12 @@ impl AffordanceHeadsConfig {
             }
         }
         Ok(())
+    }
+
+    /// Side of the masks the head predicts: `mask_pool · 2^mask_stages` (112 for the paper's
+    /// 14 and 3 stages).
+    pub fn mask_size(&self) -> i64 {
+        self.mask_pool << self.mask_stages
     }
 }
 
@@ -121,13 +138,13 @@ pub struct AffordanceHeadsOutput {
     pub box_deltas: Tensor,
     /// Affordance logits `[K, N]` (`A_c` = sigmoid), absent in [`AffordanceMode::NoAffC`].
     pub affordance_logits: Option<Tensor>,
-    /// Mask logits `[K, N+1, 8·mask_pool, 8·mask_pool]`, fused with `A_c` in
+    /// Mask logits `[K, N+1, S, S]` (S = [`AffordanceHeadsConfig::mask_size`]), fused with `A_c` in
     /// [`AffordanceMode::AffCFusion`].
     pub mask_logits: Tensor,
 }
 
 /// The three RoI heads. Variables: `box_head.fc6/fc7`, `box_predictor.cls_score/bbox_pred`,
-/// `affordance.fc6/fc7/out`, `mask.{conv,deconv}{1,2,3}`, `mask.logits`.
+/// `affordance.fc6/fc7/out`, `mask.{conv,deconv}{1,…,mask_stages}`, `mask.logits`.
 #[derive(Debug)]
 pub struct AffordanceHeads {
     config: AffordanceHeadsConfig,
@@ -179,7 +196,7 @@ impl AffordanceHeads {
             padding: 1,
             ..Default::default()
         };
-        let mask_stages = (1..=3)
+        let mask_stages = (1..=config.mask_stages)
             .map(|i| {
                 let in_c = if i == 1 { c } else { mc };
                 (
@@ -277,7 +294,7 @@ impl AffordanceHeads {
         for (conv, deconv) in &self.mask_stages {
             xs = deconv.forward(&conv.forward(&xs).relu()).relu(); // [K, mc, 2s, 2s]
         }
-        let mask_logits = self.mask_logits.forward(&xs); // [K, N+1, 8·pool, 8·pool]
+        let mask_logits = self.mask_logits.forward(&xs); // [K, N+1, S, S]
         match (self.config.mode, affordance_logits) {
             (AffordanceMode::AffCFusion, Some(logits)) => {
                 fuse_affordances(&logits.sigmoid(), &mask_logits)
@@ -472,6 +489,23 @@ mod tests {
         let heads = AffordanceHeads::new(vs.root(), &tiny(AffordanceMode::AffCLoss)).unwrap();
         assert!(heads.forward(&feats(3, 7), &feats(3, 7)).is_err());
         assert!(heads.forward(&feats(3, 7), &feats(2, 14)).is_err());
+        // Twice the pooled grid through two stages: the same 112x112 masks, one stage fewer.
+        let config = AffordanceHeadsConfig {
+            mask_pool: 28,
+            mask_stages: 2,
+            ..tiny(AffordanceMode::AffCFusion)
+        };
+        let vs = nn::VarStore::new(Device::Cpu);
+        let heads = AffordanceHeads::new(vs.root(), &config).unwrap();
+        let out = heads.forward(&feats(3, 7), &feats(3, 28)).unwrap();
+        assert_eq!(out.mask_logits.size(), [3, 4, 112, 112]);
+        assert_eq!(config.mask_size(), 112);
+        let stages: Vec<String> = vs
+            .variables()
+            .into_keys()
+            .filter(|k| k.starts_with("mask.deconv") && k.ends_with("weight"))
+            .collect();
+        assert_eq!(stages.len(), 2, "{stages:?}");
     }
 
     #[test]

@@ -395,7 +395,7 @@ impl AffordanceNet {
         let logits = self
             .heads
             .forward_masks(&mask_features, mask_affordance.as_ref())?; // [M, N+1, S, S]
-        let s = (8 * self.config.heads.mask_pool) as usize;
+        let s = self.config.heads.mask_size() as usize;
         mask_loss(
             &logits,
             &mask_targets(samples, &chosen, targets, s, self.device),

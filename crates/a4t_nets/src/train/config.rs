@@ -556,10 +556,10 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn test_affordance_preset_takes_scoring_threshold_and_mask_features() {
+    fn test_affordance_preset_takes_scoring_threshold_and_mask_head() {
         let text = MINIMAL.replace("\"normals\"", "\"affordance\"").replace(
             "deeplab = \"tiny\"",
-            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12 }",
+            "affordance = { preset = \"tiny\", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12, mask_pool = 28, mask_stages = 2 }",
         );
         let c = TrainConfig::from_toml(&text, "t").unwrap();
         let net = c.affordance_net().unwrap();
@@ -569,9 +569,11 @@ pub(crate) mod tests {
         assert_eq!(net.mask_stride(), 4);
         assert_eq!(net.heads.mode, AffordanceMode::AffCFusion);
         assert_eq!(net.heads.mask_channels, 12);
+        assert_eq!((net.heads.mask_pool, net.heads.mask_stages), (28, 2));
+        assert_eq!(net.heads.mask_size(), 112);
         // Without the keys: the preset's per-class scoring at 0.05, masks from C3.
         let plain = text.replace(
-            ", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12",
+            ", score = \"objectness\", score_threshold = 0.5, mask_features = \"fpn_c2\", mask_channels = 12, mask_pool = 28, mask_stages = 2",
             "",
         );
         let net = TrainConfig::from_toml(&plain, "t")
@@ -583,10 +585,13 @@ pub(crate) mod tests {
         assert_eq!(net.mask_features, MaskFeatures::Detection);
         assert_eq!(net.mask_stride(), 8);
         assert_eq!(net.heads.mask_channels, 8);
+        assert_eq!((net.heads.mask_pool, net.heads.mask_stages), (14, 3));
         let bad = err(&text.replace("score_threshold = 0.5", "score_threshold = 1.5"));
         assert!(bad.contains("score_threshold"), "{bad}");
         let bad = err(&text.replace("mask_channels = 12", "mask_channels = 0"));
         assert!(bad.contains("mask_channels"), "{bad}");
+        let bad = err(&text.replace("mask_stages = 2", "mask_stages = 6"));
+        assert!(bad.contains("mask_stages"), "{bad}");
     }
 
     #[test]
