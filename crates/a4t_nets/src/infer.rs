@@ -188,8 +188,8 @@ fn inference_layout(x: &Tensor) -> Tensor {
 /// Prepares a loaded network for inference: its weights channels-last where the device
 /// infers so, then its batch norms folded into the convolutions (predictors only infer: one
 /// convolution with a bias instead of convolution + batch norm; the folded weights keep the
-/// layout). Both together: 0.78× (DeepLabv3+ small) and 0.62× (ResNet-18 w16) the time as
-/// trained at 480x270 on 2 cores (`examples/bench_fold_batch_norms.rs`).
+/// layout). Both together: 0.75–0.78× (DeepLabv3+ small) and 0.62–0.64× (ResNet-18 w16)
+/// the time as trained at 480x270 on 2 cores (`examples/bench_fold_batch_norms.rs`).
 fn prepare_for_inference(vs: &VarStore, fold_batch_norms: impl FnOnce()) {
     if infers_channels_last(vs.device()) {
         store_channels_last(vs);
