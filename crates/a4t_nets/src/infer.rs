@@ -653,6 +653,7 @@ mod tests {
         assert!(check_images(&Tensor::zeros([3, 8, 8], (Kind::Float, Device::Cpu))).is_err());
         assert!(check_images(&Tensor::zeros([1, 3, 8, 8], (Kind::Uint8, Device::Cpu))).is_err());
     }
+
     /// Two copies of the same weights, one prepared for inference contiguous and one
     /// channels-last (`prepare_for_inference`): a DeepLabv3+ gives the same output and an
     /// AffordanceNet with the C2 mask merge the same affordances and masks on the same
@@ -694,8 +695,8 @@ mod tests {
         assert_eq!(dets_c.len(), 2);
         assert_eq!(dets_d.len(), 2);
         for (x, y) in dets_c.iter().zip(&dets_d) {
-            let (sx, sy) = (x.affordance_scores.clone(), y.affordance_scores.clone());
-            for (p, q) in sx.unwrap().iter().zip(&sy.unwrap()) {
+            let (sx, sy) = (&x.affordance_scores, &y.affordance_scores);
+            for (p, q) in sx.as_ref().unwrap().iter().zip(sy.as_ref().unwrap()) {
                 assert!((p - q).abs() < 1e-4, "{p} vs {q}");
             }
             // The argmax may flip only where two classes tie to float rounding.

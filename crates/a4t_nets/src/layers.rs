@@ -205,7 +205,7 @@ pub(crate) fn nchw(xs: &Tensor) -> Option<[i64; 4]> {
 /// layout of their input or weight and give their output in it, so a network whose input and
 /// weights are channels-last runs channels-last throughout, without reordering each
 /// convolution's operands (PyTorch's "Channels Last Memory Format" tutorial). Inference only:
-/// measured here (`a4t bench run`), training steps did not gain.
+/// training steps did not gain (README "Speed").
 pub fn to_channels_last(xs: &Tensor) -> Tensor {
     if xs.dim() == 4 {
         xs.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2])
@@ -216,7 +216,7 @@ pub fn to_channels_last(xs: &Tensor) -> Tensor {
 
 /// Whether inference on `device` runs channels-last ([`to_channels_last`]): on the CPU, where
 /// it was measured; elsewhere the contiguous layout as trained.
-pub fn infers_channels_last(device: Device) -> bool {
+pub(crate) fn infers_channels_last(device: Device) -> bool {
     device == Device::Cpu
 }
 
