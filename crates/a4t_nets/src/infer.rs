@@ -253,13 +253,32 @@ impl<N: SegHead> SegModel<N> {
 
     /// [`SegModel::run`] with the network's input size scaled by `scale`.
     fn run_scaled(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
-        let size = self.model.input_image_size();
-        let scaled = ImageSize::new(
-            ((size.width as f64 * scale).round() as usize).max(1),
-            ((size.height as f64 * scale).round() as usize).max(1),
-        );
+        let scaled = self.scaled_input_size(scale);
         run_resized(images, scaled, self.vs.device(), |x| self.net.forward(x))
     }
+
+    /// The network's input size scaled by `scale` (at least 1x1).
+    fn scaled_input_size(&self, scale: f64) -> ImageSize {
+        let size = self.model.input_image_size();
+        ImageSize::new(
+            ((size.width as f64 * scale).round() as usize).max(1),
+            ((size.height as f64 * scale).round() as usize).max(1),
+        )
+    }
+}
+
+/// The normals of a batch `[2N, 3, H, W]` of N images then the same N mirrored, as one
+/// sum `[N, 3, H, W]` in the images' frame: each map L2-normalised, the mirrored half
+/// mirrored back with x negated (mirroring an image about its vertical axis maps a
+/// camera-frame normal, x right, y down, z forward, to (−x, y, z)).
+fn mirror_sum(both: &Tensor) -> Tensor {
+    let n = both.size()[0] / 2;
+    let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0])
+        .view([1, 3, 1, 1])
+        .to_device(both.device());
+    let direct = l2_normalize(&both.narrow(0, 0, n));
+    let mirrored = l2_normalize(&both.narrow(0, n, n).flip([3])) * mirror_x;
+    direct + mirrored
 }
 
 /// A trained surface-normals network.
@@ -339,22 +358,24 @@ impl NormalsPredictor {
     }
 
     /// Unit normals of `images` from the network run at one input scale.
+    ///
+    /// With the flip average the batch is resized once and mirrored at the network's size,
+    /// and the two views are averaged there before the one resize back: bilinear resizing
+    /// (antialiased or not, `align_corners = false`) is mirror-symmetric, so this is the
+    /// average of the two full-size views for half the resizing (`resize_commutes_with_
+    /// the_mirror` below).
     fn predict_at_scale(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
+        let model = &self.model;
         if !self.flip_average {
-            return Ok(l2_normalize(&self.model.run_scaled(images, scale)?));
+            return Ok(l2_normalize(&model.run_scaled(images, scale)?));
         }
-        let n = check_images(images)?[0];
-        let both = self
-            .model
-            .run_scaled(&Tensor::cat(&[images, &images.flip([3])], 0), scale)?;
-        let direct = l2_normalize(&both.narrow(0, 0, n));
-        // Mirroring the image about its vertical axis maps a camera-frame normal
-        // (x right, y down, z forward) to (-x, y, z): mirror the map back, negate x.
-        let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0])
-            .view([1, 3, 1, 1])
-            .to_device(both.device());
-        let mirrored = l2_normalize(&both.narrow(0, n, n).flip([3])) * mirror_x;
-        Ok(l2_normalize(&(direct + mirrored)))
+        let size = model.scaled_input_size(scale);
+        let summed = run_resized(images, size, model.vs.device(), |x| {
+            let both = Tensor::cat(&[x, &x.flip([3])], 0);
+            let y = model.net.forward(&inference_layout(&both))?.contiguous();
+            Ok(mirror_sum(&y))
+        })?;
+        Ok(l2_normalize(&summed))
     }
 
     /// Unit normals of one RGB frame, at its size.
@@ -641,6 +662,25 @@ mod tests {
         }
     }
 
+    /// The flip average resizes once and mirrors at the network's size
+    /// (`NormalsPredictor::predict_at_scale`), which relies on resizing commuting with the
+    /// mirror, down (antialiased) and up; and `mirror_sum` of a map and its exact mirror
+    /// image (x negated) is twice the map.
+    #[test]
+    fn test_resize_commutes_with_the_mirror() {
+        let x = Tensor::rand([2, 3, 37, 53], (Kind::Float, Device::Cpu));
+        for size in [ImageSize::new(31, 22), ImageSize::new(80, 45)] {
+            let a = resize_bilinear(&x.flip([3]), size);
+            let b = resize_bilinear(&x, size).flip([3]);
+            let diff = (&a - &b).abs().max().double_value(&[]);
+            assert!(diff < 1e-5, "{size:?}: {diff}");
+        }
+        let normals = l2_normalize(&(Tensor::rand([1, 3, 5, 7], (Kind::Float, Device::Cpu)) - 0.5));
+        let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0]).view([1, 3, 1, 1]);
+        let both = Tensor::cat(&[&normals, &(normals.flip([3]) * mirror_x)], 0);
+        assert!(mirror_sum(&both).allclose(&(&normals * 2.0), 1e-5, 1e-6, false));
+    }
+
     #[test]
     fn test_bad_image_shapes_are_named() {
         let err = check_images(&Tensor::zeros([1, 4, 8, 8], (Kind::Float, Device::Cpu)))
@@ -673,6 +713,16 @@ mod tests {
         let yb = seg_b.forward_t(&to_channels_last(&image), false).unwrap();
         assert!(ya.allclose(&yb, 1e-4, 1e-5, false));
 
+        // A randomly initialised head may paint no mask pixel at all, which would make the
+        // mask comparison vacuous: draw fresh weights until one paints some.
+        let compared_masks = (0..8).any(|_| detections_agree(&image));
+        assert!(compared_masks, "no initialisation painted a mask pixel");
+    }
+
+    /// [`test_channels_last_inference_matches_contiguous`] for an AffordanceNet with fresh
+    /// random weights: asserts both copies agree; true when their masks hold any pixel.
+    fn detections_agree(image: &Tensor) -> bool {
+        let cpu = Device::Cpu;
         let config = AffordanceNetConfig {
             mask_features: MaskFeatures::FpnC2,
             ..AffordanceNetConfig::tiny()
@@ -688,9 +738,9 @@ mod tests {
             score: 1.0,
             class_id: 1,
         });
-        let dets_c = det_c.detect_in_boxes(&image, &boxes).unwrap();
+        let dets_c = det_c.detect_in_boxes(image, &boxes).unwrap();
         let dets_d = det_d
-            .detect_in_boxes(&to_channels_last(&image), &boxes)
+            .detect_in_boxes(&to_channels_last(image), &boxes)
             .unwrap();
         assert_eq!(dets_c.len(), 2);
         assert_eq!(dets_d.len(), 2);
@@ -708,7 +758,9 @@ mod tests {
                 .filter(|(p, q)| p != q)
                 .count();
             assert!(differing <= 2, "{differing} mask pixels differ");
-            assert!(x.mask.as_slice().iter().any(|&l| l != 0));
         }
+        dets_c
+            .iter()
+            .all(|x| x.mask.as_slice().iter().any(|&l| l != 0))
     }
 }
