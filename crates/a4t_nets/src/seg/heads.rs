@@ -111,6 +111,40 @@ fn shape_error(name: &str, expected: String, actual: &Tensor) -> NetsError {
 /// # Shapes
 /// `pred`, `target` `[N, 3, H, W]`; `valid` `[N, H, W]` (bool, 0/1 or float weights).
 pub fn cosine_loss(pred: &Tensor, target: &Tensor, valid: Option<&Tensor>) -> Result<Tensor> {
+    let (cos, weight) = weighted_cosines(pred, target, valid)?;
+    Ok(weighted_mean(1.0 - cos, &weight))
+}
+
+/// Cosines beyond which [`angular_loss`] is flat: `acos` has an infinite slope at ±1, so
+/// the angle is taken of the cosine clamped to ±0.999 (below 2.6° or above 177.4° the pixel
+/// adds a constant and no gradient), as Bae et al.'s `AL` loss masks `|cos| ≥ 0.999` out.
+pub const ANGULAR_LOSS_MAX_COS: f64 = 0.999;
+
+/// Mean angle in radians, `acos(cos(pred, target))`, over the same pixels and with the same
+/// weights as [`cosine_loss`]: the angular loss of Bae, Budvytis and Cipolla, "Estimating and
+/// Exploiting the Aleatoric Uncertainty in Surface Normal Estimation" (ICCV 2021, Table 1:
+/// it beats L2 and `1 − cos` on every angular metric). Its gradient has the same size at
+/// every error where `1 − cos` fades as `sin θ` near 0°, so it keeps pulling the many
+/// pixels a few degrees off, which the mean angle of DESIGN.md "Metrics" counts linearly.
+/// The cosine is clamped to ±[`ANGULAR_LOSS_MAX_COS`].
+///
+/// # Shapes
+/// As [`cosine_loss`].
+pub fn angular_loss(pred: &Tensor, target: &Tensor, valid: Option<&Tensor>) -> Result<Tensor> {
+    let (cos, weight) = weighted_cosines(pred, target, valid)?;
+    let angle = cos
+        .clamp(-ANGULAR_LOSS_MAX_COS, ANGULAR_LOSS_MAX_COS)
+        .acos();
+    Ok(weighted_mean(angle, &weight))
+}
+
+/// The per-pixel cosine of `pred` and `target` `[N, H, W]` and the pixels' weights: the
+/// has-a-target mask times `valid` (see [`cosine_loss`]).
+fn weighted_cosines(
+    pred: &Tensor,
+    target: &Tensor,
+    valid: Option<&Tensor>,
+) -> Result<(Tensor, Tensor)> {
     let Some([n, 3, h, w]) = nchw(pred) else {
         return Err(shape_error("pred", "[N, 3, H, W]".into(), pred));
     };
@@ -136,10 +170,13 @@ pub fn cosine_loss(pred: &Tensor, target: &Tensor, valid: Option<&Tensor>) -> Re
         }
         weight *= valid.to_kind(Kind::Float);
     }
-    let cos = dot / (pn * tn).clamp_min(1e-8);
+    Ok((dot / (pn * tn).clamp_min(1e-8), weight))
+}
+
+/// `Σ weight·loss / max(1, Σ weight)`.
+fn weighted_mean(loss: Tensor, weight: &Tensor) -> Tensor {
     let count = weight.sum(Kind::Float).clamp_min(1.0);
-    let loss: Tensor = (1.0 - cos) * &weight;
-    Ok(loss.sum(Kind::Float) / count)
+    (loss * weight).sum(Kind::Float) / count
 }
 
 /// Glass classes: 0 background, 1 transparent object.
@@ -349,6 +386,42 @@ mod tests {
         let plain = scalar(&cosine_loss(&pred, &target, None).unwrap());
         let got1 = scalar(&cosine_loss(&pred, &target, Some(&ones)).unwrap());
         assert!((plain - 1.5 / 3.0).abs() < 1e-6 && (got1 - plain).abs() < 1e-7);
+    }
+
+    /// The pixels of `test_cosine_loss_weighted_by_hand`: angles 0 (clamped to
+    /// acos 0.999), 90° and 60° (one pixel without a target), weights 1, 1, 10; and a gradient that stays finite at a
+    /// perfect prediction.
+    #[test]
+    fn test_angular_loss_by_hand() {
+        let pred = t(
+            &[1., 0., 0., 1., 0., 1., 0., 1., 0., 0., 1., 0.],
+            &[1, 3, 2, 2],
+        );
+        let target = t(
+            &[1., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0., 1.],
+            &[1, 3, 2, 2],
+        );
+        let weight = Tensor::from_slice(&[1f32, 1., 1., 10.]).view([1, 2, 2]);
+        let (zero, right, third) = (
+            ANGULAR_LOSS_MAX_COS.acos(),
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::FRAC_PI_3,
+        );
+        let want = (zero + right + 10.0 * third) / 12.0;
+        let got = scalar(&angular_loss(&pred, &target, Some(&weight)).unwrap());
+        assert!((got - want).abs() < 1e-6, "{got} vs {want}");
+        let plain = scalar(&angular_loss(&pred, &target, None).unwrap());
+        assert!((plain - (zero + right + third) / 3.0).abs() < 1e-6);
+
+        let exact = t(&[0., 0., 1.], &[1, 3, 1, 1]).set_requires_grad(true);
+        let loss = angular_loss(&exact, &t(&[0., 0., 1.], &[1, 3, 1, 1]), None).unwrap();
+        loss.backward();
+        let grad = Vec::<f32>::try_from(exact.grad().view([-1])).unwrap();
+        assert!(grad.iter().all(|g| g.is_finite()), "{grad:?}");
+        assert!(matches!(
+            angular_loss(&pred, &t(&[0.; 6], &[1, 3, 1, 2]), None),
+            Err(NetsError::InputShape { .. })
+        ));
     }
 
     #[test]

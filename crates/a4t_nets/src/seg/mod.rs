@@ -5,6 +5,6 @@ pub mod heads;
 
 pub use deeplab::{DeepLabConfig, DeepLabV3Plus};
 pub use heads::{
-    BoundaryLoss, BoundaryNet, GLASS_CLASSES, GlassNet, NormalsNet, boundary_loss, cosine_loss,
-    glass_loss,
+    ANGULAR_LOSS_MAX_COS, BoundaryLoss, BoundaryNet, GLASS_CLASSES, GlassNet, NormalsNet,
+    angular_loss, boundary_loss, cosine_loss, glass_loss,
 };

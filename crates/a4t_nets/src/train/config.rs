@@ -174,6 +174,9 @@ pub struct NormalsConfig {
     /// Which validation mean angle picks `best.safetensors`.
     #[serde(default)]
     pub select_by: NormalsSelectBy,
+    /// The per-pixel loss: ClearGrasp's `1 − cos` (the default) or the angle itself.
+    #[serde(default)]
+    pub loss: NormalsLoss,
 }
 
 impl NormalsConfig {
@@ -188,6 +191,7 @@ impl Default for NormalsConfig {
         Self {
             object_weight: Self::default_object_weight(),
             select_by: NormalsSelectBy::default(),
+            loss: NormalsLoss::default(),
         }
     }
 }
@@ -201,6 +205,17 @@ pub enum NormalsSelectBy {
     All,
     /// The transparent objects only (`val_transparent_mean_deg`).
     Transparent,
+}
+
+/// The normals network's per-pixel training loss (`[normals] loss`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NormalsLoss {
+    /// `1 − cos θ`, ClearGrasp's `loss_fn_cosine` ([`crate::seg::cosine_loss`]).
+    #[default]
+    Cosine,
+    /// `θ` in radians, Bae et al.'s angular loss ([`crate::seg::angular_loss`]).
+    Angular,
 }
 
 /// A whole training run (see the module docs for the file layout).

@@ -1,5 +1,6 @@
 //! The surface-normals task: DeepLabv3+ with unit outputs, ClearGrasp's cosine loss
-//! ([`cosine_loss`], over pixels with a ground-truth normal), validated with the angular
+//! ([`cosine_loss`], over pixels with a ground-truth normal; `[normals] loss = "angular"`
+//! trains on the angle itself, [`angular_loss`]), validated with the angular
 //! metrics of DESIGN.md "Metrics" (`a4t_eval::normals`) over all pixels with a valid
 //! ground-truth normal and, separately, over the transparent objects (instance id > 0).
 //! The model-selection score is minus the mean angle over all valid pixels, or over the
@@ -20,8 +21,8 @@ use a4t_eval::normals::{AngularAccumulator, AngularMetrics};
 
 use super::validation_pass;
 use crate::infer::{tensor_to_labels, tensor_to_normals};
-use crate::seg::{NormalsNet, cosine_loss};
-use crate::train::config::{NormalsSelectBy, TaskKind, TrainConfig};
+use crate::seg::{NormalsNet, angular_loss, cosine_loss};
+use crate::train::config::{NormalsLoss, NormalsSelectBy, TaskKind, TrainConfig};
 use crate::train::data::{Batch, SampleCache};
 use crate::train::error::{TrainError, TrainResult};
 use crate::train::trainer::{Task, Validation};
@@ -33,6 +34,7 @@ pub struct NormalsTask {
     net: NormalsNet,
     object_weight: f64,
     select_by: NormalsSelectBy,
+    loss: NormalsLoss,
 }
 
 impl NormalsTask {
@@ -47,12 +49,23 @@ impl NormalsTask {
             net,
             object_weight: options.object_weight,
             select_by: options.select_by,
+            loss: options.loss,
         })
     }
 
     /// The network.
     pub fn net(&self) -> &NormalsNet {
         &self.net
+    }
+
+    /// The configured loss of `pred` against the batch's normals, objects weighted.
+    fn loss(&self, pred: &Tensor, batch: &Batch) -> TrainResult<Tensor> {
+        let weights = object_weights(&batch.instances, self.object_weight);
+        let loss = match self.loss {
+            NormalsLoss::Cosine => cosine_loss,
+            NormalsLoss::Angular => angular_loss,
+        };
+        Ok(loss(pred, target(batch)?, weights.as_ref())?)
     }
 }
 
@@ -101,8 +114,7 @@ impl Task for NormalsTask {
 
     fn train_loss(&self, batch: &Batch) -> TrainResult<Tensor> {
         let pred = self.net.forward_t(&batch.images, true)?;
-        let weights = object_weights(&batch.instances, self.object_weight);
-        Ok(cosine_loss(&pred, target(batch)?, weights.as_ref())?)
+        self.loss(&pred, batch)
     }
 
     fn validate(&self, data: &SampleCache, batch_size: usize) -> TrainResult<Validation> {
@@ -123,8 +135,7 @@ impl Task for NormalsTask {
                     all.add_image(&p, &g, None)?;
                     transparent.add_image(&p, &g, Some(&inst))?;
                 }
-                let weights = object_weights(&batch.instances, self.object_weight);
-                Ok(cosine_loss(pred, gt, weights.as_ref())?.double_value(&[]))
+                Ok(self.loss(pred, batch)?.double_value(&[]))
             },
         )?;
         let mut metrics = Vec::new();
@@ -164,6 +175,37 @@ mod tests {
         assert_eq!(w, [1.0, 10.0, 1.0, 10.0]);
     }
 
+    /// The task's loss is the configured one, objects weighted: on a batch whose object
+    /// pixel is 90° off and background pixel 45° off, `1 − cos` and the angle weigh them
+    /// as computed here by hand.
+    #[test]
+    fn test_task_loss_follows_config() {
+        let (right, half) = (std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_4);
+        let s = 0.5f64.sqrt() as f32;
+        // Pixel 0 (object): pred x, target y. Pixel 1: pred x, target (x + y)/√2.
+        let batch = Batch {
+            images: Tensor::zeros([1, 3, 1, 2], (Kind::Float, Device::Cpu)),
+            normals: Some(Tensor::from_slice(&[0f32, s, 1., s, 0., 0.]).view([1, 3, 1, 2])),
+            boundary: Tensor::zeros([1, 1, 2], (Kind::Int64, Device::Cpu)),
+            instances: Tensor::from_slice(&[1u8, 0]).view([1, 1, 2]),
+            affordance: Tensor::zeros([1, 1, 2], (Kind::Uint8, Device::Cpu)),
+            class_ids: vec![vec![]],
+            flipped: vec![false],
+        };
+        let pred = Tensor::from_slice(&[1f32, 1., 0., 0., 0., 0.]).view([1, 3, 1, 2]);
+        let loss_of = |extra: &str| {
+            let text = format!("{CONFIG}\n[normals]\nobject_weight = 3.0\n{extra}");
+            let task = NormalsTask::new(&TrainConfig::from_toml(&text, "t").unwrap(), Device::Cpu)
+                .unwrap();
+            task.loss(&pred, &batch).unwrap().double_value(&[])
+        };
+        let cosine = (3.0 * 1.0 + (1.0 - 0.5f64.sqrt())) / 4.0;
+        let angular = (3.0 * right + half) / 4.0;
+        assert!((loss_of("") - cosine).abs() < 1e-6);
+        assert!((loss_of("loss = \"cosine\"\n") - cosine).abs() < 1e-6);
+        assert!((loss_of("loss = \"angular\"\n") - angular).abs() < 1e-6);
+    }
+
     #[test]
     fn test_normals_options_parse_and_default() {
         let plain = TrainConfig::from_toml(CONFIG, "t").unwrap();
@@ -171,19 +213,23 @@ mod tests {
         let task = NormalsTask::new(&plain, Device::Cpu).unwrap();
         assert_eq!(task.object_weight, 1.0);
         assert_eq!(task.select_by, NormalsSelectBy::All);
-        let text =
-            format!("{CONFIG}\n[normals]\nobject_weight = 10.0\nselect_by = \"transparent\"\n");
+        assert_eq!(task.loss, NormalsLoss::Cosine);
+        let text = format!(
+            "{CONFIG}\n[normals]\nobject_weight = 10.0\nselect_by = \"transparent\"\nloss = \"angular\"\n"
+        );
         let c = TrainConfig::from_toml(&text, "t").unwrap();
         let n = c.normals.clone().unwrap();
         assert_eq!(
-            (n.object_weight, n.select_by),
-            (10.0, NormalsSelectBy::Transparent)
+            (n.object_weight, n.select_by, n.loss),
+            (10.0, NormalsSelectBy::Transparent, NormalsLoss::Angular)
         );
         let json = serde_json::to_string(&c).unwrap();
         assert_eq!(serde_json::from_str::<TrainConfig>(&json).unwrap(), c);
         let err = |t: &str| TrainConfig::from_toml(t, "t").unwrap_err().to_string();
         let neg = err(&format!("{CONFIG}\n[normals]\nobject_weight = -1.0\n"));
         assert!(neg.contains("normals.object_weight"), "{neg}");
+        let loss = err(&format!("{CONFIG}\n[normals]\nloss = \"l2\"\n"));
+        assert!(loss.contains("l2") && loss.contains("angular"), "{loss}");
         let other = err(&format!("{CONFIG}\n[normals]\nobject_weight = 2.0\n")
             .replace("\"normals\"", "\"boundaries\""));
         assert!(
