@@ -359,13 +359,9 @@ mod tests {
         ));
     }
 
-    /// A 2x2 image, per-pixel weights 1 + (w − 1)·[instance > 0] with w = 10 on the
-    /// bottom-right pixel (an object) and no target on the top-right one: checked against
-    /// the weighted mean of 1 − cos computed here by hand.
-    #[test]
-    fn test_cosine_loss_weighted_by_hand() {
-        // Pixels (row-major): pred (1,0,0), (0,1,0), (0,0,1), (1,1,0);
-        // target (1,0,0), (0,0,0), (0,1,0), (1,0,1).
+    /// A 2x2 image (row-major): pred (1,0,0), (0,1,0), (0,0,1), (1,1,0); target (1,0,0),
+    /// (0,0,0), (0,1,0), (1,0,1).
+    fn two_by_two() -> (Tensor, Tensor) {
         let pred = t(
             &[1., 0., 0., 1., 0., 1., 0., 1., 0., 0., 1., 0.],
             &[1, 3, 2, 2],
@@ -374,6 +370,15 @@ mod tests {
             &[1., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0., 1.],
             &[1, 3, 2, 2],
         );
+        (pred, target)
+    }
+
+    /// [`two_by_two`], per-pixel weights 1 + (w − 1)·[instance > 0] with w = 10 on the
+    /// bottom-right pixel (an object) and no target on the top-right one: checked against
+    /// the weighted mean of 1 − cos computed here by hand.
+    #[test]
+    fn test_cosine_loss_weighted_by_hand() {
+        let (pred, target) = two_by_two();
         let instances = Tensor::from_slice(&[0u8, 0, 0, 3]).view([1, 2, 2]);
         let w = 10.0;
         let weight = instances.gt(0).to_kind(Kind::Float) * (w - 1.0) + 1.0;
@@ -388,19 +393,11 @@ mod tests {
         assert!((plain - 1.5 / 3.0).abs() < 1e-6 && (got1 - plain).abs() < 1e-7);
     }
 
-    /// The pixels of `test_cosine_loss_weighted_by_hand`: angles 0 (clamped to
-    /// acos 0.999), 90° and 60° (one pixel without a target), weights 1, 1, 10; and a gradient that stays finite at a
-    /// perfect prediction.
+    /// [`two_by_two`]: angles 0 (clamped to acos 0.999), 90° and 60° (one pixel without a
+    /// target), weights 1, 1, 10; and a gradient that stays finite at a perfect prediction.
     #[test]
     fn test_angular_loss_by_hand() {
-        let pred = t(
-            &[1., 0., 0., 1., 0., 1., 0., 1., 0., 0., 1., 0.],
-            &[1, 3, 2, 2],
-        );
-        let target = t(
-            &[1., 0., 0., 1., 0., 0., 1., 0., 0., 0., 0., 1.],
-            &[1, 3, 2, 2],
-        );
+        let (pred, target) = two_by_two();
         let weight = Tensor::from_slice(&[1f32, 1., 1., 10.]).view([1, 2, 2]);
         let (zero, right, third) = (
             ANGULAR_LOSS_MAX_COS.acos(),
