@@ -362,8 +362,9 @@ impl NormalsPredictor {
     /// With the flip average the batch is resized once and mirrored at the network's size,
     /// and the two views are averaged there before the one resize back: bilinear resizing
     /// (antialiased or not, `align_corners = false`) is mirror-symmetric, so this is the
-    /// average of the two full-size views for half the resizing (`resize_commutes_with_
-    /// the_mirror` below).
+    /// average of the two full-size views for half the resizing
+    /// (`tests::test_resize_commutes_with_the_mirror`). Normals stage of `a4t bench run`
+    /// 0.081 → 0.067 s (README "Speed").
     fn predict_at_scale(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
         let model = &self.model;
         if !self.flip_average {
