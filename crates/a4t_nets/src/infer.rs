@@ -304,7 +304,7 @@ impl NormalsPredictor {
     /// The input scales whose predictions are averaged (multi-scale test-time
     /// augmentation, as DeepLab's evaluation, Chen et al. ECCV 2018 Section 4.1): each runs
     /// the network at the checkpoint's input size times the scale. `[1.0]` by default, and
-    /// the pipeline's: with the shipped normals (`a4t eval normals --scales 0.8333,1`) the
+    /// the pipeline's: with the last release's normals (`a4t eval normals --scales 0.8333,1`) the
     /// real frames' glass gains (30.2 → 26.7°) but the synthetic test splits lose (about
     /// +0.5°) and the reconstructed depth does not follow (README "Real frames").
     pub fn with_scales(mut self, scales: &[f64]) -> Result<Self> {
@@ -323,9 +323,9 @@ impl NormalsPredictor {
     /// evaluation, Chen et al. ECCV 2018 Section 4.1): twice the inference for an error a
     /// single view does not average out. Mean angle on the transparent objects with the
     /// shipped weights (`a4t eval normals --flip-average false|true`): test splits of
-    /// seeds 1–3 29.0 / 28.3 / 28.7° → 28.8 / 27.8 / 28.3°, seed 1's val split 29.1 →
-    /// 27.9°, ClearGrasp's real glass 31.2 → 30.2°; over all pixels 14.5 / 14.3 / 13.5 →
-    /// 13.8 / 13.7 / 13.1°.
+    /// seeds 1–3 28.2 / 26.0 / 27.3° → 27.9 / 25.7 / 26.8°, over all pixels 12.3 / 12.8 /
+    /// 12.3 → 12.0 / 12.4 / 11.9°; ClearGrasp's real frames 31.3 → 29.3° over all pixels,
+    /// 30.4° on the glass either way (the last release's normals: 31.2 → 30.2°).
     pub fn with_flip_average(mut self, on: bool) -> Self {
         self.flip_average = on;
         self
