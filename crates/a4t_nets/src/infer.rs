@@ -26,6 +26,7 @@ use crate::layers::{infers_channels_last, nchw, store_channels_last, to_channels
 use crate::model::{ModelConfig, Network, TaskKind, checkpoint_network};
 use crate::seg::heads::l2_normalize;
 use crate::seg::{BoundaryNet, DeepLabConfig, GlassNet, NormalsNet};
+use crate::train::augment::hflip_normals;
 
 /// An 8-bit RGB image as a float tensor `[1, 3, H, W]` in [0, 1].
 pub fn rgb_to_tensor(rgb: &RgbImage) -> Tensor {
@@ -269,15 +270,11 @@ impl<N: SegHead> SegModel<N> {
 
 /// The normals of a batch `[2N, 3, H, W]` of N images then the same N mirrored, as one
 /// sum `[N, 3, H, W]` in the images' frame: each map L2-normalised, the mirrored half
-/// mirrored back with x negated (mirroring an image about its vertical axis maps a
-/// camera-frame normal, x right, y down, z forward, to (−x, y, z)).
+/// mirrored back with x negated ([`hflip_normals`], as training's flip augmentation).
 fn mirror_sum(both: &Tensor) -> Tensor {
     let n = both.size()[0] / 2;
-    let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0])
-        .view([1, 3, 1, 1])
-        .to_device(both.device());
     let direct = l2_normalize(&both.narrow(0, 0, n));
-    let mirrored = l2_normalize(&both.narrow(0, n, n).flip([3])) * mirror_x;
+    let mirrored = hflip_normals(&l2_normalize(&both.narrow(0, n, n)));
     direct + mirrored
 }
 
@@ -677,8 +674,7 @@ mod tests {
             assert!(diff < 1e-5, "{size:?}: {diff}");
         }
         let normals = l2_normalize(&(Tensor::rand([1, 3, 5, 7], (Kind::Float, Device::Cpu)) - 0.5));
-        let mirror_x = Tensor::from_slice(&[-1f32, 1.0, 1.0]).view([1, 3, 1, 1]);
-        let both = Tensor::cat(&[&normals, &(normals.flip([3]) * mirror_x)], 0);
+        let both = Tensor::cat(&[&normals, &hflip_normals(&normals)], 0);
         assert!(mirror_sum(&both).allclose(&(&normals * 2.0), 1e-5, 1e-6, false));
     }
 
