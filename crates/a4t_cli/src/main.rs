@@ -36,6 +36,10 @@ enum Command {
     Complete(commands::complete::Args),
     /// Train a network (normals, boundaries, affordance) on a synthetic dataset.
     Train(commands::train::Args),
+    /// Calibrate a trained network's decisions on a validation split (the boundary
+    /// network's class offsets), writing them into the checkpoint.
+    #[command(subcommand)]
+    Calibrate(commands::calibrate::CalibrateCommand),
     /// Evaluate a method on a dataset and print the paper's tables.
     #[command(subcommand)]
     Eval(commands::eval::EvalCommand),
@@ -60,6 +64,7 @@ fn main() -> std::process::ExitCode {
         Command::Synth(a) => commands::synth::run(a),
         Command::Complete(a) => commands::complete::run(a),
         Command::Train(a) => commands::train::run(a),
+        Command::Calibrate(c) => commands::calibrate::run(c),
         Command::Eval(c) => commands::eval::run(c),
         Command::Bench(c) => commands::bench::run(c),
     };

@@ -24,12 +24,99 @@ fn test_network_commands_explain_a_build_without_networks() {
         vec!["eval", "normals", "--data", &out, "--weights", &config],
         vec!["eval", "boundaries", "--data", &out, "--weights", &config],
         vec!["eval", "affordance", "--data", &out, "--weights", &config],
+        vec![
+            "calibrate",
+            "boundaries",
+            "--data",
+            &out,
+            "--weights",
+            &config,
+        ],
     ] {
         let o = a4t(&args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
         let err = stderr(&o);
         assert!(err.contains("no networks") && err.contains("nets"), "{err}");
     }
+}
+
+/// `a4t calibrate boundaries --out` on the shipped boundary network: the checkpoint it
+/// writes carries the offsets it chose, and `a4t eval boundaries` with it scores on the
+/// same split exactly the IoU the sweep printed for them (the sweep counts every grid
+/// point in one pass; the evaluation decides and counts on its own).
+#[cfg(feature = "nets")]
+#[test]
+fn test_calibrate_boundaries_through_the_cli() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data").display().to_string();
+    let o = a4t(&[
+        "synth", "--out", &data, "--scenes", "10", "--seed", "5", "--width", "160", "--height",
+        "90",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let weights = repo_file("weights/boundaries-small.safetensors");
+    let calibrated = tmp
+        .path()
+        .join("calibrated.safetensors")
+        .display()
+        .to_string();
+    let o = a4t(&[
+        "calibrate",
+        "boundaries",
+        "--weights",
+        &weights,
+        "--data",
+        &data,
+        "--split",
+        "val",
+        "--out",
+        &calibrated,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = stdout(&o);
+    let best: Vec<f64> = table
+        .lines()
+        .find(|l| l.starts_with("best ("))
+        .and_then(|l| l.split('|').nth(1))
+        .map(|v| v.split_whitespace().map(|x| x.parse().unwrap()).collect())
+        .unwrap_or_else(|| panic!("no best row: {table}"));
+    assert_eq!(best.len(), 4, "{table}");
+    let eval_out = tmp.path().join("eval");
+    let o = a4t(&[
+        "eval",
+        "boundaries",
+        "--data",
+        &data,
+        "--split",
+        "val",
+        "--weights",
+        &calibrated,
+        "--out",
+        &eval_out.display().to_string(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(eval_out.join("boundaries.json")).unwrap())
+            .unwrap();
+    let values = json["rows"][0]["values"].as_array().unwrap();
+    for (b, v) in best.iter().zip(values) {
+        // A class in neither map scores 0 in the sweep and null in the table.
+        let v = v.as_f64().unwrap_or(0.0);
+        assert!((b - v).abs() <= 5e-4, "sweep {best:?} vs eval {values:?}");
+    }
+    // Bad grids are errors before any work.
+    let o = a4t(&[
+        "calibrate",
+        "boundaries",
+        "--weights",
+        &weights,
+        "--data",
+        &data,
+        "--step",
+        "0",
+    ]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("--step"), "{}", stderr(&o));
 }
 
 #[cfg(feature = "nets")]

@@ -65,6 +65,50 @@ pub enum Boundary {
     Contact = 2,
 }
 
+/// The boundary label of one pixel from its class probabilities P(background, occlusion,
+/// contact): argmax_c (ln P_c + b_c) with b_background = 0 and `log_offsets` = (b_occlusion,
+/// b_contact), computed as argmax_c P_c·e^(b_c); ties go to the lower id, as torch's argmax.
+///
+/// Offsets (0, 0) are the plain argmax. Nonzero offsets shift the decision between the
+/// classes by a prior ratio, the Bayes-optimal correction when the training prior differs
+/// from the one the labels should follow (Saerens, Latinne & Decaestecker, Neural
+/// Computation 2002); a network trained with class weights w_c (ClearGrasp's 1 : 5 : 3)
+/// has its posterior tilted by about ln w_c, which offsets of about −ln w_c undo.
+pub fn boundary_label(probabilities: [f32; 3], log_offsets: [f32; 2]) -> u8 {
+    BoundaryDecision::new(log_offsets).label(probabilities)
+}
+
+/// [`boundary_label`] with its offsets' factors e^b computed once, for whole images.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoundaryDecision {
+    gains: [f32; 2],
+}
+
+impl BoundaryDecision {
+    /// The decision with log offsets (b_occlusion, b_contact).
+    pub fn new(log_offsets: [f32; 2]) -> Self {
+        Self {
+            gains: log_offsets.map(f32::exp),
+        }
+    }
+
+    /// The label of one pixel's probabilities (as [`boundary_label`]).
+    pub fn label(&self, probabilities: [f32; 3]) -> u8 {
+        let scores = [
+            probabilities[0],
+            probabilities[1] * self.gains[0],
+            probabilities[2] * self.gains[1],
+        ];
+        let mut best = 0;
+        for c in 1..3 {
+            if scores[c] > scores[best] {
+                best = c;
+            }
+        }
+        best as u8
+    }
+}
+
 /// The eight container kinds of the A4T paper's TRANS-AFF dataset.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -107,5 +151,24 @@ impl ObjectKind {
             .position(|k| *k == self)
             .map(|i| i as u8 + 1)
             .unwrap_or(0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn test_boundary_label_offsets_by_hand() {
+        // Plain argmax, ties to the lower id.
+        assert_eq!(boundary_label([0.5, 0.3, 0.2], [0.0, 0.0]), 0);
+        assert_eq!(boundary_label([0.4, 0.4, 0.2], [0.0, 0.0]), 0);
+        assert_eq!(boundary_label([0.2, 0.4, 0.4], [0.0, 0.0]), 1);
+        // ln 2 on occlusion: 0.3·2 = 0.6 > 0.5.
+        assert_eq!(boundary_label([0.5, 0.3, 0.2], [2f32.ln(), 0.0]), 1);
+        // −ln 5 on contact: 0.6 / 5 = 0.12 < 0.3 background.
+        assert_eq!(boundary_label([0.3, 0.1, 0.6], [0.0, -(5f32.ln())]), 0);
+        // Both: 0.25·e^1 = 0.68 vs 0.35·e^0.5 = 0.58 vs 0.4.
+        assert_eq!(boundary_label([0.4, 0.25, 0.35], [1.0, 0.5]), 1);
     }
 }

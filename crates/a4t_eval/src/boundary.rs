@@ -8,8 +8,8 @@
 
 use crate::EvalError;
 use crate::error::check_size;
-use a4t_core::LabelMap;
-use a4t_core::labels::Boundary;
+use a4t_core::labels::{Boundary, BoundaryDecision};
+use a4t_core::{Image, LabelMap};
 use serde::{Deserialize, Serialize};
 
 /// The boundary classes in id order.
@@ -89,10 +89,125 @@ impl BoundaryIouAccumulator {
     }
 }
 
+/// The pooled per-class IoU of the labels [`a4t_core::labels::boundary_label`] gives at every pair of log
+/// offsets (b_occlusion, b_contact) on a grid, from the network's probabilities: what
+/// `a4t calibrate boundaries` chooses the offsets by. One pass over the images scores the
+/// whole grid (counts per grid point: predicted and intersected pixels per class).
+#[derive(Debug, Clone)]
+pub struct OffsetSweep {
+    grid: Vec<f32>,
+    /// Per grid point (index i·n + j for offsets (grid[i], grid[j])): |P_c|, |P_c ∩ G_c|.
+    predicted: Vec<[u64; 3]>,
+    intersected: Vec<[u64; 3]>,
+    /// |G_c| pooled.
+    truth: [u64; 3],
+    /// Pixels labelled background with truth background at every grid point (skipped in
+    /// the inner loop: most of a frame).
+    always_background: u64,
+}
+
+/// One grid point of an [`OffsetSweep`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OffsetScore {
+    /// (b_occlusion, b_contact).
+    pub log_offsets: [f32; 2],
+    /// Pooled IoU of background, occlusion, contact (0 where a class is in neither map).
+    pub iou: [f64; 3],
+}
+
+impl OffsetScore {
+    /// Mean IoU of the two boundary classes, the figure the offsets are chosen by.
+    pub fn mean_boundary_iou(&self) -> f64 {
+        (self.iou[1] + self.iou[2]) / 2.0
+    }
+}
+
+impl OffsetSweep {
+    /// A sweep over `grid` × `grid` (each offset's candidate values, finite).
+    pub fn new(grid: Vec<f32>) -> Self {
+        let n = grid.len() * grid.len();
+        Self {
+            grid,
+            predicted: vec![[0; 3]; n],
+            intersected: vec![[0; 3]; n],
+            truth: [0; 3],
+            always_background: 0,
+        }
+    }
+
+    /// Adds one image: the network's probabilities and the true labels.
+    pub fn add_image(
+        &mut self,
+        probabilities: &Image<f32, 3>,
+        gt: &LabelMap,
+    ) -> Result<(), EvalError> {
+        check_size("boundary probabilities", gt.size(), probabilities.size())?;
+        let max_gain = self
+            .grid
+            .iter()
+            .fold(f32::NEG_INFINITY, |m, &b| m.max(b))
+            .exp();
+        let n = self.grid.len();
+        let decisions: Vec<BoundaryDecision> = (0..n * n)
+            .map(|k| BoundaryDecision::new([self.grid[k / n], self.grid[k % n]]))
+            .collect();
+        for (p, &g) in probabilities.as_slice().chunks_exact(3).zip(gt.as_slice()) {
+            let g = (g as usize).min(2);
+            self.truth[g] += 1;
+            if g == 0 && p[1] * max_gain <= p[0] && p[2] * max_gain <= p[0] {
+                self.always_background += 1;
+                continue;
+            }
+            let p = [p[0], p[1], p[2]];
+            for (k, decision) in decisions.iter().enumerate() {
+                let c = decision.label(p) as usize;
+                self.predicted[k][c] += 1;
+                self.intersected[k][c] += (c == g) as u64;
+            }
+        }
+        Ok(())
+    }
+
+    /// Every grid point's score, offsets in grid order (b_occlusion outer).
+    pub fn scores(&self) -> Vec<OffsetScore> {
+        let n = self.grid.len();
+        (0..n * n)
+            .map(|k| {
+                let mut predicted = self.predicted[k];
+                let mut intersected = self.intersected[k];
+                predicted[0] += self.always_background;
+                intersected[0] += self.always_background;
+                let iou = std::array::from_fn(|c| {
+                    let union = predicted[c] + self.truth[c] - intersected[c];
+                    if union == 0 {
+                        0.0
+                    } else {
+                        intersected[c] as f64 / union as f64
+                    }
+                });
+                OffsetScore {
+                    log_offsets: [self.grid[k / n], self.grid[k % n]],
+                    iou,
+                }
+            })
+            .collect()
+    }
+
+    /// The grid point of the highest mean boundary IoU (the first of ties, so offsets
+    /// nearer the grid's start win); `None` for an empty grid.
+    pub fn best(&self) -> Option<OffsetScore> {
+        self.scores().into_iter().fold(None, |best, s| match best {
+            Some(b) if b.mean_boundary_iou() >= s.mean_boundary_iou() => Some(b),
+            _ => Some(s),
+        })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use a4t_core::ImageSize;
+    use a4t_core::labels::boundary_label;
 
     fn map(v: Vec<u8>) -> LabelMap {
         LabelMap::try_new(ImageSize::new(v.len(), 1), v).unwrap()
@@ -130,5 +245,42 @@ mod tests {
         assert_eq!(acc.iou(Boundary::Contact), None);
         assert_eq!(acc.mean_boundary_iou(), Some(0.8));
         assert!(boundary_iou(&map(vec![0]), &map(vec![0, 0])).is_err());
+    }
+
+    #[test]
+    fn test_offset_sweep_matches_the_accumulator() {
+        // Five pixels' probabilities and truth; every grid point's IoU must equal the
+        // accumulator's on the labels boundary_label gives there (an independent count).
+        let probs = vec![
+            0.9, 0.05, 0.05, // background, clear
+            0.5, 0.4, 0.1, // background, near occlusion
+            0.3, 0.3, 0.4, // contact
+            0.6, 0.1, 0.3, // contact (true), under-predicted
+            0.2, 0.7, 0.1, // occlusion
+        ];
+        let probs = Image::<f32, 3>::try_new(ImageSize::new(5, 1), probs).unwrap();
+        let gt = map(vec![0, 1, 2, 2, 1]);
+        let grid = vec![-1.0, 0.0, 0.7, 1.5];
+        let mut sweep = OffsetSweep::new(grid.clone());
+        sweep.add_image(&probs, &gt).unwrap();
+        let scores = sweep.scores();
+        assert_eq!(scores.len(), 16);
+        for s in &scores {
+            let labels = probs.map(|p| [boundary_label([p[0], p[1], p[2]], s.log_offsets)]);
+            let mut acc = BoundaryIouAccumulator::new();
+            acc.add_image(&labels, &gt, None).unwrap();
+            for (c, class) in BOUNDARY_CLASSES.iter().enumerate() {
+                assert_eq!(s.iou[c], acc.iou(*class).unwrap_or(0.0), "{s:?} class {c}");
+            }
+        }
+        // At (0, 0) the plain argmax: labels 0 0 2 0 1 → occlusion 1/2, contact 1/2.
+        let plain = scores.iter().find(|s| s.log_offsets == [0.0, 0.0]).unwrap();
+        assert_eq!(plain.iou[1], 0.5);
+        assert_eq!(plain.iou[2], 0.5);
+        // Raising contact by 0.7 (×2.01) labels pixel 3 contact (0.6 vs 0.603): contact 1.
+        let best = sweep.best().unwrap();
+        assert_eq!(best.iou[2], 1.0);
+        assert!(best.mean_boundary_iou() > plain.mean_boundary_iou());
+        assert!(sweep.add_image(&probs, &map(vec![0, 0])).is_err());
     }
 }

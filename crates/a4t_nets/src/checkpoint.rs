@@ -115,13 +115,26 @@ pub fn save_checkpoint<C: Serialize>(
     metadata.insert(CONFIG_KEY.into(), config_json);
     metadata.insert(FORMAT_KEY.into(), FORMAT_VERSION.into());
     let variables: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
-    let views = variables
+    write_safetensors(&variables, metadata, path)
+}
+
+/// Writes `tensors` with `metadata` to `path` atomically (a temporary file, then a rename).
+fn write_safetensors(
+    tensors: &BTreeMap<String, Tensor>,
+    metadata: HashMap<String, String>,
+    path: &Path,
+) -> Result<()> {
+    let shown = path.display().to_string();
+    let views = tensors
         .iter()
         .map(|(name, t)| Ok((name.clone(), owned_view(t)?)))
         .collect::<Result<Vec<_>>>()?;
     let bytes =
         safetensors::tensor::serialize(views.iter().map(|(n, v)| (n.as_str(), v)), &Some(metadata))
-            .map_err(|e| format_err(e.to_string()))?;
+            .map_err(|e| NetsError::CheckpointFormat {
+                path: shown.clone(),
+                reason: e.to_string(),
+            })?;
     let tmp = path.with_extension("safetensors.tmp");
     std::fs::write(&tmp, bytes).map_err(|source| NetsError::Io {
         path: tmp.display().to_string(),
@@ -174,6 +187,25 @@ impl Checkpoint {
             .iter()
             .map(|(k, t)| (k.clone(), t.size()))
             .collect()
+    }
+
+    /// Writes the same tensors and metadata to `path` with `entries` added (replacing
+    /// entries of the same keys), atomically: how calibration stores what it chose.
+    pub fn write_with_metadata(
+        &self,
+        entries: &[(&str, String)],
+        path: impl AsRef<Path>,
+    ) -> Result<()> {
+        let mut metadata = self.metadata.clone();
+        for (k, v) in entries {
+            metadata.insert(k.to_string(), v.clone());
+        }
+        write_safetensors(&self.tensors, metadata, path.as_ref())
+    }
+
+    /// Every metadata entry.
+    pub fn metadata_entries(&self) -> &HashMap<String, String> {
+        &self.metadata
     }
 
     /// A metadata entry.

@@ -15,6 +15,7 @@
 
 use std::path::Path;
 
+use a4t_core::labels::BoundaryDecision;
 use a4t_core::{Image, ImageSize, LabelMap, NormalMap, RgbImage};
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
@@ -233,6 +234,8 @@ struct SegModel<N> {
     vs: VarStore,
     net: N,
     model: ModelConfig,
+    /// The checkpoint's metadata entries (e.g. [`BOUNDARY_LOG_OFFSETS_KEY`]).
+    metadata: std::collections::HashMap<String, String>,
 }
 
 impl<N: SegHead> SegModel<N> {
@@ -244,7 +247,13 @@ impl<N: SegHead> SegModel<N> {
         let mut net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
         prepare_for_inference(&vs, || net.fold_batch_norms());
-        Ok(Self { vs, net, model })
+        let metadata = ckpt.metadata_entries().clone();
+        Ok(Self {
+            vs,
+            net,
+            model,
+            metadata,
+        })
     }
 
     /// The network's raw output for `images` `[N, 3, H, W]` in [0, 1], at their size.
@@ -391,51 +400,89 @@ pub struct BoundaryPrediction {
     pub probabilities: Image<f32, 3>,
 }
 
+/// Metadata key of a boundary checkpoint's decision offsets (b_occlusion, b_contact) as a
+/// JSON array, written by `a4t calibrate boundaries` ([`BoundaryPredictor::log_offsets`]).
+pub const BOUNDARY_LOG_OFFSETS_KEY: &str = "a4t.boundaries.log_offsets";
+
 /// A trained boundary network.
 #[derive(Debug)]
-pub struct BoundaryPredictor(SegModel<BoundaryNet>);
+pub struct BoundaryPredictor {
+    seg: SegModel<BoundaryNet>,
+    log_offsets: [f32; 2],
+}
 
 impl BoundaryPredictor {
-    /// Loads a `boundaries` checkpoint onto `device`.
+    /// Loads a `boundaries` checkpoint onto `device`, with the decision offsets it carries
+    /// ([`BOUNDARY_LOG_OFFSETS_KEY`]; none: the plain argmax).
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        SegModel::load(path.as_ref(), device).map(Self)
+        let path = path.as_ref();
+        let seg = SegModel::load(path, device)?;
+        let log_offsets = match seg.metadata.get(BOUNDARY_LOG_OFFSETS_KEY) {
+            None => [0.0; 2],
+            Some(json) => parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
+                path: path.display().to_string(),
+                reason: format!(
+                    "metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"
+                ),
+            })?,
+        };
+        Ok(Self { seg, log_offsets })
+    }
+
+    /// The same network deciding with other offsets (b_occlusion, b_contact)
+    /// ([`a4t_core::labels::boundary_label`]); the probabilities do not change.
+    pub fn with_log_offsets(mut self, log_offsets: [f32; 2]) -> Self {
+        self.log_offsets = log_offsets;
+        self
+    }
+
+    /// The offsets (b_occlusion, b_contact) its labels are decided with.
+    pub fn log_offsets(&self) -> [f32; 2] {
+        self.log_offsets
     }
 
     /// The model configuration embedded in the checkpoint (presets spelt out).
     pub fn model(&self) -> &ModelConfig {
-        &self.0.model
+        &self.seg.model
     }
 
     /// The network's variables.
     pub fn var_store(&self) -> &VarStore {
-        &self.0.vs
+        &self.seg.vs
     }
 
     /// Class logits `[N, 3, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
     pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
-        self.0.run(images)
+        self.seg.run(images)
     }
 
-    /// Labels and probabilities of one RGB frame, at its size.
-    pub fn predict(&self, rgb: &RgbImage) -> Result<BoundaryPrediction> {
+    /// The softmax probabilities of one RGB frame, at its size.
+    pub fn predict_probabilities(&self, rgb: &RgbImage) -> Result<Image<f32, 3>> {
         let logits = self.predict_logits(&rgb_to_tensor(rgb))?.squeeze_dim(0); // [3, H, W]
-        let probs = tensor_to_normals(&logits.softmax(0, Kind::Float))?; // any 3-channel f32 map
-        // The argmax of the probabilities (softmax keeps the order), first index on ties as
-        // torch's argmax: on the CPU here, libtorch's argmax over the channel dimension of a
-        // 640x360 map plus its uint8 copy took 34 ms, this loop well under 1.
-        let labels = probs.map(|p| {
-            let mut best = 0;
-            for c in 1..3 {
-                if p[c] > p[best] {
-                    best = c;
-                }
-            }
-            [best as u8]
-        });
+        tensor_to_normals(&logits.softmax(0, Kind::Float)) // any 3-channel f32 map
+    }
+
+    /// Labels and probabilities of one RGB frame, at its size: the labels are
+    /// [`a4t_core::labels::boundary_label`] of the probabilities with [`Self::log_offsets`]
+    /// (on the CPU here, libtorch's argmax over the channel dimension of a 640x360 map plus
+    /// its uint8 copy took 34 ms, this loop well under 1).
+    pub fn predict(&self, rgb: &RgbImage) -> Result<BoundaryPrediction> {
+        let probs = self.predict_probabilities(rgb)?;
+        let decision = BoundaryDecision::new(self.log_offsets);
+        let labels = probs.map(|p| [decision.label([p[0], p[1], p[2]])]);
         Ok(BoundaryPrediction {
             labels,
             probabilities: probs,
         })
+    }
+}
+
+/// Two finite numbers from a JSON array.
+fn parse_log_offsets(json: &str) -> Option<[f32; 2]> {
+    let v: Vec<f32> = serde_json::from_str(json).ok()?;
+    match v[..] {
+        [a, b] if a.is_finite() && b.is_finite() => Some([a, b]),
+        _ => None,
     }
 }
 

@@ -13,8 +13,8 @@ use a4t_io::dataset::{Dataset, SceneSample};
 use a4t_nets::checkpoint::{Checkpoint, LoadMode};
 use a4t_nets::det::targets::DetTarget;
 use a4t_nets::infer::{
-    AffordancePredictor, BoundaryPredictor, DetectionOverrides, GlassPredictor, NormalsPredictor,
-    tensor_to_labels,
+    AffordancePredictor, BoundaryPrediction, BoundaryPredictor, DetectionOverrides, GlassPredictor,
+    NormalsPredictor, tensor_to_labels,
 };
 use a4t_nets::model::AffordanceSpec;
 use a4t_nets::train::augment::SampleAugment;
@@ -297,11 +297,59 @@ fn test_boundary_training_runs_and_predicts_labels() {
     for px in pred.probabilities.as_slice().chunks(3) {
         assert!((px.iter().sum::<f32>() - 1.0).abs() < 1e-4);
     }
+    check_decision_offsets(&summary.last_checkpoint, &scene.rgb, &pred);
     let err = NormalsPredictor::load(&summary.last_checkpoint, Device::Cpu)
         .unwrap_err()
         .to_string();
     assert!(
         err.contains("task `boundaries`, expected `normals`"),
+        "{err}"
+    );
+}
+
+/// Decision offsets written into a copy of a boundary checkpoint
+/// (`Checkpoint::write_with_metadata`, as `a4t calibrate boundaries --out` does) are read
+/// back by `BoundaryPredictor::load` and decide its labels from the same probabilities
+/// (`boundary_label`); an entry that is not two numbers is an error naming the key.
+fn check_decision_offsets(
+    ckpt: &std::path::Path,
+    rgb: &a4t_core::RgbImage,
+    plain: &BoundaryPrediction,
+) {
+    use a4t_core::labels::boundary_label;
+    use a4t_nets::checkpoint::Checkpoint;
+    use a4t_nets::infer::BOUNDARY_LOG_OFFSETS_KEY;
+    let dir = tempfile::tempdir().unwrap();
+    let read = Checkpoint::read(ckpt).unwrap();
+    // Large enough to flip pixels of a barely trained network.
+    let offsets = [6.0f32, -1.0];
+    let calibrated = dir.path().join("calibrated.safetensors");
+    read.write_with_metadata(
+        &[(BOUNDARY_LOG_OFFSETS_KEY, "[6.0,-1.0]".into())],
+        &calibrated,
+    )
+    .unwrap();
+    let net = BoundaryPredictor::load(&calibrated, Device::Cpu).unwrap();
+    assert_eq!(net.log_offsets(), offsets);
+    let pred = net.predict(rgb).unwrap();
+    assert_eq!(pred.probabilities, plain.probabilities);
+    let expected = pred
+        .probabilities
+        .map(|p| [boundary_label([p[0], p[1], p[2]], offsets)]);
+    assert_eq!(pred.labels, expected);
+    assert_ne!(pred.labels, plain.labels, "the offsets changed no label");
+    // The plain decision back on demand.
+    let again = net.with_log_offsets([0.0, 0.0]).predict(rgb).unwrap();
+    assert_eq!(again.labels, plain.labels);
+
+    let bad = dir.path().join("bad.safetensors");
+    read.write_with_metadata(&[(BOUNDARY_LOG_OFFSETS_KEY, "[1.0]".into())], &bad)
+        .unwrap();
+    let err = BoundaryPredictor::load(&bad, Device::Cpu)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(BOUNDARY_LOG_OFFSETS_KEY) && err.contains("bad.safetensors"),
         "{err}"
     );
 }

@@ -4,6 +4,7 @@
 
 pub mod args;
 pub mod bench;
+pub mod calibrate;
 pub mod complete;
 pub mod demo;
 pub mod eval;

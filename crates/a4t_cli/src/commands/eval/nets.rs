@@ -278,9 +278,13 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 pb.inc(1);
             }
             let [w, h] = net.model().input_size;
+            let offsets = match net.log_offsets() {
+                [0.0, 0.0] => String::new(),
+                [a, b] => format!(", decided with the checkpoint's offsets ({a}, {b})"),
+            };
             let mut table = Table::new(
                 &format!(
-                    "Boundaries IoU: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h})",
+                    "Boundaries IoU: {} on {} ({split:?} split, {} scenes at {size}, network input {w}x{h}{offsets})",
                     args.weights.display(),
                     data.display(),
                     ids.len()
