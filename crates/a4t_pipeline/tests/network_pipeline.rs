@@ -84,6 +84,36 @@ fn test_networks_pipeline_on_generated_scenes() {
     }
 }
 
+/// The pipeline's boundary labels are the boundary network's probabilities decided with
+/// occlusion favoured by `OCCLUSION_LOG_OFFSET` (an independent decision from the
+/// predictor's probabilities here), which labels more occlusion than the argmax.
+#[test]
+fn test_networks_boundaries_favour_occlusion() {
+    use a4t_core::labels::boundary_label;
+    use a4t_nets::infer::BoundaryPredictor;
+    use a4t_pipeline::Perceive;
+    use a4t_pipeline::perception::OCCLUSION_LOG_OFFSET;
+    const { assert!(OCCLUSION_LOG_OFFSET > 0.0) };
+    let mut cfg = SynthConfig::default();
+    cfg.output.write_preview = false;
+    let s = generate_scene(&cfg, 31, 0).sample;
+    let (frame, _) = frames::scene_frame(&s).unwrap();
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).unwrap();
+    let labels = nets.boundaries(&frame, None).unwrap().labels;
+    // On the device the pipeline's networks use, so the probabilities are the same.
+    let device = a4t_nets::default_device();
+    let net = BoundaryPredictor::load(NetworkWeights::shipped().boundaries, device).unwrap();
+    let probs = net.predict_probabilities(&frame.rgb).unwrap();
+    let decide = |b: f32| probs.map(|p| [boundary_label([p[0], p[1], p[2]], [b, 0.0])]);
+    assert_eq!(labels, decide(OCCLUSION_LOG_OFFSET));
+    let occlusion = |m: &a4t_core::LabelMap| m.as_slice().iter().filter(|&&l| l == 1).count();
+    let (favoured, argmax) = (occlusion(&labels), occlusion(&decide(0.0)));
+    assert!(favoured > argmax, "{favoured} vs {argmax} occlusion pixels");
+    // And the override reaches the labels.
+    let plain = nets.with_occlusion_log_offset(0.0);
+    assert_eq!(plain.boundaries(&frame, None).unwrap().labels, decide(0.0));
+}
+
 #[test]
 fn test_networks_pipeline_on_the_real_d435_frames() {
     let dir =

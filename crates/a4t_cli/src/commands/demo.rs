@@ -42,7 +42,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     anyhow::ensure!(args.scenes >= 1, "--scenes must be at least 1");
-    let networks = load_networks(args.weights.as_deref())?;
+    let networks = load_networks(args.weights.as_deref(), None)?;
     let data = args.out.join("data");
     let cfg = super::synth::resolve_config(None, None, None)?;
     a4t_synth::generate_dataset(&data, &cfg, args.seed, args.scenes, &|| {})

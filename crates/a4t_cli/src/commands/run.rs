@@ -118,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         _ => None,
     };
     let perception: Box<dyn Perceive> = match args.perception {
-        PerceptionArg::Networks => load_networks(args.weights.as_deref())?,
+        PerceptionArg::Networks => load_networks(args.weights.as_deref(), None)?,
         PerceptionArg::Oracle => Box::new(OraclePerception),
     };
     let config = PipelineConfig {

@@ -19,7 +19,7 @@ pub use oracle::{GroundTruth, OraclePerception};
 #[cfg(feature = "nets")]
 pub use networks::{
     DETECTION_SCORE_THRESHOLD, MIN_CONFIRMED_FRACTION, NetworkPerception, NetworkWeights,
-    POOL_BOX_IOU, REGION_DETECTOR_FILE, candidates_of, pool_detections,
+    OCCLUSION_LOG_OFFSET, POOL_BOX_IOU, REGION_DETECTOR_FILE, candidates_of, pool_detections,
 };
 
 use crate::PipelineError;

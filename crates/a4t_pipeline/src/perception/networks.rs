@@ -2,7 +2,8 @@
 //! (`a4t_nets`), loaded once and run on every frame.
 //!
 //! - Normals: the normals network's unit normals (OpenCV convention) at the frame's size.
-//! - Boundaries: the boundary network's argmax labels, and B_p from its probabilities as
+//! - Boundaries: the boundary network's labels, decided with occlusion favoured by
+//!   [`OCCLUSION_LOG_OFFSET`] (the reconstruction wants their recall), and B_p from its probabilities as
 //!   ClearGrasp derives its occlusion weight from its outlines network, (1 − P_occlusion)³
 //!   ([`boundary_weight_from_probabilities`], which says why probabilities and not labels).
 //! - Objects: the AffordanceNet's detections (its own scoring, kept above
@@ -123,6 +124,22 @@ pub const MIN_OBJECT_PIXELS: usize = 20;
 /// the real frames 0.0514 → 0.0514; 0.15 gave the same depth as 0.3 and F^w 0.674–0.681.
 pub const DETECTION_SCORE_THRESHOLD: f32 = 0.3;
 
+/// The pipeline labels a pixel an occlusion boundary where P_occlusion·e^b beats the other
+/// classes' probabilities, b = this ([`a4t_core::labels::boundary_label`]; 0 is the argmax,
+/// which `a4t eval boundaries` scores). The depth wants the recall of these labels, as with
+/// [`DETECTION_SCORE_THRESHOLD`]: an occlusion label cuts the smoothness links across it,
+/// so a glass pixel is not pulled towards the surface behind, while a label on a smooth
+/// surface only drops a few links there. Chosen on the val splits of seeds 1–3 (`a4t eval
+/// depth --data DIR --split val --inputs predicted --occlusion-offset b`, a4t all, mean of
+/// the three): b = 0 / 0.5 / 1 / 1.5 / 2 / 2.5 / 3 / 4: 0.02463 / 0.02473 / 0.02460 /
+/// 0.02457 / 0.02453 / **0.02433** / 0.02447 / 0.02443; the test splits 0.0258 / 0.0213 /
+/// 0.0206 → 0.0256 / 0.0208 / 0.0203, the real frames (`--cleargrasp`) 000000080 0.0545 /
+/// 0.0515 / 0.0477 / 0.0466 / 0.0448 / 0.0455 / 0.0456 / 0.0459, 000000123 0.0208 → 0.0207.
+/// The occlusion IoU falls (`a4t eval boundaries`: 0.260 at the argmax, 0.183 at b = 1,
+/// 0.110 at b = 2, 0.087 at b = 2.5): the labels grow thicker than the thin true bands,
+/// which the depth does not mind. Contact keeps offset 0.
+pub const OCCLUSION_LOG_OFFSET: f32 = 2.5;
+
 /// The three networks, loaded once.
 #[derive(Debug)]
 pub struct NetworkPerception {
@@ -156,7 +173,8 @@ impl NetworkPerception {
         let device = a4t_nets::default_device();
         Ok(Self {
             normals: NormalsPredictor::load(&weights.normals, device)?,
-            boundaries: BoundaryPredictor::load(&weights.boundaries, device)?,
+            boundaries: BoundaryPredictor::load(&weights.boundaries, device)?
+                .with_log_offsets([OCCLUSION_LOG_OFFSET, 0.0]),
             objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
             region_detector: match &weights.region_detector {
                 Some(path) => Some(AffordancePredictor::load(path, device, detection)?),
@@ -167,6 +185,16 @@ impl NetworkPerception {
                 None => None,
             },
         })
+    }
+}
+
+impl NetworkPerception {
+    /// The same networks with the boundary labels decided with occlusion offset `b`
+    /// instead of [`OCCLUSION_LOG_OFFSET`] (`a4t eval depth --occlusion-offset`; contact
+    /// keeps offset 0).
+    pub fn with_occlusion_log_offset(mut self, b: f32) -> Self {
+        self.boundaries = self.boundaries.with_log_offsets([b, 0.0]);
+        self
     }
 }
 

@@ -98,7 +98,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let networks = Pipeline::new(
-        load_networks(args.weights.as_deref())?,
+        load_networks(args.weights.as_deref(), None)?,
         PipelineConfig::default(),
     );
     let oracle = Pipeline::new(OraclePerception, PipelineConfig::default());

@@ -41,6 +41,11 @@ pub struct Args {
     /// if present); the shipped weights/ by default.
     #[arg(long)]
     weights: Option<PathBuf>,
+    /// With predicted inputs: decide the boundary labels with this occlusion offset
+    /// (ln of the factor on P_occlusion; 0 = the argmax) instead of the pipeline's
+    /// (`a4t_pipeline::perception::networks::OCCLUSION_LOG_OFFSET`).
+    #[arg(long)]
+    occlusion_offset: Option<f32>,
     /// Evaluate at most this many scenes of the split (all by default).
     #[arg(long)]
     limit: Option<usize>,
@@ -79,7 +84,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .filter(|&p| shard.contains(p as u32))
         .collect();
     let networks = match args.inputs {
-        InputsArg::Predicted => Some(load_networks(args.weights.as_deref())?),
+        InputsArg::Predicted => Some(load_networks(
+            args.weights.as_deref(),
+            args.occlusion_offset,
+        )?),
         InputsArg::Oracle => None,
     };
     let perception: &dyn Perceive = networks.as_deref().unwrap_or(&OraclePerception);
