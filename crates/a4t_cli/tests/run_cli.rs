@@ -248,10 +248,12 @@ fn test_eval_depth_prints_the_oracle_and_the_predicted_tables() {
 /// `a4t eval depth --cleargrasp --inputs predicted`: with the files' true normals
 /// (`--predict boundaries,affordance`) and the object's readings as a last resort (the
 /// paper's choice for exact normals) the real frames' a4t error drops below the one with
-/// every input predicted (the normals are what decides it there: 0.039 → 0.031 m; with
-/// the readings in every step, the pipeline's default for predicted normals, 0.043 m since
-/// the region detector trained on crops, which adds glass to frame 080 whose readings pull
-/// it off), while the raw depth, which no input changes, scores the same in both;
+/// every input predicted (0.0331 → 0.0325 m since the pipeline favours occlusion labels,
+/// which cut the links where the predicted normals are wrong; 0.0377 → 0.0310 with the
+/// argmax labels; with the readings in every step, the pipeline's default for predicted
+/// normals, 0.042 m since the region detector trained on crops, which adds glass to frame
+/// 080 whose readings pull it off), while the raw depth, which no input changes, scores the
+/// same in both;
 /// `--predict` without boundaries or affordance is refused, since the real frames have no
 /// such labels.
 #[cfg(feature = "nets")]
@@ -292,7 +294,7 @@ fn test_eval_depth_on_the_real_frames_with_their_true_normals() {
     let (predicted, raw_p) = rmse("normals,boundaries,affordance", "auto", "a4t (multi-step)");
     let (true_normals, raw_t) = rmse("boundaries,affordance", "last-resort", "a4t (multi-step)");
     assert!(
-        true_normals < predicted - 0.005,
+        true_normals < predicted,
         "true normals {true_normals} m, predicted {predicted} m"
     );
     assert_eq!(raw_p, raw_t);

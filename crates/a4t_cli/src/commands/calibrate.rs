@@ -82,7 +82,7 @@ fn offset_grid(range: f32, step: f32) -> anyhow::Result<Vec<f32>> {
 #[cfg(feature = "nets")]
 fn boundaries(args: Args) -> anyhow::Result<()> {
     use a4t_eval::boundary::{OffsetScore, OffsetSweep};
-    use a4t_eval::table::{Column, Table};
+    use a4t_eval::table::Table;
     use a4t_nets::checkpoint::Checkpoint;
     use a4t_nets::infer::{BOUNDARY_LOG_OFFSETS_KEY, BoundaryPredictor};
     use anyhow::Context;
@@ -122,10 +122,7 @@ fn boundaries(args: Args) -> anyhow::Result<()> {
         ),
         "offsets (occlusion, contact)",
         &[],
-        ["background", "occlusion", "contact", "mean (boundaries)"]
-            .iter()
-            .map(|n| Column::new(n, 3))
-            .collect(),
+        super::eval::nets::boundary_iou_columns(),
     );
     let mut row = |label: String, s: OffsetScore| {
         table.push_row(

@@ -120,6 +120,16 @@ fn threshold_columns() -> Vec<a4t_eval::table::Column> {
         .collect()
 }
 
+/// The columns of a boundary IoU table: each class, then the mean of the two boundary
+/// classes (`a4t eval boundaries`, `a4t calibrate boundaries`).
+#[cfg(feature = "nets")]
+pub fn boundary_iou_columns() -> Vec<a4t_eval::table::Column> {
+    ["background", "occlusion", "contact", "mean (boundaries)"]
+        .iter()
+        .map(|n| a4t_eval::table::Column::new(n, 3))
+        .collect()
+}
+
 /// The glass network on ClearGrasp's real frames: the IoU of its mask with the transparent
 /// mask, per frame and averaged.
 #[cfg(feature = "nets")]
@@ -223,7 +233,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
     use a4t_eval::boundary::BoundaryIouAccumulator;
     use a4t_eval::normals::AngularAccumulator;
     use a4t_eval::region::RegionIouAccumulator;
-    use a4t_eval::table::{Column, Table};
+    use a4t_eval::table::Table;
     use a4t_nets::infer::{BoundaryPredictor, GlassPredictor, NormalsPredictor};
     use anyhow::Context;
     use indicatif::ProgressBar;
@@ -291,10 +301,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
                 ),
                 "metric",
                 &[],
-                ["background", "occlusion", "contact", "mean (boundaries)"]
-                    .iter()
-                    .map(|n| Column::new(n, 3))
-                    .collect(),
+                boundary_iou_columns(),
             );
             table.push_row(
                 "IoU",
