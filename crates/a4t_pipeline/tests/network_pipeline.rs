@@ -208,7 +208,7 @@ fn test_a4t_on_predictions_is_no_worse_than_cleargrasp_style_on_real_frames() {
     }
     let [cg, a4t] = sum.map(|s| s / ds.ids().len() as f64);
     eprintln!("real frames, predicted inputs: ClearGrasp-style {cg:.4} m, a4t {a4t:.4} m");
-    // Measured with the shipped weights: ClearGrasp-style 0.118 m, a4t 0.0375 m (README "Real
+    // Measured with the shipped weights: ClearGrasp-style 0.117 m, a4t 0.033 m (README "Real
     // frames"); the bound leaves room for other weights, not for losing to the baseline.
     assert!(a4t < 0.95 * cg, "a4t {a4t} m vs ClearGrasp-style {cg} m");
 }
