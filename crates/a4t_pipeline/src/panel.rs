@@ -1,6 +1,7 @@
 //! The frame panel a person reads at a glance: captioned tiles — RGB with the detections
 //! (and a result's pick, pour and stack poses as axes), the affordance map (and the true
-//! one when the frame has it), raw depth, completed depth, and, with ground truth, the
+//! one when the frame has it), the boundary labels the reconstruction used, raw depth,
+//! completed depth, and, with ground truth, the
 //! true depth and the error of the completed depth — with a depth colour bar in metres
 //! (one range for every depth tile) and an error bar in centimetres.
 
@@ -10,8 +11,8 @@ use a4t_core::pose::{add, scale};
 use a4t_core::{DepthMap, ImageSize, Intrinsics, LabelMap, RgbImage, RgbdFrame};
 use a4t_manip::FrameProposals;
 use a4t_viz::{
-    DepthColours, ErrorColours, Panel, affordance_colour, draw_line, draw_rect_outline, draw_text,
-    instance_colour, overlay_labels, text_height, text_width,
+    DepthColours, ErrorColours, Panel, affordance_colour, boundary_colour, draw_line,
+    draw_rect_outline, draw_text, instance_colour, overlay_labels, text_height, text_width,
 };
 
 /// Tiles are shown at most this wide (frames are shrunk by an integer factor to fit).
@@ -34,6 +35,15 @@ fn affordance_tile(rgb: &RgbImage, labels: &LabelMap, size: ImageSize) -> RgbIma
     let base = rgb.resize_nearest(size);
     let labels = labels.resize_nearest(size);
     overlay_labels(&base, &labels, affordance_colour, 0.7).unwrap_or(base)
+}
+
+/// The boundary labels the reconstruction used (occlusion, contact) over the RGB image;
+/// the downsizing keeps every label pixel of the tile's nearest samples only, so thin bands
+/// may show broken.
+fn boundary_tile(rgb: &RgbImage, labels: &LabelMap, size: ImageSize) -> RgbImage {
+    let base = rgb.resize_nearest(size);
+    let labels = labels.resize_nearest(size);
+    overlay_labels(&base, &labels, boundary_colour, 0.8).unwrap_or(base)
 }
 
 /// Colour of glass without an affordance (the glass network's) in the reconstruction tile.
@@ -162,10 +172,10 @@ fn render(
         .and_then(|t| t.affordance.as_ref())
         .is_some_and(|a| a.size() == frame.rgb.size());
     let region = perception.objects.reconstruction.as_ref();
-    // Two rows: RGB, affordances (reconstructed region, true ones), raw, completed (true
-    // depth, error).
+    // Two rows: RGB, affordances (reconstructed region, true ones), boundaries, raw,
+    // completed (true depth, error).
     let tiles =
-        4 + usize::from(region.is_some()) + usize::from(has_aff) + 2 * usize::from(gt.is_some());
+        5 + usize::from(region.is_some()) + usize::from(has_aff) + 2 * usize::from(gt.is_some());
     let mut panel = Panel::new(tiles.div_ceil(2))
         .title(&format!(
             "{} object(s); normals: {}, boundaries: {}, objects: {}",
@@ -195,6 +205,10 @@ fn render(
         );
     }
     panel = panel
+        .tile(
+            &format!("boundaries ({})", sources.boundaries),
+            boundary_tile(&frame.rgb, &perception.boundaries.labels, size),
+        )
         .tile("raw depth", small(&frame.depth))
         .tile("completed depth", small(depth));
     if let Some(g) = gt {
@@ -210,7 +224,8 @@ fn render(
     panel
         .colour_bar(colours.colour_bar("depth"))
         .note(&format!(
-            "affordances: blue contain, green wrap-grasp, red support, cyan glass without one; depth black = missing; \
+            "affordances: blue contain, green wrap-grasp, red support, cyan glass without one; \
+             boundaries: yellow occlusion, magenta contact; depth black = missing; \
              box label: instance id and score{}",
             if proposals.is_some() {
                 "; pick, pour, stack poses: axes x red, y green, z blue (5 cm)"

@@ -1,7 +1,7 @@
 //! The pipeline's manipulation proposals: the same as `a4t_manip::propose` on the
 //! result's depth, perception and table; in `result.json`; as axis points in
 //! `proposals.ply` (a valid, empty file when there is nothing to draw); and drawn over the
-//! RGB of the panel.
+//! RGB of the panel; the panel also draws the boundary labels.
 
 use a4t_manip::{FrameProposals, ProposalConfig, SceneInputs, propose};
 use a4t_pipeline::output::{FRAME_FILES, proposals_cloud, write_frame_outputs};
@@ -75,4 +75,20 @@ fn test_proposals_reach_the_result_the_json_the_ply_and_the_panel() {
     assert_eq!(plain.width(), drawn.width());
     let tiles = 3 * plain.width() * (plain.height() - 40);
     assert_ne!(plain.as_slice()[..tiles], drawn.as_slice()[..tiles]);
+
+    // The boundary labels the reconstruction used are drawn: without them the tiles differ.
+    assert!(
+        result
+            .perception
+            .boundaries
+            .labels
+            .as_slice()
+            .iter()
+            .any(|&l| l != 0)
+    );
+    let mut unlabelled = result.perception.clone();
+    unlabelled.boundaries.labels = unlabelled.boundaries.labels.map(|_| [0]);
+    let bare = render_frame_panel(&frame, &unlabelled, &result.depth, Some(&truth));
+    assert_eq!(bare.size(), plain.size());
+    assert_ne!(plain.as_slice()[..tiles], bare.as_slice()[..tiles]);
 }

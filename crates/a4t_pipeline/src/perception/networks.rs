@@ -136,8 +136,12 @@ pub const DETECTION_SCORE_THRESHOLD: f32 = 0.3;
 /// 0.0206 → 0.0256 / 0.0208 / 0.0203, the real frames (`--cleargrasp`) 000000080 0.0545 /
 /// 0.0515 / 0.0477 / 0.0466 / 0.0448 / 0.0455 / 0.0456 / 0.0459, 000000123 0.0208 → 0.0207.
 /// The occlusion IoU falls (`a4t eval boundaries`: 0.260 at the argmax, 0.183 at b = 1,
-/// 0.110 at b = 2, 0.087 at b = 2.5): the labels grow thicker than the thin true bands,
-/// which the depth does not mind. Contact keeps offset 0.
+/// 0.110 at b = 2, 0.087 at b = 2.5): on seed 1's test split the labels cover 22 / 48 / 77
+/// / 87 % of the objects' pixels at b = 0 / 1 / 2 / 2.5 (0.8 / 2.1 / 5.2 / 7.7 % of the
+/// rest), on the real frames most of the glass (the panel's boundary tile). So what the
+/// depth gains is the links inside the objects cut, through which the predicted normals
+/// would carry their error; with the files' exact normals on the real frames it costs
+/// (0.0413 → 0.0420 m). Contact keeps offset 0 (−1.5 and +1 were worse on the val splits).
 pub const OCCLUSION_LOG_OFFSET: f32 = 2.5;
 
 /// The three networks, loaded once.
