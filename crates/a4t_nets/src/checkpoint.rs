@@ -203,11 +203,6 @@ impl Checkpoint {
         write_safetensors(&self.tensors, metadata, path.as_ref())
     }
 
-    /// Every metadata entry.
-    pub fn metadata_entries(&self) -> &HashMap<String, String> {
-        &self.metadata
-    }
-
     /// A metadata entry.
     pub fn metadata(&self, key: &str) -> Option<&str> {
         self.metadata.get(key).map(String::as_str)

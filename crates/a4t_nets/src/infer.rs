@@ -234,26 +234,29 @@ struct SegModel<N> {
     vs: VarStore,
     net: N,
     model: ModelConfig,
-    /// The checkpoint's metadata entries (e.g. [`BOUNDARY_LOG_OFFSETS_KEY`]).
-    metadata: std::collections::HashMap<String, String>,
 }
 
 impl<N: SegHead> SegModel<N> {
     /// Loads a checkpoint of `N`'s task onto `device`, prepared for inference
     /// ([`prepare_for_inference`]).
     fn load(path: &Path, device: Device) -> Result<Self> {
+        Self::load_reading(path, device, |_| Ok(())).map(|(model, ())| model)
+    }
+
+    /// [`SegModel::load`], also handing the read checkpoint to `read` (its metadata, say)
+    /// so the file is read once.
+    fn load_reading<T>(
+        path: &Path,
+        device: Device,
+        read: impl FnOnce(&Checkpoint) -> Result<T>,
+    ) -> Result<(Self, T)> {
         let (ckpt, model, deeplab) = load_seg_checkpoint(path, N::TASK)?;
         let vs = VarStore::new(device);
         let mut net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
         prepare_for_inference(&vs, || net.fold_batch_norms());
-        let metadata = ckpt.metadata_entries().clone();
-        Ok(Self {
-            vs,
-            net,
-            model,
-            metadata,
-        })
+        let extra = read(&ckpt)?;
+        Ok((Self { vs, net, model }, extra))
     }
 
     /// The network's raw output for `images` `[N, 3, H, W]` in [0, 1], at their size.
@@ -415,17 +418,17 @@ impl BoundaryPredictor {
     /// Loads a `boundaries` checkpoint onto `device`, with the decision offsets it carries
     /// ([`BOUNDARY_LOG_OFFSETS_KEY`]; none: the plain argmax).
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let path = path.as_ref();
-        let seg = SegModel::load(path, device)?;
-        let log_offsets = match seg.metadata.get(BOUNDARY_LOG_OFFSETS_KEY) {
-            None => [0.0; 2],
+        let (seg, log_offsets) = SegModel::load_reading(path.as_ref(), device, |ckpt| match ckpt
+            .metadata(BOUNDARY_LOG_OFFSETS_KEY)
+        {
+            None => Ok([0.0; 2]),
             Some(json) => parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
-                path: path.display().to_string(),
+                path: ckpt.path().to_string(),
                 reason: format!(
                     "metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"
                 ),
-            })?,
-        };
+            }),
+        })?;
         Ok(Self { seg, log_offsets })
     }
 

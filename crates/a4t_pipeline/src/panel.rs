@@ -1,9 +1,9 @@
 //! The frame panel a person reads at a glance: captioned tiles — RGB with the detections
 //! (and a result's pick, pour and stack poses as axes), the affordance map (and the true
 //! one when the frame has it), the boundary labels the reconstruction used, raw depth,
-//! completed depth, and, with ground truth, the
-//! true depth and the error of the completed depth — with a depth colour bar in metres
-//! (one range for every depth tile) and an error bar in centimetres.
+//! completed depth, and, with ground truth, the true depth and the error of the completed
+//! depth — with a depth colour bar in metres (one range for every depth tile) and an error
+//! bar in centimetres.
 
 use crate::perception::{GroundTruth, Perception, ReconstructionMaps};
 use crate::result::FrameResult;

@@ -3,7 +3,8 @@
 //! ([`a4t_core::labels::boundary_label`]) that maximise the pooled mean IoU of the two
 //! boundary classes on a split the network did not train on, and writes a copy of the
 //! checkpoint carrying them ([`a4t_nets::infer::BOUNDARY_LOG_OFFSETS_KEY`]), which
-//! `BoundaryPredictor::load` (and so the pipeline) then decides with.
+//! `BoundaryPredictor::load` and `a4t eval boundaries` then decide with (the pipeline
+//! decides with its own, `a4t_pipeline::perception::OCCLUSION_LOG_OFFSET`).
 //!
 //! Why: the network trains with ClearGrasp's class weights (1 : 5 : 3), which tilt its
 //! posterior towards the boundary classes by about ln 5 and ln 3, while the thin label

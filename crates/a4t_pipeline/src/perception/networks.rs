@@ -3,9 +3,10 @@
 //!
 //! - Normals: the normals network's unit normals (OpenCV convention) at the frame's size.
 //! - Boundaries: the boundary network's labels, decided with occlusion favoured by
-//!   [`OCCLUSION_LOG_OFFSET`] (the reconstruction wants their recall), and B_p from its probabilities as
-//!   ClearGrasp derives its occlusion weight from its outlines network, (1 − P_occlusion)³
-//!   ([`boundary_weight_from_probabilities`], which says why probabilities and not labels).
+//!   [`OCCLUSION_LOG_OFFSET`] (the reconstruction wants their recall), and B_p from its
+//!   probabilities as ClearGrasp derives its occlusion weight from its outlines network,
+//!   (1 − P_occlusion)³ ([`boundary_weight_from_probabilities`], which says why
+//!   probabilities and not labels).
 //! - Objects: the AffordanceNet's detections (its own scoring, kept above
 //!   [`DETECTION_SCORE_THRESHOLD`]) painted into instance and affordance maps
 //!   ([`Objects::from_candidates`]); their union is the transparent mask. With a second,
@@ -190,9 +191,7 @@ impl NetworkPerception {
             },
         })
     }
-}
 
-impl NetworkPerception {
     /// The same networks with the boundary labels decided with occlusion offset `b`
     /// instead of [`OCCLUSION_LOG_OFFSET`] (`a4t eval depth --occlusion-offset`; contact
     /// keeps offset 0).
