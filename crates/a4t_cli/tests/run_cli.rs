@@ -196,6 +196,43 @@ fn test_run_on_one_user_frame_with_the_networks() {
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("result.json")).unwrap()).unwrap();
     assert_eq!(json["perception"]["objects"], "networks");
+    // `--occlusion-offset 0`: the boundary labels at the network's argmax instead of the
+    // pipeline's favoured occlusion (a much thinner occlusion band): the panel's boundary
+    // tile shows it.
+    let argmax = tmp.path().join("argmax");
+    let frame_args = ["run", "--rgb", &rgb, "--depth", &depth, "--intrinsics", &k];
+    let o = a4t(&[
+        &frame_args[..],
+        &[
+            "--occlusion-offset",
+            "0",
+            "--out",
+            &argmax.display().to_string(),
+        ],
+    ]
+    .concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let panel = |d: &Path| std::fs::read(d.join("panel.png")).unwrap();
+    assert_ne!(panel(&out), panel(&argmax), "the offset reaches the labels");
+    // An offset that is no number is refused before anything is written.
+    let bad = tmp.path().join("bad");
+    let o = a4t(&[
+        &frame_args[..],
+        &[
+            "--occlusion-offset",
+            "NaN",
+            "--out",
+            &bad.display().to_string(),
+        ],
+    ]
+    .concat());
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("--occlusion-offset must be finite"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!bad.exists(), "nothing written on bad input");
 }
 
 #[cfg(feature = "nets")]

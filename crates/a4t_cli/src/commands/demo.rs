@@ -4,7 +4,7 @@
 //! oracle (ground-truth) and predicted inputs, and the time per frame. Every frame's
 //! outputs (panel, depth, maps, point clouds, result.json) go to `OUT/run/<scene>/`.
 
-use super::perception::load_networks;
+use super::perception::NetworkArgs;
 use a4t_depth::Method;
 use a4t_depth::multistep::MultistepParams;
 use a4t_eval::depth::DepthRegion;
@@ -31,18 +31,16 @@ pub struct Args {
     /// Generator seed (the shipped networks never saw seed 0's scenes).
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
-    /// the region detector affordance-real-small.safetensors if present); the shipped
-    /// weights/ by default.
-    #[arg(long)]
-    weights: Option<PathBuf>,
+    /// The networks.
+    #[command(flatten)]
+    networks: NetworkArgs,
 }
 
 /// Runs `a4t demo`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let start = std::time::Instant::now();
     anyhow::ensure!(args.scenes >= 1, "--scenes must be at least 1");
-    let networks = load_networks(args.weights.as_deref(), None)?;
+    let networks = args.networks.load()?;
     let data = args.out.join("data");
     let cfg = super::synth::resolve_config(None, None, None)?;
     a4t_synth::generate_dataset(&data, &cfg, args.seed, args.scenes, &|| {})

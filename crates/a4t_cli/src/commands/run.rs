@@ -9,7 +9,7 @@
 //!   (`a4t_pipeline::frames::cleargrasp_frame`). One sub-folder of `--out` per frame.
 
 use super::args::SplitArg;
-use super::perception::load_networks;
+use super::perception::NetworkArgs;
 use a4t_core::RgbdFrame;
 use a4t_depth::Method;
 use a4t_io::cleargrasp::ClearGraspDataset;
@@ -88,11 +88,9 @@ pub struct Args {
     /// Source of normals, boundaries and objects.
     #[arg(long, value_enum, default_value = "networks")]
     perception: PerceptionArg,
-    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
-    /// the region detector affordance-real-small.safetensors if present); the shipped
-    /// weights/ by default.
-    #[arg(long)]
-    weights: Option<PathBuf>,
+    /// The networks.
+    #[command(flatten)]
+    networks: NetworkArgs,
 }
 
 /// Runs `a4t run`.
@@ -118,7 +116,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         _ => None,
     };
     let perception: Box<dyn Perceive> = match args.perception {
-        PerceptionArg::Networks => load_networks(args.weights.as_deref(), None)?,
+        PerceptionArg::Networks => args.networks.load()?,
         PerceptionArg::Oracle => Box::new(OraclePerception),
     };
     let config = PipelineConfig {

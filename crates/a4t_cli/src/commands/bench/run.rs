@@ -4,11 +4,10 @@
 //! Also times the same frames with oracle perception in the same run, so the cost of the
 //! networks reads as a difference measured on the same machine state.
 
-use crate::commands::perception::load_networks;
+use crate::commands::perception::NetworkArgs;
 use a4t_core::RgbdFrame;
 use a4t_pipeline::{GroundTruth, OraclePerception, Perceive, Pipeline, PipelineConfig};
 use anyhow::Context;
-use std::path::PathBuf;
 
 /// Arguments of `a4t bench run`.
 #[derive(clap::Args)]
@@ -31,11 +30,9 @@ pub struct Args {
     /// Frame height.
     #[arg(long, default_value_t = 360)]
     height: usize,
-    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
-    /// the region detector affordance-real-small.safetensors if present); the shipped
-    /// weights/ by default.
-    #[arg(long)]
-    weights: Option<PathBuf>,
+    /// The networks.
+    #[command(flatten)]
+    networks: NetworkArgs,
 }
 
 /// Per-stage medians of one perception's runs, seconds.
@@ -97,10 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .with_context(|| format!("generated scene {i}"))?,
         );
     }
-    let networks = Pipeline::new(
-        load_networks(args.weights.as_deref(), None)?,
-        PipelineConfig::default(),
-    );
+    let networks = Pipeline::new(args.networks.load()?, PipelineConfig::default());
     let oracle = Pipeline::new(OraclePerception, PipelineConfig::default());
     let threads = rayon::current_num_threads();
     let nets = time_pipeline(&networks, &frames, args.warmup, args.iters)?;

@@ -23,7 +23,7 @@
 
 use super::write_table;
 use crate::commands::args::{InputsArg, SplitArg, open_split};
-use crate::commands::perception::load_networks;
+use crate::commands::perception::NetworkArgs;
 use a4t_depth::Method;
 use a4t_depth::baselines::{self, FrameInput};
 use a4t_depth::multistep::{MultistepParams, RawReadings, panel};
@@ -90,16 +90,9 @@ pub struct Args {
         default_value = "normals,boundaries,affordance"
     )]
     predict: Vec<PredictArg>,
-    /// Folder of the checkpoints (normals-, boundaries-, affordance-small.safetensors, and
-    /// the region detector affordance-real-small.safetensors if present); the shipped
-    /// weights/ by default.
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    /// With predicted inputs: decide the boundary labels with this occlusion offset
-    /// (ln of the factor on P_occlusion; 0 = the argmax) instead of the pipeline's
-    /// (`a4t_pipeline::perception::networks::OCCLUSION_LOG_OFFSET`).
-    #[arg(long)]
-    occlusion_offset: Option<f32>,
+    /// With `--inputs predicted`: the networks.
+    #[command(flatten)]
+    networks: NetworkArgs,
     /// Evaluate at most this many scenes of the split (all by default).
     #[arg(long)]
     limit: Option<usize>,
@@ -187,10 +180,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
     }
     let networks = match args.inputs {
-        InputsArg::Predicted => Some(load_networks(
-            args.weights.as_deref(),
-            args.occlusion_offset,
-        )?),
+        InputsArg::Predicted => Some(args.networks.load()?),
         InputsArg::Oracle => None,
     };
     let mut params = MultistepParams::default();

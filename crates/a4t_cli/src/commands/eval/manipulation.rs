@@ -11,7 +11,7 @@
 use super::merge::{ShardScores, check_shard_set};
 use super::write_table;
 use crate::commands::args::{InputsArg, SplitArg, open_split};
-use crate::commands::perception::load_networks;
+use crate::commands::perception::NetworkArgs;
 use a4t_depth::multistep::MultistepParams;
 use a4t_io::dataset::Shard;
 use a4t_manip::eval::SceneScore;
@@ -36,16 +36,9 @@ pub struct Args {
     /// Source of instances, affordances, normals and boundaries.
     #[arg(long, value_enum, default_value = "oracle")]
     inputs: InputsArg,
-    /// With `--inputs predicted`: folder of the checkpoints (normals-, boundaries-,
-    /// affordance-small.safetensors, and the region detector affordance-real-small.safetensors
-    /// if present); the shipped weights/ by default.
-    #[arg(long)]
-    weights: Option<PathBuf>,
-    /// With predicted inputs: decide the boundary labels with this occlusion offset
-    /// (ln of the factor on P_occlusion; 0 = the argmax) instead of the pipeline's
-    /// (`a4t_pipeline::perception::networks::OCCLUSION_LOG_OFFSET`).
-    #[arg(long)]
-    occlusion_offset: Option<f32>,
+    /// With `--inputs predicted`: the networks.
+    #[command(flatten)]
+    networks: NetworkArgs,
     /// Evaluate at most this many scenes of the split (all by default).
     #[arg(long)]
     limit: Option<usize>,
@@ -84,10 +77,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .filter(|&p| shard.contains(p as u32))
         .collect();
     let networks = match args.inputs {
-        InputsArg::Predicted => Some(load_networks(
-            args.weights.as_deref(),
-            args.occlusion_offset,
-        )?),
+        InputsArg::Predicted => Some(args.networks.load()?),
         InputsArg::Oracle => None,
     };
     let perception: &dyn Perceive = networks.as_deref().unwrap_or(&OraclePerception);
