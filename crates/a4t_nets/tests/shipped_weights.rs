@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use a4t_core::labels::Boundary;
+use a4t_core::labels::{Boundary, boundary_label};
 use a4t_core::{Image, NormalMap};
 use a4t_eval::boundary::BoundaryIouAccumulator;
 use a4t_eval::fmeasure::AffordanceFwAccumulator;
@@ -91,13 +91,32 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
             .add_image(&table_normal(s), &s.normals, Some(&s.instances))
             .unwrap();
         let predicted = boundaries.predict(&s.rgb).unwrap();
-        // The labels are libtorch's argmax of the logits (computed in Rust, for speed).
+        // The decision at offsets (0, 0) is libtorch's argmax of the logits (computed in
+        // Rust, for speed); the labels are decided with the file's calibrated offsets.
         let logits = boundaries
             .predict_logits(&a4t_nets::infer::rgb_to_tensor(&s.rgb))
             .unwrap()
             .squeeze_dim(0);
         let torch = a4t_nets::infer::tensor_to_labels(&logits.argmax(0, false)).unwrap();
-        assert_eq!(predicted.labels, torch, "labels = argmax of the logits");
+        let decide = |offsets: [f32; 2]| {
+            predicted
+                .probabilities
+                .map(|p| [boundary_label([p[0], p[1], p[2]], offsets)])
+        };
+        let differing = |a: &a4t_core::LabelMap, b: &a4t_core::LabelMap| {
+            let (a, b) = (a.as_slice(), b.as_slice());
+            a.iter().zip(b).filter(|(x, y)| x != y).count()
+        };
+        assert_eq!(
+            differing(&decide([0.0, 0.0]), &torch),
+            0,
+            "argmax of the logits"
+        );
+        assert_eq!(
+            differing(&decide(boundaries.log_offsets()), &predicted.labels),
+            0,
+            "labels decided with the file's offsets"
+        );
         iou.add_image(&predicted.labels, &s.boundary, None).unwrap();
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
@@ -129,8 +148,10 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
 // objects against 84.6° for the table normal, flip-averaged (trained 20 epochs on crops at
 // 480x270; the last release's 10 epochs: 15.7° and 26.3°, 16.1° and 26.7° in one pass, so
 // [`ALL_MEAN_DEG_MAX`] sits halfway between 13.5° and 15.7°; the 320x180 network before it:
-// 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.396 (the boundary network trained on crops at
-// 480x270; the 320x180 one before it 0.368: [`OCCLUSION_640_IOU_MIN`] tells them apart); F^w 0.803
+// 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.381 (the boundary
+// network trained on crops at 480x270, decided with its calibrated offsets; 0.396 at the
+// argmax; the 320x180 one before it 0.368: [`OCCLUSION_640_IOU_MIN`] and
+// [`CONTACT_640_IOU_MIN`] tell them apart); F^w 0.803
 // (the detector trained on crops at 480x270; the 320x180 one before it 0.765, its stage 1
 // alone 0.746, the one shipped before that, 12 epochs with per-class scoring at 0.15: 0.473).
 
@@ -162,24 +183,33 @@ fn test_shipped_detector_and_boundaries_at_640x360() {
     let boundaries =
         BoundaryPredictor::load(weights("boundaries-small.safetensors"), Device::Cpu).unwrap();
     let mut fw = AffordanceFwAccumulator::new();
-    let mut iou = BoundaryIouAccumulator::new();
+    let (mut iou, mut argmax_iou) = (BoundaryIouAccumulator::new(), BoundaryIouAccumulator::new());
     for s in scenes_at(640, 360) {
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
-        iou.add_image(
-            &boundaries.predict(&s.rgb).unwrap().labels,
-            &s.boundary,
-            None,
-        )
-        .unwrap();
+        let pred = boundaries.predict(&s.rgb).unwrap();
+        iou.add_image(&pred.labels, &s.boundary, None).unwrap();
+        let argmax = pred
+            .probabilities
+            .map(|p| [boundary_label([p[0], p[1], p[2]], [0.0, 0.0])]);
+        argmax_iou.add_image(&argmax, &s.boundary, None).unwrap();
     }
     let fw = fw.average().unwrap();
     let occlusion = iou.iou(Boundary::Occlusion).unwrap();
-    eprintln!("affordance F^w at 640x360: {fw:.3}, occlusion IoU {occlusion:.3}");
+    let contact = iou.iou(Boundary::Contact).unwrap();
+    let argmax_contact = argmax_iou.iou(Boundary::Contact).unwrap();
+    eprintln!(
+        "affordance F^w at 640x360: {fw:.3}, occlusion / contact IoU {occlusion:.3} / {contact:.3} (argmax {:.3} / {argmax_contact:.3})",
+        argmax_iou.iou(Boundary::Occlusion).unwrap()
+    );
     assert!(fw > FW_640_MIN, "affordance F^w at 640x360 {fw:.3}");
     assert!(
         occlusion > OCCLUSION_640_IOU_MIN,
         "occlusion IoU at 640x360 {occlusion:.3}"
+    );
+    assert!(
+        contact > CONTACT_640_IOU_MIN,
+        "contact IoU at 640x360 {contact:.3} (argmax {argmax_contact:.3})"
     );
 }
 
@@ -191,6 +221,10 @@ const FW_640_MIN: f64 = 0.75;
 /// boundary network (configs/train/boundaries-crop.toml, run at 480x270), 0.184 for the
 /// 320x180 one before it (boundaries.toml); about halfway, so the older file fails.
 const OCCLUSION_640_IOU_MIN: f64 = 0.22;
+/// Measured here (the same scenes): contact IoU 0.201 with the decision offsets the shipped
+/// file carries (`a4t calibrate boundaries`, README "Networks"), 0.145 at the argmax, which
+/// the same network decided with before; about halfway, so the uncalibrated file fails.
+const CONTACT_640_IOU_MIN: f64 = 0.175;
 
 /// ClearGrasp's real D435 frames (issue #15), at the pipeline's 640x360 (nearest, as
 /// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the

@@ -126,8 +126,10 @@ pub const MIN_OBJECT_PIXELS: usize = 20;
 pub const DETECTION_SCORE_THRESHOLD: f32 = 0.3;
 
 /// The pipeline labels a pixel an occlusion boundary where P_occlusion·e^b beats the other
-/// classes' probabilities, b = this ([`a4t_core::labels::boundary_label`]; 0 is the argmax,
-/// which `a4t eval boundaries` scores). The depth wants the recall of these labels, as with
+/// classes' probabilities, b = this ([`a4t_core::labels::boundary_label`]; 0 is the
+/// argmax). It and contact's 0 replace the offsets the checkpoint carries, which `a4t
+/// calibrate boundaries` chose for the labels' IoU and `a4t eval boundaries` scores
+/// (−0.25, 0.75 for the shipped file). The depth wants the recall of these labels, as with
 /// [`DETECTION_SCORE_THRESHOLD`]: an occlusion label cuts the smoothness links across it,
 /// so a glass pixel is not pulled towards the surface behind, while a label on a smooth
 /// surface only drops a few links there. Chosen on the val splits of seeds 1–3 (`a4t eval
