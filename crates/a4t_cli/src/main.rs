@@ -1,10 +1,10 @@
 //! `a4t`: see transparent containers and handle them. The binary is thin: it parses the
 //! command line, sets up logging and calls into the library crates.
 //!
-//! Feature `nets` (default): the networks (`a4t demo`, `a4t run`, `a4t train`, `a4t eval
-//! normals|boundaries|affordance`, `a4t eval depth --inputs predicted`) through `a4t_nets`,
-//! which links libtorch. Without it every other command builds and runs
-//! with no PyTorch install, and those commands exit with a message saying so.
+//! Feature `nets` (default): the networks (`a4t demo`, `a4t run`, `a4t train`, `a4t average`,
+//! `a4t calibrate`, `a4t eval normals|boundaries|affordance`, `a4t eval depth --inputs
+//! predicted`) through `a4t_nets`, which links libtorch. Without it every other command
+//! builds and runs with no PyTorch install, and those commands exit with a message saying so.
 
 mod commands;
 
@@ -40,6 +40,8 @@ enum Command {
     /// network's class offsets), writing them into the checkpoint.
     #[command(subcommand)]
     Calibrate(commands::calibrate::CalibrateCommand),
+    /// Average the weights of checkpoints of one network (stochastic weight averaging).
+    Average(commands::average::Args),
     /// Evaluate a method on a dataset and print the paper's tables.
     #[command(subcommand)]
     Eval(commands::eval::EvalCommand),
@@ -65,6 +67,7 @@ fn main() -> std::process::ExitCode {
         Command::Complete(a) => commands::complete::run(a),
         Command::Train(a) => commands::train::run(a),
         Command::Calibrate(c) => commands::calibrate::run(c),
+        Command::Average(a) => commands::average::run(a),
         Command::Eval(c) => commands::eval::run(c),
         Command::Bench(c) => commands::bench::run(c),
     };

@@ -32,6 +32,7 @@ fn test_network_commands_explain_a_build_without_networks() {
             "--weights",
             &config,
         ],
+        vec!["average", "--out", &out, &config, &config],
     ] {
         let o = a4t(&args);
         assert_eq!(o.status.code(), Some(1), "{args:?}");
@@ -117,6 +118,88 @@ fn test_calibrate_boundaries_through_the_cli() {
     ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("--step"), "{}", stderr(&o));
+}
+
+/// `[train] keep_epochs` keeps every epoch's checkpoint and `a4t average` writes their mean,
+/// a checkpoint like any other (the arithmetic is `Checkpoint::average`'s unit test).
+#[cfg(feature = "nets")]
+#[test]
+fn test_keep_epochs_then_average_through_the_cli() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data").display().to_string();
+    let o = a4t(&[
+        "synth", "--out", &data, "--scenes", "12", "--seed", "3", "--width", "96", "--height", "54",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let config = tmp.path().join("keep.toml");
+    let base = repo_file("configs/train/ci-normals.toml");
+    std::fs::write(
+        &config,
+        format!("base = {base:?}\n[train]\nkeep_epochs = true\n"),
+    )
+    .unwrap();
+    let run = tmp.path().join("run");
+    let o = a4t(&[
+        "train",
+        "normals",
+        "--data",
+        &data,
+        "--config",
+        &config.display().to_string(),
+        "--out",
+        &run.display().to_string(),
+        "--epochs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    // The angles a checkpoint scores on the test split (the table without its title).
+    let scores = |weights: &str| {
+        let o = a4t(&[
+            "eval",
+            "normals",
+            "--data",
+            &data,
+            "--split",
+            "test",
+            "--weights",
+            weights,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows: Vec<String> = stdout(&o)
+            .lines()
+            .filter(|l| l.starts_with("all valid") || l.starts_with("transparent objects"))
+            .map(String::from)
+            .collect();
+        assert_eq!(rows.len(), 2, "{}", stdout(&o));
+        rows
+    };
+    let file = |f: &str| run.join(f).display().to_string();
+    let epochs = [file("epoch-001.safetensors"), file("epoch-002.safetensors")];
+    assert_eq!(scores(&epochs[1]), scores(&file("last.safetensors")));
+    assert!(scores(&epochs[0]) != scores(&epochs[1]));
+    let mean = tmp.path().join("mean.safetensors").display().to_string();
+    let o = a4t(&["average", "--out", &mean, &epochs[0], &epochs[1]]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let averaged = scores(&mean);
+    assert!(averaged != scores(&epochs[0]) && averaged != scores(&epochs[1]));
+
+    // Another network's checkpoint is refused, naming it; so is writing over an input.
+    let boundaries = repo_file("weights/boundaries-small.safetensors");
+    let o = a4t(&["average", "--out", &mean, &epochs[0], &boundaries]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("boundaries-small.safetensors"),
+        "{}",
+        stderr(&o)
+    );
+    let o = a4t(&["average", "--out", &epochs[1], &epochs[0], &epochs[1]]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(
+        stderr(&o).contains("one of the checkpoints"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(scores(&epochs[1]), scores(&file("last.safetensors")));
 }
 
 #[cfg(feature = "nets")]

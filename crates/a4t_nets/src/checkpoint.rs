@@ -24,6 +24,10 @@ pub const FORMAT_KEY: &str = "a4t.format";
 /// The current format version.
 pub const FORMAT_VERSION: &str = "a4t_nets.checkpoint.v1";
 
+/// Metadata key of an averaged checkpoint ([`Checkpoint::average`]): the files it averages,
+/// as a JSON array of paths.
+pub const AVERAGED_FROM_KEY: &str = "a4t.averaged_from";
+
 /// How strictly [`Checkpoint::load_into`] treats tensors the network does not have.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum LoadMode {
@@ -203,6 +207,92 @@ impl Checkpoint {
         write_safetensors(&self.tensors, metadata, path.as_ref())
     }
 
+    /// The element-wise mean of checkpoints of one network: stochastic weight averaging
+    /// (Izmailov, Podoprikhin, Garipov, Vetrov and Wilson, "Averaging Weights Leads to Wider
+    /// Optima and Better Generalization", UAI 2018: the running mean of the weights the
+    /// optimiser visits at a constant rate, here over the checkpoints given, equally
+    /// weighted). Floating-point tensors are averaged in f64 and keep their type, the batch
+    /// norms' running statistics too (the paper recomputes them with a pass over the
+    /// training data; checkpoints of one run at a small rate lie close enough that their
+    /// mean stands in); integer tensors (`num_batches_tracked`) are the last checkpoint's.
+    /// The metadata is the last checkpoint's, with [`AVERAGED_FROM_KEY`] naming the files.
+    /// All checkpoints must hold the same tensor names, shapes and element types.
+    pub fn average(checkpoints: &[Checkpoint]) -> Result<Checkpoint> {
+        let Some(last) = checkpoints.last() else {
+            return Err(NetsError::CheckpointFormat {
+                path: "(none)".into(),
+                reason: "nothing to average: no checkpoint given".into(),
+            });
+        };
+        for c in checkpoints {
+            let names_differ = c.tensors.len() != last.tensors.len()
+                || c.tensors
+                    .keys()
+                    .zip(last.tensors.keys())
+                    .any(|(a, b)| a != b);
+            if names_differ {
+                let only = c
+                    .tensors
+                    .keys()
+                    .find(|k| !last.tensors.contains_key(*k))
+                    .or_else(|| last.tensors.keys().find(|k| !c.tensors.contains_key(*k)));
+                return Err(NetsError::CheckpointFormat {
+                    path: c.path.clone(),
+                    reason: format!(
+                        "holds other tensors than {} (e.g. `{}`): not checkpoints of one network",
+                        last.path,
+                        only.map_or("?", String::as_str)
+                    ),
+                });
+            }
+            for (name, t) in &c.tensors {
+                let l = &last.tensors[name];
+                if t.size() != l.size() {
+                    return Err(NetsError::TensorShape {
+                        path: c.path.clone(),
+                        name: name.clone(),
+                        expected: l.size(),
+                        actual: t.size(),
+                    });
+                }
+                if t.kind() != l.kind() {
+                    return Err(NetsError::TensorKind {
+                        path: c.path.clone(),
+                        name: name.clone(),
+                        expected: format!("{:?}", l.kind()),
+                        actual: format!("{:?}", t.kind()),
+                    });
+                }
+            }
+        }
+        let n = checkpoints.len() as f64;
+        let mut tensors = BTreeMap::new();
+        for (name, l) in &last.tensors {
+            let mean = if l.is_floating_point() {
+                let sum = checkpoints
+                    .iter()
+                    .map(|c| c.tensors[name].to_kind(Kind::Double))
+                    .reduce(|a, b| a + b)
+                    .unwrap_or_else(|| l.to_kind(Kind::Double));
+                (sum / n).to_kind(l.kind())
+            } else {
+                l.copy()
+            };
+            tensors.insert(name.clone(), mean);
+        }
+        let paths: Vec<&str> = checkpoints.iter().map(|c| c.path.as_str()).collect();
+        let mut metadata = last.metadata.clone();
+        metadata.insert(
+            AVERAGED_FROM_KEY.into(),
+            serde_json::to_string(&paths).unwrap_or_default(),
+        );
+        Ok(Checkpoint {
+            path: format!("the mean of {} checkpoints", checkpoints.len()),
+            tensors,
+            metadata,
+        })
+    }
+
     /// A metadata entry.
     pub fn metadata(&self, key: &str) -> Option<&str> {
         self.metadata.get(key).map(String::as_str)
@@ -300,8 +390,6 @@ impl Checkpoint {
     }
 }
 
-/// Floating-point variables accept any floating-point tensor (f16/bf16/f64 weights convert);
-/// integer buffers (`num_batches_tracked`) need integers.
 /// Whether a tensor has no NaN or infinite element (integer tensors always).
 pub(crate) fn all_finite(t: &Tensor) -> bool {
     let float = matches!(
@@ -311,6 +399,8 @@ pub(crate) fn all_finite(t: &Tensor) -> bool {
     !float || t.numel() == 0 || t.isfinite().all().int64_value(&[]) != 0
 }
 
+/// Floating-point variables accept any floating-point tensor (f16/bf16/f64 weights convert);
+/// integer buffers (`num_batches_tracked`) need integers.
 fn same_kind_family(a: Kind, b: Kind) -> bool {
     let float = |k| matches!(k, Kind::Half | Kind::BFloat16 | Kind::Float | Kind::Double);
     a == b || (float(a) && float(b))
@@ -366,6 +456,61 @@ mod tests {
             .get("backbone.bn1.num_batches_tracked")
             .unwrap();
         assert_eq!(nbt.kind(), Kind::Int64);
+    }
+
+    #[test]
+    fn test_average_is_the_mean_of_the_weights() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = ResNetConfig::tiny();
+        let (vs_a, _) = tiny_resnet(3, &config);
+        let (vs_b, _) = tiny_resnet(4, &config);
+        let (pa, pb) = (
+            dir.path().join("a.safetensors"),
+            dir.path().join("b.safetensors"),
+        );
+        save_checkpoint(&vs_a, &config, &[("epoch", "1".into())], &pa).unwrap();
+        // The last checkpoint's integer buffers and metadata are kept: make them differ.
+        tch::no_grad(|| {
+            let mut nbt = vs_b.variables()["bn1.num_batches_tracked"].shallow_clone();
+            let _ = nbt.fill_(7);
+        });
+        save_checkpoint(&vs_b, &config, &[("epoch", "2".into())], &pb).unwrap();
+        let both = [
+            Checkpoint::read(&pa).unwrap(),
+            Checkpoint::read(&pb).unwrap(),
+        ];
+        let mean = Checkpoint::average(&both).unwrap();
+        let (a, b) = (vs_a.variables(), vs_b.variables());
+        assert_eq!(mean.tensors.len(), a.len());
+        for (name, t) in &mean.tensors {
+            if name.ends_with("num_batches_tracked") {
+                assert!(t.equal(&b[name]), "{name}");
+                continue;
+            }
+            // An independent computation in f32: (a + b) / 2 differs by rounding at most.
+            let want = (&a[name] + &b[name]) / 2.0;
+            assert!(t.allclose(&want, 1e-7, 1e-7, false), "{name}");
+            assert_eq!(t.kind(), Kind::Float);
+        }
+        assert_eq!(mean.metadata("epoch"), Some("2"));
+        let from: Vec<String> =
+            serde_json::from_str(mean.metadata(AVERAGED_FROM_KEY).unwrap()).unwrap();
+        assert_eq!(from, [pa.display().to_string(), pb.display().to_string()]);
+        // It loads into the network like any checkpoint.
+        let (vs_c, _) = tiny_resnet(5, &config);
+        mean.load_into(&vs_c, LoadMode::Strict).unwrap();
+
+        // Checkpoints of different networks are refused, naming the file.
+        let pw = dir.path().join("w16.safetensors");
+        let (vs_w, _) = tiny_resnet(3, &config.clone().with_width(16));
+        save_checkpoint(&vs_w, &config, &[], &pw).unwrap();
+        let wide = Checkpoint::read(&pw).unwrap();
+        let err = Checkpoint::average(&[wide, Checkpoint::read(&pa).unwrap()]).unwrap_err();
+        assert!(
+            matches!(&err, NetsError::TensorShape { path, .. } if path.ends_with("w16.safetensors")),
+            "{err}"
+        );
+        assert!(Checkpoint::average(&[]).is_err());
     }
 
     #[test]

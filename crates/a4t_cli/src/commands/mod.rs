@@ -3,6 +3,7 @@
 //! Arguments shared by several commands live in [`args`].
 
 pub mod args;
+pub mod average;
 pub mod bench;
 pub mod calibrate;
 pub mod complete;

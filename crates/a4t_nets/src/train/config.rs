@@ -70,6 +70,10 @@ pub struct LoopConfig {
     /// libtorch intra-op threads (libtorch's default, one per core, when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub threads: Option<i32>,
+    /// Also keep every epoch's checkpoint, `epoch-NNN.safetensors` (for weight averaging,
+    /// `a4t average`); off by default.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub keep_epochs: bool,
 }
 
 /// `[augment]`: training-time augmentation (seeded; validation sees the plain images).
@@ -126,6 +130,10 @@ pub struct AugmentConfig {
 
 /// Whether an optional jitter is off (kept out of the serialised config, so configs and
 /// checkpoints written before it existed stay byte for byte the same).
+fn is_false(v: &bool) -> bool {
+    !*v
+}
+
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }

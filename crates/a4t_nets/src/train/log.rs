@@ -29,6 +29,11 @@ pub mod files {
     pub const LAST: &str = "last.safetensors";
     /// The checkpoint of the best validation score.
     pub const BEST: &str = "best.safetensors";
+
+    /// The checkpoint after 1-based `epoch`, kept with `train.keep_epochs`.
+    pub fn epoch(epoch: usize) -> String {
+        format!("epoch-{epoch:03}.safetensors")
+    }
 }
 
 /// What one epoch did.

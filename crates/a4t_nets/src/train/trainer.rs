@@ -1,7 +1,8 @@
 //! The epoch loop, generic over a [`Task`]: seeded shuffling and augmentation, the
 //! learning-rate schedule, a progress bar with the running loss, validation after every
-//! epoch, `last.safetensors` and `best.safetensors` with the whole [`TrainConfig`] embedded,
-//! and the logs of [`crate::train::log`].
+//! epoch, `last.safetensors` and `best.safetensors` (and every epoch's with
+//! `train.keep_epochs`) with the whole [`TrainConfig`] embedded, and the logs of
+//! [`crate::train::log`].
 //!
 //! Reproducibility: the initial weights come from `tch::manual_seed(seed)`; epoch `e`
 //! shuffles and augments from ChaCha8 keyed by `seed` with stream `e` and reseeds libtorch
@@ -373,6 +374,9 @@ impl<T: Task> Trainer<T> {
             );
             self.history.push(record);
             self.save(&last)?;
+            if self.config.train.keep_epochs {
+                self.save(&self.out_dir.join(files::epoch(epoch)))?;
+            }
             let score = val.score.unwrap_or(f64::NEG_INFINITY);
             if score > best_score || !best.exists() {
                 best_score = best_score.max(score);
