@@ -144,20 +144,21 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     assert!(fw > FW_MIN, "affordance F^w {fw:.3}");
 }
 
-// Measured here (8 scenes, seed 9001): normals 13.5° over all valid pixels, 25.5° on the
-// objects against 84.6° for the table normal, flip-averaged (trained 20 epochs on crops at
-// 480x270; the last release's 10 epochs: 15.7° and 26.3°, 16.1° and 26.7° in one pass, so
-// [`ALL_MEAN_DEG_MAX`] sits halfway between 13.5° and 15.7°; the 320x180 network before it:
-// 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.381 (the boundary
+// Measured here (8 scenes, seed 9001): normals 12.4° over all valid pixels, 25.6° on the
+// objects against 84.6° for the table normal, flip-averaged (trained on crops at 480x270,
+// 20 epochs and 6 more at a constant rate, configs/train/normals-crop-continue.toml; the
+// last release's 20 epochs alone: 13.5° and 25.5°, so [`ALL_MEAN_DEG_MAX`] sits halfway
+// between 12.4° and 13.5°; the 10 epochs before: 15.7° and 26.3°, 16.1° and 26.7° in one
+// pass; the 320x180 network before it: 10.1°, 30.2°; the first stage alone: 9.1°, 34.4°); occlusion IoU 0.381 (the boundary
 // network trained on crops at 480x270, decided with its calibrated offsets; 0.396 at the
 // argmax; the 320x180 one before it 0.368: [`OCCLUSION_640_IOU_MIN`] and
 // [`CONTACT_640_IOU_MIN`] tell them apart); F^w 0.803
 // (the detector trained on crops at 480x270; the 320x180 one before it 0.765, its stage 1
 // alone 0.746, the one shipped before that, 12 epochs with per-class scoring at 0.15: 0.473).
 
-/// Halfway between this release's 13.5° here and the last release's 15.7° (README: 12.0° and
-/// 13.8° on `/tmp/ds200`'s test split); an untrained network is at 40–60°.
-const ALL_MEAN_DEG_MAX: f64 = 14.6;
+/// Halfway between this release's 12.4° here and the last release's 13.5° (README: on seed
+/// 4's test split 11.2° and 12.1°); an untrained network is at 40–60°.
+const ALL_MEAN_DEG_MAX: f64 = 12.95;
 /// About half the measured gap between the network on the objects and the table normal.
 const OBJECT_MARGIN_DEG: f64 = 25.0;
 /// README: 0.396 on `data/train320`'s test split; an all-background map scores 0.
@@ -230,9 +231,9 @@ const CONTACT_640_IOU_MIN: f64 = 0.175;
 /// `a4t_pipeline::frames::cleargrasp_frame` resizes them): the shipped normals on the
 /// glass, mean over the transparent mask, averaged over the frames, against ClearGrasp's
 /// own normals, flip-averaged as loaded and in one pass. Scored here with the library's
-/// angle. The flip average must beat the single pass over all valid pixels (29.3° vs 31.3°
-/// when measured; on the glass 30.4° both, where the last release's file gained 31.2 →
-/// 30.2°).
+/// angle. The flip average must beat the single pass over all valid pixels (28.8° vs 30.1°
+/// when measured; on the glass 30.4° against 32.2°; the last release's file 29.3° vs 31.3°
+/// and 30.4° both).
 #[test]
 fn test_shipped_normals_on_real_glass() {
     tch::set_num_threads(2);
@@ -280,7 +281,8 @@ fn test_shipped_normals_on_real_glass() {
 /// real frames: 12 epochs on the real-like scenes alone 38.2°, configs/train/normals-real.toml
 /// (20 epochs on those and default scenes) 35.9°, configs/train/normals-crop.toml (crops of
 /// 480x270 frames, run at 480x270) at 10 epochs 31.2° in one pass, 30.2° flip-averaged, at
-/// this release's 20 epochs 30.4° both. About halfway between the 320x180 ones and the crops,
+/// 20 epochs 30.4° both, with this release's 6 more (normals-crop-continue.toml) 30.4°
+/// flip-averaged. About halfway between the 320x180 ones and the crops,
 /// so every file before the crops fails; [`ALL_MEAN_DEG_MAX`] tells the last two apart.
 const REAL_GLASS_MEAN_DEG_MAX: f64 = 33.5;
 
@@ -384,7 +386,7 @@ const REAL_GLASS_IOU_MIN: f64 = 0.25;
 fn test_shipped_weights_embed_their_recipes() {
     let configs = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/train");
     for (file, recipe) in [
-        ("normals-small.safetensors", "normals-crop.toml"),
+        ("normals-small.safetensors", "normals-crop-continue.toml"),
         ("boundaries-small.safetensors", "boundaries-crop.toml"),
         ("affordance-small.safetensors", "affordance-crop.toml"),
         (
