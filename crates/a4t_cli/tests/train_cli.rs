@@ -199,6 +199,16 @@ fn test_keep_epochs_then_average_through_the_cli() {
         "{}",
         stderr(&o)
     );
+    // Also when spelt another way.
+    let again = run.join("..").join("run").join("epoch-002.safetensors");
+    let o = a4t(&[
+        "average",
+        "--out",
+        &again.display().to_string(),
+        &epochs[0],
+        &epochs[1],
+    ]);
+    assert_eq!(o.status.code(), Some(1));
     assert_eq!(scores(&epochs[1]), scores(&file("last.safetensors")));
 }
 

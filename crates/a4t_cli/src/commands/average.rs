@@ -1,9 +1,10 @@
 //! `a4t average --out OUT CKPT CKPT...`: the element-wise mean of checkpoints of one network
 //! (stochastic weight averaging, Izmailov et al., UAI 2018; library:
-//! `a4t_nets::checkpoint::Checkpoint::average`), e.g. the per-epoch checkpoints of a run at
-//! a constant rate (configs/train/normals-swa.toml says how the shipped normals got theirs).
-//! The result keeps the last checkpoint's configuration and metadata and names the files
-//! it averages; it is written atomically.
+//! `a4t_nets::checkpoint::Checkpoint::average`), e.g. the per-epoch checkpoints a run at a
+//! constant rate keeps with `[train] keep_epochs = true`
+//! (configs/train/normals-crop-continue.toml; README "Networks" has what averaging its
+//! epochs measured). The result keeps the last checkpoint's configuration and metadata and
+//! names the files it averages; it is written atomically, never over one of its inputs.
 
 use std::path::PathBuf;
 
@@ -22,7 +23,15 @@ pub struct Args {
 #[cfg(feature = "nets")]
 pub fn run(args: Args) -> anyhow::Result<()> {
     use a4t_nets::checkpoint::Checkpoint;
-    if let Some(same) = args.checkpoints.iter().find(|p| **p == args.out) {
+    // The same file under another spelling counts too (where `--out` exists already).
+    let same_file = |p: &PathBuf| {
+        *p == args.out
+            || matches!(
+                (p.canonicalize(), args.out.canonicalize()),
+                (Ok(a), Ok(b)) if a == b
+            )
+    };
+    if let Some(same) = args.checkpoints.iter().find(|p| same_file(p)) {
         anyhow::bail!(
             "--out {} is one of the checkpoints to average: write the mean elsewhere",
             same.display()

@@ -128,12 +128,13 @@ pub struct AugmentConfig {
     pub crop_scale: Option<[f64; 2]>,
 }
 
-/// Whether an optional jitter is off (kept out of the serialised config, so configs and
-/// checkpoints written before it existed stay byte for byte the same).
+/// Whether an optional switch is off (kept out of the serialised config, as [`is_zero`]).
 fn is_false(v: &bool) -> bool {
     !*v
 }
 
+/// Whether an optional jitter is off (kept out of the serialised config, so configs and
+/// checkpoints written before it existed stay byte for byte the same).
 fn is_zero(v: &f64) -> bool {
     *v == 0.0
 }
