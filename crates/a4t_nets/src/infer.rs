@@ -243,19 +243,19 @@ impl<N: SegHead> SegModel<N> {
         Self::load_reading(path, device, |_| Ok(())).map(|(model, ())| model)
     }
 
-    /// [`SegModel::load`], also handing the read checkpoint to `read` (its metadata, say)
-    /// so the file is read once.
+    /// [`SegModel::load`], also handing the read checkpoint to `read` (to parse its
+    /// metadata, or to keep it) so the file is read once.
     fn load_reading<T>(
         path: &Path,
         device: Device,
-        read: impl FnOnce(&Checkpoint) -> Result<T>,
+        read: impl FnOnce(Checkpoint) -> Result<T>,
     ) -> Result<(Self, T)> {
         let (ckpt, model, deeplab) = load_seg_checkpoint(path, N::TASK)?;
         let vs = VarStore::new(device);
         let mut net = N::build(vs.root(), &deeplab)?;
         ckpt.load_into(&vs, LoadMode::Strict)?;
         prepare_for_inference(&vs, || net.fold_batch_norms());
-        let extra = read(&ckpt)?;
+        let extra = read(ckpt)?;
         Ok((Self { vs, net, model }, extra))
     }
 
@@ -418,18 +418,31 @@ impl BoundaryPredictor {
     /// Loads a `boundaries` checkpoint onto `device`, with the decision offsets it carries
     /// ([`BOUNDARY_LOG_OFFSETS_KEY`]; none: the plain argmax).
     pub fn load(path: impl AsRef<Path>, device: Device) -> Result<Self> {
-        let (seg, log_offsets) = SegModel::load_reading(path.as_ref(), device, |ckpt| match ckpt
-            .metadata(BOUNDARY_LOG_OFFSETS_KEY)
-        {
-            None => Ok([0.0; 2]),
-            Some(json) => parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
-                path: ckpt.path().to_string(),
-                reason: format!(
-                    "metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"
-                ),
-            }),
+        Self::load_keeping_checkpoint(path, device).map(|(net, _)| net)
+    }
+
+    /// [`BoundaryPredictor::load`], also returning the checkpoint as read (CPU tensors and
+    /// metadata), so that a copy with other metadata can be written without reading the
+    /// file again (`a4t calibrate boundaries --out`).
+    pub fn load_keeping_checkpoint(
+        path: impl AsRef<Path>,
+        device: Device,
+    ) -> Result<(Self, Checkpoint)> {
+        let (seg, (log_offsets, ckpt)) = SegModel::load_reading(path.as_ref(), device, |ckpt| {
+            let offsets = match ckpt.metadata(BOUNDARY_LOG_OFFSETS_KEY) {
+                    None => [0.0; 2],
+                    Some(json) => {
+                        parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
+                            path: ckpt.path().to_string(),
+                            reason: format!(
+                                "metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"
+                            ),
+                        })?
+                    }
+                };
+            Ok((offsets, ckpt))
         })?;
-        Ok(Self { seg, log_offsets })
+        Ok((Self { seg, log_offsets }, ckpt))
     }
 
     /// The same network deciding with other offsets (b_occlusion, b_contact)

@@ -84,12 +84,12 @@ fn offset_grid(range: f32, step: f32) -> anyhow::Result<Vec<f32>> {
 fn boundaries(args: Args) -> anyhow::Result<()> {
     use a4t_eval::boundary::{OffsetScore, OffsetSweep};
     use a4t_eval::table::Table;
-    use a4t_nets::checkpoint::Checkpoint;
     use a4t_nets::infer::{BOUNDARY_LOG_OFFSETS_KEY, BoundaryPredictor};
     use anyhow::Context;
 
     let grid = offset_grid(args.range, args.step)?;
-    let net = BoundaryPredictor::load(&args.weights, a4t_nets::default_device())?;
+    let (net, ckpt) =
+        BoundaryPredictor::load_keeping_checkpoint(&args.weights, a4t_nets::default_device())?;
     let mut sweep = OffsetSweep::new(grid);
     let mut scenes = 0;
     for dir in &args.data {
@@ -154,7 +154,6 @@ fn boundaries(args: Args) -> anyhow::Result<()> {
     )?;
     print!("{table}");
     if let Some(out) = &args.out {
-        let ckpt = Checkpoint::read(&args.weights)?;
         let value = serde_json::to_string(&best.log_offsets)?;
         ckpt.write_with_metadata(&[(BOUNDARY_LOG_OFFSETS_KEY, value)], out)?;
         println!(
