@@ -96,6 +96,11 @@ impl BoundaryIouAccumulator {
 #[derive(Debug, Clone)]
 pub struct OffsetSweep {
     grid: Vec<f32>,
+    /// The decision at each grid point (index i·n + j).
+    decisions: Vec<BoundaryDecision>,
+    /// e^(largest offset): a background pixel whose boundary probabilities stay below
+    /// P_background even multiplied by it is background at every grid point.
+    max_gain: f32,
     /// Per grid point (index i·n + j for offsets (grid[i], grid[j])): |P_c|, |P_c ∩ G_c|.
     predicted: Vec<[u64; 3]>,
     intersected: Vec<[u64; 3]>,
@@ -125,11 +130,17 @@ impl OffsetScore {
 impl OffsetSweep {
     /// A sweep over `grid` × `grid` (each offset's candidate values, finite).
     pub fn new(grid: Vec<f32>) -> Self {
-        let n = grid.len() * grid.len();
+        let n = grid.len();
+        let decisions = (0..n * n)
+            .map(|k| BoundaryDecision::new([grid[k / n], grid[k % n]]))
+            .collect();
+        let max_gain = grid.iter().fold(f32::NEG_INFINITY, |m, &b| m.max(b)).exp();
         Self {
             grid,
-            predicted: vec![[0; 3]; n],
-            intersected: vec![[0; 3]; n],
+            decisions,
+            max_gain,
+            predicted: vec![[0; 3]; n * n],
+            intersected: vec![[0; 3]; n * n],
             truth: [0; 3],
             always_background: 0,
         }
@@ -142,15 +153,7 @@ impl OffsetSweep {
         gt: &LabelMap,
     ) -> Result<(), EvalError> {
         check_size("boundary probabilities", gt.size(), probabilities.size())?;
-        let max_gain = self
-            .grid
-            .iter()
-            .fold(f32::NEG_INFINITY, |m, &b| m.max(b))
-            .exp();
-        let n = self.grid.len();
-        let decisions: Vec<BoundaryDecision> = (0..n * n)
-            .map(|k| BoundaryDecision::new([self.grid[k / n], self.grid[k % n]]))
-            .collect();
+        let max_gain = self.max_gain;
         for (p, &g) in probabilities.as_slice().chunks_exact(3).zip(gt.as_slice()) {
             let g = (g as usize).min(2);
             self.truth[g] += 1;
@@ -159,7 +162,7 @@ impl OffsetSweep {
                 continue;
             }
             let p = [p[0], p[1], p[2]];
-            for (k, decision) in decisions.iter().enumerate() {
+            for (k, decision) in self.decisions.iter().enumerate() {
                 let c = decision.label(p) as usize;
                 self.predicted[k][c] += 1;
                 self.intersected[k][c] += (c == g) as u64;

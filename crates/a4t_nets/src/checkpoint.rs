@@ -225,12 +225,7 @@ impl Checkpoint {
             });
         };
         for c in checkpoints {
-            let names_differ = c.tensors.len() != last.tensors.len()
-                || c.tensors
-                    .keys()
-                    .zip(last.tensors.keys())
-                    .any(|(a, b)| a != b);
-            if names_differ {
+            if !c.tensors.keys().eq(last.tensors.keys()) {
                 let only = c
                     .tensors
                     .keys()

@@ -397,7 +397,8 @@ impl NormalsPredictor {
 /// What the boundary network says about one frame.
 #[derive(Debug, Clone)]
 pub struct BoundaryPrediction {
-    /// Argmax class per pixel: 0 background, 1 occlusion boundary, 2 contact edge.
+    /// Class per pixel, 0 background, 1 occlusion boundary, 2 contact edge, decided with the
+    /// predictor's offsets ([`BoundaryPredictor::log_offsets`]; (0, 0): the argmax).
     pub labels: LabelMap,
     /// P(background, occlusion, contact) per pixel.
     pub probabilities: Image<f32, 3>,
@@ -429,18 +430,7 @@ impl BoundaryPredictor {
         device: Device,
     ) -> Result<(Self, Checkpoint)> {
         let (seg, (log_offsets, ckpt)) = SegModel::load_reading(path.as_ref(), device, |ckpt| {
-            let offsets = match ckpt.metadata(BOUNDARY_LOG_OFFSETS_KEY) {
-                    None => [0.0; 2],
-                    Some(json) => {
-                        parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
-                            path: ckpt.path().to_string(),
-                            reason: format!(
-                                "metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"
-                            ),
-                        })?
-                    }
-                };
-            Ok((offsets, ckpt))
+            Ok((checkpoint_log_offsets(&ckpt)?, ckpt))
         })?;
         Ok((Self { seg, log_offsets }, ckpt))
     }
@@ -491,6 +481,18 @@ impl BoundaryPredictor {
             probabilities: probs,
         })
     }
+}
+
+/// The decision offsets a boundary checkpoint carries ([`BOUNDARY_LOG_OFFSETS_KEY`]; none:
+/// the plain argmax's (0, 0)); a bad entry is an error naming the file and the key.
+fn checkpoint_log_offsets(ckpt: &Checkpoint) -> Result<[f32; 2]> {
+    let Some(json) = ckpt.metadata(BOUNDARY_LOG_OFFSETS_KEY) else {
+        return Ok([0.0; 2]);
+    };
+    parse_log_offsets(json).ok_or_else(|| NetsError::CheckpointFormat {
+        path: ckpt.path().to_string(),
+        reason: format!("metadata `{BOUNDARY_LOG_OFFSETS_KEY}` is not two finite numbers: {json}"),
+    })
 }
 
 /// Two finite numbers from a JSON array.
