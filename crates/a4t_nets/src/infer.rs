@@ -624,11 +624,11 @@ impl AffordancePredictor {
     }
 
     /// The instances of one RGB frame, in its own pixels: the frame is resized to the
-    /// model's input size (as in training), and boxes and masks are mapped back (boxes
-    /// scaled per axis, mask labels resized nearest).
+    /// model's input size (as in training), and boxes and masks come back in the frame's
+    /// pixels (boxes scaled per axis, mask probabilities pasted at the frame's size,
+    /// [`AffordanceNet::detect_at`]).
     pub fn detect(&self, rgb: &RgbImage) -> Result<Vec<Detection>> {
-        let detections = self.net.detect(&self.input_image(rgb))?;
-        Ok(self.to_frame(detections, rgb.size()))
+        self.net.detect_at(&self.input_image(rgb), rgb.size())
     }
 
     /// The affordance classes and masks of the objects in `boxes` (frame pixels, `(x1, y1,
@@ -644,8 +644,8 @@ impl AffordancePredictor {
                 class_id: 1,
             })
             .collect();
-        let detections = self.net.detect_in_boxes(&self.input_image(rgb), &boxes)?;
-        Ok(self.to_frame(detections, rgb.size()))
+        self.net
+            .detect_in_boxes_at(&self.input_image(rgb), &boxes, rgb.size())
     }
 
     /// Frame pixels per input pixel, per axis.
@@ -668,20 +668,6 @@ impl AffordancePredictor {
             resize_bilinear(&image, input)
         };
         inference_layout(&image)
-    }
-
-    /// Maps detections at the input size back to `frame` (boxes scaled per axis, mask
-    /// labels resized nearest).
-    fn to_frame(&self, mut detections: Vec<Detection>, frame: ImageSize) -> Vec<Detection> {
-        if frame != self.model.input_image_size() {
-            let (sx, sy) = self.frame_scale(frame);
-            for d in &mut detections {
-                let [x1, y1, x2, y2] = d.box_xyxy;
-                d.box_xyxy = [x1 * sx, y1 * sy, x2 * sx, y2 * sy];
-                d.mask = d.mask.resize_nearest(frame);
-            }
-        }
-        detections
     }
 
     /// The full-image affordance map of one frame ([`affordance_map`] of [`Self::detect`]).

@@ -6,6 +6,7 @@
 
 mod det_common;
 
+use a4t_core::{ImageSize, LabelMap};
 use a4t_nets::default_device;
 use a4t_nets::det::nms::iou;
 use a4t_nets::det::{AffordanceNet, AffordanceNetConfig, ScoredBox, affordance_map};
@@ -140,5 +141,62 @@ fn test_overfits_two_scenes() {
         let accuracy = right as f64 / total as f64;
         eprintln!("scene {k}: ground-truth boxes, object pixel accuracy {accuracy:.3}");
         assert!(accuracy > 0.9, "scene {k}: accuracy {accuracy}");
+    }
+
+    // Results in a frame of another size (2x wide, 3x high: a swapped axis shows): the
+    // same detections with boxes scaled per axis, and masks pasted at the frame's size that
+    // match the ground truth upscaled as well as the input-size masks match it.
+    let frame = ImageSize::new(2 * det_common::SIZE.width, 3 * det_common::SIZE.height);
+    for (k, (image, target)) in scenes.iter().enumerate() {
+        let image = image.to_device(device);
+        let small = net.detect(&image).unwrap();
+        let large = net.detect_at(&image, frame).unwrap();
+        assert_eq!(small.len(), large.len(), "scene {k}");
+        for (a, b) in small.iter().zip(&large) {
+            let [x1, y1, x2, y2] = a.box_xyxy;
+            assert_eq!(b.box_xyxy, [2.0 * x1, 3.0 * y1, 2.0 * x2, 3.0 * y2]);
+            assert_eq!((a.score, a.class_id), (b.score, b.class_id));
+            assert_eq!(a.affordance_scores, b.affordance_scores);
+            assert_eq!(b.mask.size(), frame);
+        }
+        let truth = target.affordance_map.resize_nearest(frame);
+        let accuracy = |map: &LabelMap| {
+            let (mut right, mut total) = (0usize, 0usize);
+            for (&gt, &pred) in truth.as_slice().iter().zip(map.as_slice()) {
+                if gt != 0 {
+                    total += 1;
+                    right += usize::from(gt == pred);
+                }
+            }
+            right as f64 / total as f64
+        };
+        let upscaled = accuracy(&affordance_map(&small, det_common::SIZE).resize_nearest(frame));
+        let pasted = accuracy(&affordance_map(&large, frame));
+        eprintln!(
+            "scene {k}: object pixel accuracy in the frame {pasted:.3} (upscaled {upscaled:.3})"
+        );
+        assert!(
+            pasted > 0.9 && pasted > upscaled - 0.02,
+            "scene {k}: {pasted} vs {upscaled}"
+        );
+        // The second stage alone: boxes given in the image's pixels, results in the frame's.
+        let boxes: Vec<ScoredBox> = target
+            .boxes
+            .iter()
+            .map(|&b| ScoredBox {
+                box_xyxy: b,
+                score: 1.0,
+                class_id: 1,
+            })
+            .collect();
+        let dets = net.detect_in_boxes_at(&image, &boxes, frame).unwrap();
+        for (d, b) in dets.iter().zip(&target.boxes) {
+            assert_eq!(d.box_xyxy, [2.0 * b[0], 3.0 * b[1], 2.0 * b[2], 3.0 * b[3]]);
+        }
+        let in_boxes = accuracy(&affordance_map(&dets, frame));
+        assert!(
+            in_boxes > 0.9,
+            "scene {k}: ground-truth boxes in the frame {in_boxes}"
+        );
     }
 }

@@ -408,7 +408,19 @@ impl AffordanceNet {
     /// `image` `[1, 3, H, W]` or `[3, H, W]`, float RGB in [0, 1]; masks are `W`x`H`.
     pub fn detect(&self, image: &Tensor) -> Result<Vec<Detection>> {
         let (image, h, w) = self.single_image(image)?;
-        tch::no_grad(|| self.detect_one(&image, h, w))
+        let input = ImageSize::new(w as usize, h as usize);
+        tch::no_grad(|| self.detect_one(&image, input, input))
+    }
+
+    /// [`Self::detect`] with boxes and masks in the pixels of `frame`, an image of the same
+    /// view at another size (each axis scaled on its own). The masks' probabilities are
+    /// pasted at `frame`'s resolution, as torchvision's `GeneralizedRCNNTransform.postprocess`
+    /// pastes them at the original image's size, rather than labels pasted at the input's
+    /// size and upsampled: a thin band keeps sub-pixel edges at the finer size.
+    pub fn detect_at(&self, image: &Tensor, frame: ImageSize) -> Result<Vec<Detection>> {
+        let (image, h, w) = self.single_image(image)?;
+        let input = ImageSize::new(w as usize, h as usize);
+        tch::no_grad(|| self.detect_one(&image, input, frame))
     }
 
     /// `image` as a batch of one (`[1, 3, H, W]`), with its height and width.
@@ -447,18 +459,38 @@ impl AffordanceNet {
     /// # Shapes
     /// `image` as [`Self::detect`]; `boxes` in its pixels.
     pub fn detect_in_boxes(&self, image: &Tensor, boxes: &[ScoredBox]) -> Result<Vec<Detection>> {
+        let (_, h, w) = self.single_image(image)?;
+        self.detect_in_boxes_at(image, boxes, ImageSize::new(w as usize, h as usize))
+    }
+
+    /// [`Self::detect_in_boxes`] with the results in the pixels of `frame`
+    /// ([`Self::detect_at`]); `boxes` stay in `image`'s pixels.
+    pub fn detect_in_boxes_at(
+        &self,
+        image: &Tensor,
+        boxes: &[ScoredBox],
+        frame: ImageSize,
+    ) -> Result<Vec<Detection>> {
         let (image, h, w) = self.single_image(image)?;
         if boxes.is_empty() {
             return Ok(Vec::new());
         }
+        let input = ImageSize::new(w as usize, h as usize);
         tch::no_grad(|| {
             let features = self.features(&image, false)?;
-            self.instances(&features, boxes, ImageSize::new(w as usize, h as usize))
+            self.instances(&features, boxes, input, frame)
         })
     }
 
-    fn detect_one(&self, image: &Tensor, h: i64, w: i64) -> Result<Vec<Detection>> {
-        let size = ImageSize::new(w as usize, h as usize);
+    /// Detections of `image` (`input`-sized) with boxes and masks in `frame`'s pixels.
+    fn detect_one(
+        &self,
+        image: &Tensor,
+        input: ImageSize,
+        frame: ImageSize,
+    ) -> Result<Vec<Detection>> {
+        let size = input;
+        let (h, w) = (input.height as i64, input.width as i64);
         let heads = &self.config.heads;
         let features = self.features(image, false)?;
         let fsize = features.detection.size();
@@ -509,15 +541,17 @@ impl AffordanceNet {
         if kept.is_empty() {
             return Ok(Vec::new());
         }
-        self.instances(&features, &kept, size)
+        self.instances(&features, &kept, size, frame)
     }
 
-    /// The affordance classifier and the mask head on the final boxes `kept`.
+    /// The affordance classifier and the mask head on the final boxes `kept` (in `input`'s
+    /// pixels), returned with boxes and masks in `frame`'s pixels ([`Self::detect_at`]).
     fn instances(
         &self,
         features: &LevelFeatures,
         kept: &[ScoredBox],
-        size: ImageSize,
+        input: ImageSize,
+        frame: ImageSize,
     ) -> Result<Vec<Detection>> {
         let heads = &self.config.heads;
         let d = kept.len() as i64;
@@ -546,23 +580,22 @@ impl AffordanceNet {
                 .reshape([-1]),
         )?;
         let per = channels * s * s;
+        // Frame pixels per input pixel; exactly 1 when the frame is the input.
+        let sx = frame.width as f32 / input.width as f32;
+        let sy = frame.height as f32 / input.height as f32;
         kept.iter()
             .enumerate()
             .map(|(i, sb)| {
+                let [x1, y1, x2, y2] = sb.box_xyxy;
+                let box_xyxy = [x1 * sx, y1 * sy, x2 * sx, y2 * sy];
                 Ok(Detection {
-                    box_xyxy: sb.box_xyxy,
+                    box_xyxy,
                     score: sb.score,
                     class_id: sb.class_id,
                     affordance_scores: affordance
                         .as_ref()
                         .map(|a| a[i * n as usize..(i + 1) * n as usize].to_vec()),
-                    mask: paste_mask(
-                        &probs[i * per..(i + 1) * per],
-                        channels,
-                        s,
-                        sb.box_xyxy,
-                        size,
-                    )?,
+                    mask: paste_mask(&probs[i * per..(i + 1) * per], channels, s, box_xyxy, frame)?,
                 })
             })
             .collect()
