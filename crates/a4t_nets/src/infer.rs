@@ -623,6 +623,20 @@ impl AffordancePredictor {
         &self.net
     }
 
+    /// The same predictor with its masks decided with the foreground favoured by e^b
+    /// ([`AffordanceNet::set_mask_foreground_log_offset`]; 0, the argmax, when loaded).
+    /// Errors on a non-finite `b`.
+    pub fn with_mask_foreground_log_offset(mut self, b: f32) -> Result<Self> {
+        if !b.is_finite() {
+            return Err(NetsError::InvalidConfig {
+                field: "mask foreground log offset".into(),
+                reason: format!("must be finite; got {b}"),
+            });
+        }
+        self.net.set_mask_foreground_log_offset(b);
+        Ok(self)
+    }
+
     /// The instances of one RGB frame, in its own pixels: the frame is resized to the
     /// model's input size (as in training), and boxes and masks come back in the frame's
     /// pixels (boxes scaled per axis, mask probabilities pasted at the frame's size,

@@ -199,4 +199,43 @@ fn test_overfits_two_scenes() {
             "scene {k}: ground-truth boxes in the frame {in_boxes}"
         );
     }
+
+    // Masks decided with the foreground favoured: the same detections, every pixel of the
+    // argmax masks kept with the same affordance; disfavoured, fewer pixels. Offsets of ±8:
+    // after overfitting, the masks' probabilities are saturated (±3 changes no pixel).
+    let argmax: Vec<_> = scenes
+        .iter()
+        .map(|(image, _)| net.detect(&image.to_device(device)).unwrap())
+        .collect();
+    let mut net = net;
+    for b in [8.0f32, -8.0] {
+        net.set_mask_foreground_log_offset(b);
+        assert_eq!(net.mask_foreground_log_offset(), b);
+        let (mut more, mut fewer) = (0usize, 0usize);
+        for ((image, _), plain) in scenes.iter().zip(&argmax) {
+            let offset = net.detect(&image.to_device(device)).unwrap();
+            assert_eq!(offset.len(), plain.len());
+            for (o, p) in offset.iter().zip(plain) {
+                assert_eq!((o.box_xyxy, o.score), (p.box_xyxy, p.score));
+                for (&a, &q) in o.mask.as_slice().iter().zip(p.mask.as_slice()) {
+                    match (q, a) {
+                        (0, 0) => {}
+                        (0, _) => more += 1,
+                        (_, 0) => fewer += 1,
+                        // Inside both the same affordance wins: every foreground channel
+                        // is scaled alike.
+                        _ => assert_eq!(a, q, "b = {b}"),
+                    }
+                }
+            }
+        }
+        eprintln!("b = {b}: +{more} −{fewer} mask pixels");
+        if b > 0.0 {
+            // These boxes are the objects' own rectangles, so nothing is left to gain here
+            // (the shipped detector's masks grow: network_pipeline.rs).
+            assert_eq!(fewer, 0, "b = {b}: +{more} −{fewer} pixels");
+        } else {
+            assert!(more == 0 && fewer > 0, "b = {b}: +{more} −{fewer} pixels");
+        }
+    }
 }

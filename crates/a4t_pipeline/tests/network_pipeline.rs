@@ -114,6 +114,42 @@ fn test_networks_boundaries_favour_occlusion() {
     assert_eq!(plain.boundaries(&frame, None).unwrap().labels, decide(0.0));
 }
 
+/// The detectors' masks decided with the foreground favoured (`--mask-offset`; the
+/// pipeline's `MASK_FOREGROUND_LOG_OFFSET` is the argmax, 0): the objects cover more of the
+/// frame and more of the true glass than with the default; a non-finite offset is refused.
+#[test]
+fn test_networks_masks_with_the_foreground_favoured() {
+    use a4t_pipeline::Perceive;
+    let mut cfg = SynthConfig::default();
+    cfg.output.write_preview = false;
+    let s = generate_scene(&cfg, 31, 0).sample;
+    let (frame, _) = frames::scene_frame(&s).unwrap();
+    let covered = |nets: &NetworkPerception| {
+        let objects = nets.objects(&frame, None).unwrap();
+        let (mut all, mut glass) = (0usize, 0usize);
+        for (&k, &g) in objects
+            .instances
+            .as_slice()
+            .iter()
+            .zip(s.instances.as_slice())
+        {
+            all += usize::from(k != 0);
+            glass += usize::from(k != 0 && g != 0);
+        }
+        (all, glass)
+    };
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).unwrap();
+    let default = covered(&nets);
+    let favoured = covered(&nets.with_mask_foreground_log_offset(1.5).unwrap());
+    eprintln!("object pixels (all, on true glass): default {default:?}, b = 1.5 {favoured:?}");
+    assert!(
+        favoured.0 > default.0 && favoured.1 > default.1,
+        "{favoured:?} vs {default:?}"
+    );
+    let nets = NetworkPerception::load(&NetworkWeights::shipped()).unwrap();
+    assert!(nets.with_mask_foreground_log_offset(f32::NAN).is_err());
+}
+
 #[test]
 fn test_networks_pipeline_on_the_real_d435_frames() {
     let dir =

@@ -129,6 +129,9 @@ pub struct AffordanceNet {
     rpn: RpnHead,
     heads: AffordanceHeads,
     mask_fpn: Option<MaskFpn>,
+    /// ln of the factor on the foreground channels when masks are decided
+    /// ([`paste_mask`]); 0, the argmax, unless [`Self::set_mask_foreground_log_offset`].
+    mask_foreground_log_offset: f32,
 }
 
 /// The feature maps of a batch: the detection level (RPN, box head) and the mask head's.
@@ -164,12 +167,25 @@ impl AffordanceNet {
                     ))
                 }
             },
+            mask_foreground_log_offset: 0.0,
         })
     }
 
     /// The configuration the network was built from.
     pub fn config(&self) -> &AffordanceNetConfig {
         &self.config
+    }
+
+    /// Decides the masks with the foreground channels' probabilities scaled by e^b
+    /// ([`paste_mask`]): b > 0 widens every instance, b = 0 (the default) is the argmax
+    /// the network was trained for. An inference setting; training is unaffected.
+    pub fn set_mask_foreground_log_offset(&mut self, b: f32) {
+        self.mask_foreground_log_offset = b;
+    }
+
+    /// The offset masks are decided with ([`Self::set_mask_foreground_log_offset`]).
+    pub fn mask_foreground_log_offset(&self) -> f32 {
+        self.mask_foreground_log_offset
     }
 
     /// Folds the backbone's batch norms into its convolutions, for inference (the heads have
@@ -595,7 +611,14 @@ impl AffordanceNet {
                     affordance_scores: affordance
                         .as_ref()
                         .map(|a| a[i * n as usize..(i + 1) * n as usize].to_vec()),
-                    mask: paste_mask(&probs[i * per..(i + 1) * per], channels, s, box_xyxy, frame)?,
+                    mask: paste_mask(
+                        &probs[i * per..(i + 1) * per],
+                        channels,
+                        s,
+                        box_xyxy,
+                        frame,
+                        self.mask_foreground_log_offset,
+                    )?,
                 })
             })
             .collect()

@@ -154,10 +154,13 @@ pub fn select_detections(
 }
 
 /// Pastes one RoI's per-channel probabilities `probs` (`channels` maps of `s`x`s`,
-/// row-major) into a full-image label map: every pixel whose centre lies in `box_xyxy`
-/// samples the maps bilinearly (as `F.interpolate(..., mode="bilinear",
-/// align_corners=False)` resized to the box) and takes the argmax channel; pixels outside
-/// the box are 0. The mapping inverts [`crate::det::affordance::mask_target`]'s, so a mask
+/// row-major, channel 0 the background) into a full-image label map: every pixel whose
+/// centre lies in `box_xyxy` samples the maps bilinearly (as `F.interpolate(...,
+/// mode="bilinear", align_corners=False)` resized to the box) and takes the argmax channel
+/// of (P_0, e^b·P_1, …, e^b·P_N), b = `foreground_log_offset` (0: the plain argmax; b > 0
+/// grows the instance without changing which affordance wins inside it, a shift of the
+/// decision by a prior ratio, Saerens et al., Neural Computation 2002); pixels outside the
+/// box are 0. The mapping inverts [`crate::det::affordance::mask_target`]'s, so a mask
 /// trained on a box's target pastes back onto the same pixels.
 pub fn paste_mask(
     probs: &[f32],
@@ -165,6 +168,7 @@ pub fn paste_mask(
     s: usize,
     box_xyxy: [f32; 4],
     size: ImageSize,
+    foreground_log_offset: f32,
 ) -> Result<LabelMap> {
     if probs.len() != channels * s * s || channels == 0 || s == 0 {
         return Err(NetsError::InputShape {
@@ -193,6 +197,7 @@ pub fn paste_mask(
         let i1 = (i0 + 1).min(s - 1);
         (i0, i1, (u - i0 as f64) as f32)
     };
+    let foreground_weight = foreground_log_offset.exp();
     let cols: Vec<(usize, (usize, usize, f32))> = range(x1, x2, w)
         .map(|x| (x, source(x as f64 + 0.5, x1, bw)))
         .collect();
@@ -204,7 +209,8 @@ pub fn paste_mask(
                 let m = &probs[ch * s * s..(ch + 1) * s * s];
                 let top = m[r0 * s + c0] * (1.0 - fx) + m[r0 * s + c1] * fx;
                 let bottom = m[r1 * s + c0] * (1.0 - fx) + m[r1 * s + c1] * fx;
-                let v = top * (1.0 - fy) + bottom * fy;
+                let p = top * (1.0 - fy) + bottom * fy;
+                let v = if ch == 0 { p } else { p * foreground_weight };
                 if v > best.1 {
                     best = (ch as u8, v);
                 }
@@ -273,20 +279,43 @@ mod tests {
         let probs = [0.2, 0.8, 0.2, 0.8, 0.8, 0.2, 0.8, 0.2];
         let size = ImageSize::new(6, 3);
         // Box covering pixels x 1..=4, y 0..=1: left two columns 1, right two 0.
-        let m = paste_mask(&probs, 2, 2, [1.0, 0.0, 5.0, 2.0], size).unwrap();
+        let m = paste_mask(&probs, 2, 2, [1.0, 0.0, 5.0, 2.0], size, 0.0).unwrap();
         assert_eq!(
             m.as_slice(),
             [0, 1, 1, 0, 0, 0, 0, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0, 0]
         );
         // Pixel 1's centre (1.5) is outside a box starting at 1.6.
-        let m = paste_mask(&probs, 2, 2, [1.6, 0.0, 5.0, 1.0], size).unwrap();
+        let m = paste_mask(&probs, 2, 2, [1.6, 0.0, 5.0, 1.0], size, 0.0).unwrap();
         assert_eq!(&m.as_slice()[..6], [0, 0, 1, 0, 0, 0]);
         // A box hanging off the image is clipped; an empty box paints nothing.
-        let m = paste_mask(&probs, 2, 2, [-1.0, 0.0, 3.0, 9.0], size).unwrap();
+        let m = paste_mask(&probs, 2, 2, [-1.0, 0.0, 3.0, 9.0], size, 0.0).unwrap();
         assert_eq!((m.get(2, 0), m.get(2, 2), m.get(2, 3)), (1, 0, 0));
-        let m = paste_mask(&probs, 2, 2, [3.0, 1.0, 3.0, 2.0], size).unwrap();
+        let m = paste_mask(&probs, 2, 2, [3.0, 1.0, 3.0, 2.0], size, 0.0).unwrap();
         assert!(m.as_slice().iter().all(|&v| v == 0));
-        assert!(paste_mask(&probs, 3, 2, [0.0, 0.0, 1.0, 1.0], size).is_err());
+        assert!(paste_mask(&probs, 3, 2, [0.0, 0.0, 1.0, 1.0], size, 0.0).is_err());
+    }
+
+    #[test]
+    fn test_paste_mask_foreground_offset() {
+        // 3 channels of 1x1 (a constant mask): background 0.5, contain 0.3, wrap-grasp 0.2.
+        let probs = [0.5, 0.3, 0.2];
+        let size = ImageSize::new(2, 1);
+        let paste = |b: f32| {
+            paste_mask(&probs, 3, 1, [0.0, 0.0, 2.0, 1.0], size, b)
+                .unwrap()
+                .get(0, 0)
+        };
+        // e^b · 0.3 > 0.5 from b = ln(5/3) ≈ 0.51 on; contain always beats wrap-grasp.
+        assert_eq!(paste(0.0), 0);
+        assert_eq!(paste(0.5), 0);
+        assert_eq!(paste(0.52), 1);
+        assert_eq!(paste(3.0), 1);
+        // A negative offset shrinks: contain at 0.6 loses to background 0.3 below ln(1/2).
+        let probs = [0.3, 0.6, 0.1];
+        let m = paste_mask(&probs, 3, 1, [0.0, 0.0, 2.0, 1.0], size, -0.7).unwrap();
+        assert_eq!(m.as_slice(), [0, 0]);
+        let m = paste_mask(&probs, 3, 1, [0.0, 0.0, 2.0, 1.0], size, -0.6).unwrap();
+        assert_eq!(m.as_slice(), [1, 1]);
     }
 
     #[test]

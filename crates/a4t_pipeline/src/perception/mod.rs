@@ -18,8 +18,9 @@ pub use oracle::{GroundTruth, OraclePerception};
 
 #[cfg(feature = "nets")]
 pub use networks::{
-    DETECTION_SCORE_THRESHOLD, MIN_CONFIRMED_FRACTION, NetworkPerception, NetworkWeights,
-    OCCLUSION_LOG_OFFSET, POOL_BOX_IOU, REGION_DETECTOR_FILE, candidates_of, pool_detections,
+    DETECTION_SCORE_THRESHOLD, MASK_FOREGROUND_LOG_OFFSET, MIN_CONFIRMED_FRACTION,
+    NetworkPerception, NetworkWeights, OCCLUSION_LOG_OFFSET, POOL_BOX_IOU, REGION_DETECTOR_FILE,
+    candidates_of, pool_detections,
 };
 
 use crate::PipelineError;

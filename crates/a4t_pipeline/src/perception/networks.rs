@@ -147,6 +147,19 @@ pub const DETECTION_SCORE_THRESHOLD: f32 = 0.3;
 /// (0.0413 → 0.0420 m). Contact keeps offset 0 (−1.5 and +1 were worse on the val splits).
 pub const OCCLUSION_LOG_OFFSET: f32 = 2.5;
 
+/// The pipeline decides each detection's mask with the foreground's probabilities scaled
+/// by e^b, b = this (`a4t_nets::det::paste_mask`), for the main detector and the region
+/// detector alike: 0, the argmax that `a4t eval affordance` scores. A larger b widens every
+/// object (more glass pixels reconstructed, more background taken for glass); measured
+/// with `a4t eval depth --data DIR --split val|test --inputs predicted --mask-offset b` and
+/// `--cleargrasp`, a4t all: val splits of seeds 1–3 at b = 0 / 0.5 / 1 / 1.5 / 2 0.0236 /
+/// 0.0242 / 0.0252, 0.0233 / 0.0241 / 0.0249, 0.0233 / 0.0239 / 0.0248, 0.0234 / 0.0238 /
+/// 0.0248, 0.0234 / 0.0238 / 0.0248 (mean 0.02433 → 0.02400 from b = 1 on), but the test
+/// splits do not follow (b = 0 / 1 / 1.5: 0.0253 / 0.0208 / 0.0203, 0.0252 / 0.0208 /
+/// 0.0203, 0.0253 / 0.0208 / 0.0202) and real frame 000000080 loses (0.0435 → 0.0455 /
+/// 0.0454 m; 000000123 0.0208 → 0.0205 / 0.0208), so the argmax stays.
+pub const MASK_FOREGROUND_LOG_OFFSET: f32 = 0.0;
+
 /// The three networks, loaded once.
 #[derive(Debug)]
 pub struct NetworkPerception {
@@ -182,9 +195,13 @@ impl NetworkPerception {
             normals: NormalsPredictor::load(&weights.normals, device)?,
             boundaries: BoundaryPredictor::load(&weights.boundaries, device)?
                 .with_log_offsets([OCCLUSION_LOG_OFFSET, 0.0]),
-            objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
+            objects: AffordancePredictor::load(&weights.affordance, device, detection)?
+                .with_mask_foreground_log_offset(MASK_FOREGROUND_LOG_OFFSET)?,
             region_detector: match &weights.region_detector {
-                Some(path) => Some(AffordancePredictor::load(path, device, detection)?),
+                Some(path) => Some(
+                    AffordancePredictor::load(path, device, detection)?
+                        .with_mask_foreground_log_offset(MASK_FOREGROUND_LOG_OFFSET)?,
+                ),
                 None => None,
             },
             glass: match &weights.glass {
@@ -200,6 +217,18 @@ impl NetworkPerception {
     pub fn with_occlusion_log_offset(mut self, b: f32) -> Self {
         self.boundaries = self.boundaries.with_log_offsets([b, 0.0]);
         self
+    }
+
+    /// The same networks with both detectors' masks decided with foreground offset `b`
+    /// instead of [`MASK_FOREGROUND_LOG_OFFSET`] (`a4t eval depth --mask-offset`); errors
+    /// on a non-finite `b`.
+    pub fn with_mask_foreground_log_offset(mut self, b: f32) -> Result<Self, PipelineError> {
+        self.objects = self.objects.with_mask_foreground_log_offset(b)?;
+        self.region_detector = match self.region_detector {
+            Some(net) => Some(net.with_mask_foreground_log_offset(b)?),
+            None => None,
+        };
+        Ok(self)
     }
 }
 
