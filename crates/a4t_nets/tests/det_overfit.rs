@@ -114,15 +114,7 @@ fn test_overfits_two_scenes() {
     // The second stage alone on the ground-truth boxes: one instance per box, in that box,
     // with the object pixels' affordances mostly right.
     for (k, (image, target)) in scenes.iter().enumerate() {
-        let boxes: Vec<ScoredBox> = target
-            .boxes
-            .iter()
-            .map(|&b| ScoredBox {
-                box_xyxy: b,
-                score: 1.0,
-                class_id: 1,
-            })
-            .collect();
+        let boxes = ground_truth_boxes(target);
         let dets = net
             .detect_in_boxes(&image.to_device(device), &boxes)
             .unwrap();
@@ -180,15 +172,7 @@ fn test_overfits_two_scenes() {
             "scene {k}: {pasted} vs {upscaled}"
         );
         // The second stage alone: boxes given in the image's pixels, results in the frame's.
-        let boxes: Vec<ScoredBox> = target
-            .boxes
-            .iter()
-            .map(|&b| ScoredBox {
-                box_xyxy: b,
-                score: 1.0,
-                class_id: 1,
-            })
-            .collect();
+        let boxes = ground_truth_boxes(target);
         let dets = net.detect_in_boxes_at(&image, &boxes, frame).unwrap();
         for (d, b) in dets.iter().zip(&target.boxes) {
             assert_eq!(d.box_xyxy, [2.0 * b[0], 3.0 * b[1], 2.0 * b[2], 3.0 * b[3]]);
@@ -238,4 +222,17 @@ fn test_overfits_two_scenes() {
             assert!(more == 0 && fewer > 0, "b = {b}: +{more} −{fewer} pixels");
         }
     }
+}
+
+/// The ground-truth boxes of `target` as the second stage's input (class 1, score 1).
+fn ground_truth_boxes(target: &a4t_nets::det::DetTarget) -> Vec<ScoredBox> {
+    target
+        .boxes
+        .iter()
+        .map(|&b| ScoredBox {
+            box_xyxy: b,
+            score: 1.0,
+            class_id: 1,
+        })
+        .collect()
 }
