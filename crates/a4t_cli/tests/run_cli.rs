@@ -216,35 +216,20 @@ fn test_run_on_one_user_frame_with_the_networks() {
     assert_ne!(panel(&out), panel(&argmax), "the offset reaches the labels");
     // An offset that is no number is refused before anything is written.
     let bad = tmp.path().join("bad");
-    let o = a4t(&[
-        &frame_args[..],
-        &[
-            "--occlusion-offset",
-            "NaN",
-            "--out",
-            &bad.display().to_string(),
-        ],
-    ]
-    .concat());
-    assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("--occlusion-offset must be finite"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!bad.exists(), "nothing written on bad input");
-    let o = a4t(&[
-        &frame_args[..],
-        &["--mask-offset", "inf", "--out", &bad.display().to_string()],
-    ]
-    .concat());
-    assert_eq!(o.status.code(), Some(1));
-    assert!(
-        stderr(&o).contains("--mask-offset must be finite"),
-        "{}",
-        stderr(&o)
-    );
-    assert!(!bad.exists(), "nothing written on bad input");
+    for (flag, value) in [("--occlusion-offset", "NaN"), ("--mask-offset", "inf")] {
+        let o = a4t(&[
+            &frame_args[..],
+            &[flag, value, "--out", &bad.display().to_string()],
+        ]
+        .concat());
+        assert_eq!(o.status.code(), Some(1));
+        assert!(
+            stderr(&o).contains(&format!("{flag} must be finite")),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!bad.exists(), "nothing written on bad input");
+    }
 }
 
 #[cfg(feature = "nets")]

@@ -423,8 +423,7 @@ impl AffordanceNet {
     /// # Shapes
     /// `image` `[1, 3, H, W]` or `[3, H, W]`, float RGB in [0, 1]; masks are `W`x`H`.
     pub fn detect(&self, image: &Tensor) -> Result<Vec<Detection>> {
-        let (image, h, w) = self.single_image(image)?;
-        let input = ImageSize::new(w as usize, h as usize);
+        let (image, input) = self.single_image(image)?;
         tch::no_grad(|| self.detect_one(&image, input, input))
     }
 
@@ -434,20 +433,19 @@ impl AffordanceNet {
     /// pastes them at the original image's size, rather than labels pasted at the input's
     /// size and upsampled: a thin band keeps sub-pixel edges at the finer size.
     pub fn detect_at(&self, image: &Tensor, frame: ImageSize) -> Result<Vec<Detection>> {
-        let (image, h, w) = self.single_image(image)?;
-        let input = ImageSize::new(w as usize, h as usize);
+        let (image, input) = self.single_image(image)?;
         tch::no_grad(|| self.detect_one(&image, input, frame))
     }
 
-    /// `image` as a batch of one (`[1, 3, H, W]`), with its height and width.
-    fn single_image(&self, image: &Tensor) -> Result<(Tensor, i64, i64)> {
+    /// `image` as a batch of one (`[1, 3, H, W]`), with its size.
+    fn single_image(&self, image: &Tensor) -> Result<(Tensor, ImageSize)> {
         let image = if image.dim() == 3 {
             image.unsqueeze(0)
         } else {
             image.shallow_clone()
         };
         match self.backbone.check_input(&image) {
-            Ok([1, _, h, w]) => Ok((image, h, w)),
+            Ok([1, _, h, w]) => Ok((image, ImageSize::new(w as usize, h as usize))),
             _ => Err(NetsError::InputShape {
                 name: "image".into(),
                 expected: "[1, 3, H, W] or [3, H, W] (float RGB in [0, 1])".into(),
@@ -475,8 +473,8 @@ impl AffordanceNet {
     /// # Shapes
     /// `image` as [`Self::detect`]; `boxes` in its pixels.
     pub fn detect_in_boxes(&self, image: &Tensor, boxes: &[ScoredBox]) -> Result<Vec<Detection>> {
-        let (_, h, w) = self.single_image(image)?;
-        self.detect_in_boxes_at(image, boxes, ImageSize::new(w as usize, h as usize))
+        let (image, input) = self.single_image(image)?;
+        self.instances_in_boxes(&image, boxes, input, input)
     }
 
     /// [`Self::detect_in_boxes`] with the results in the pixels of `frame`
@@ -487,13 +485,24 @@ impl AffordanceNet {
         boxes: &[ScoredBox],
         frame: ImageSize,
     ) -> Result<Vec<Detection>> {
-        let (image, h, w) = self.single_image(image)?;
+        let (image, input) = self.single_image(image)?;
+        self.instances_in_boxes(&image, boxes, input, frame)
+    }
+
+    /// The second stage on `boxes` of the batch-of-one `image` (`input`-sized), results in
+    /// `frame`'s pixels.
+    fn instances_in_boxes(
+        &self,
+        image: &Tensor,
+        boxes: &[ScoredBox],
+        input: ImageSize,
+        frame: ImageSize,
+    ) -> Result<Vec<Detection>> {
         if boxes.is_empty() {
             return Ok(Vec::new());
         }
-        let input = ImageSize::new(w as usize, h as usize);
         tch::no_grad(|| {
-            let features = self.features(&image, false)?;
+            let features = self.features(image, false)?;
             self.instances(&features, boxes, input, frame)
         })
     }
@@ -505,7 +514,6 @@ impl AffordanceNet {
         input: ImageSize,
         frame: ImageSize,
     ) -> Result<Vec<Detection>> {
-        let size = input;
         let (h, w) = (input.height as i64, input.width as i64);
         let heads = &self.config.heads;
         let features = self.features(image, false)?;
@@ -551,13 +559,13 @@ impl AffordanceNet {
             &boxes,
             &scores,
             c as usize,
-            size,
+            input,
             &self.config.detection_params(),
         )?;
         if kept.is_empty() {
             return Ok(Vec::new());
         }
-        self.instances(&features, &kept, size, frame)
+        self.instances(&features, &kept, input, frame)
     }
 
     /// The affordance classifier and the mask head on the final boxes `kept` (in `input`'s
