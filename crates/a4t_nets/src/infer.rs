@@ -649,26 +649,16 @@ impl AffordancePredictor {
     /// x2, y2)`), skipping the detector: [`AffordanceNet::detect_in_boxes`], e.g. on
     /// ground-truth boxes to see what the second stage alone achieves.
     pub fn detect_in_boxes(&self, rgb: &RgbImage, boxes: &[[f32; 4]]) -> Result<Vec<Detection>> {
-        let (sx, sy) = self.frame_scale(rgb.size());
         let boxes: Vec<ScoredBox> = boxes
             .iter()
-            .map(|&[x1, y1, x2, y2]| ScoredBox {
-                box_xyxy: [x1 / sx, y1 / sy, x2 / sx, y2 / sy],
+            .map(|&box_xyxy| ScoredBox {
+                box_xyxy,
                 score: 1.0,
                 class_id: 1,
             })
             .collect();
         self.net
             .detect_in_boxes_at(&self.input_image(rgb), &boxes, rgb.size())
-    }
-
-    /// Frame pixels per input pixel, per axis.
-    fn frame_scale(&self, frame: ImageSize) -> (f32, f32) {
-        let input = self.model.input_image_size();
-        (
-            frame.width as f32 / input.width as f32,
-            frame.height as f32 / input.height as f32,
-        )
     }
 
     /// The frame as the network's input tensor, resized to its input size, in the inference

@@ -171,11 +171,39 @@ fn test_overfits_two_scenes() {
             pasted > 0.9 && pasted > upscaled - 0.02,
             "scene {k}: {pasted} vs {upscaled}"
         );
-        // The second stage alone: boxes given in the image's pixels, results in the frame's.
-        let boxes = ground_truth_boxes(target);
+        // The second stage alone: boxes given in the frame's pixels, results in them too;
+        // each box comes back as given (through the input's pixels and back: rounding).
+        let boxes: Vec<ScoredBox> = ground_truth_boxes(target)
+            .into_iter()
+            .map(|b| {
+                let [x1, y1, x2, y2] = b.box_xyxy;
+                ScoredBox {
+                    box_xyxy: [2.0 * x1, 3.0 * y1, 2.0 * x2, 3.0 * y2],
+                    ..b
+                }
+            })
+            .collect();
         let dets = net.detect_in_boxes_at(&image, &boxes, frame).unwrap();
-        for (d, b) in dets.iter().zip(&target.boxes) {
-            assert_eq!(d.box_xyxy, [2.0 * b[0], 3.0 * b[1], 2.0 * b[2], 3.0 * b[3]]);
+        assert_eq!(dets.len(), boxes.len(), "scene {k}");
+        for (d, b) in dets.iter().zip(&boxes) {
+            for (got, given) in d.box_xyxy.iter().zip(b.box_xyxy) {
+                assert!(
+                    (got - given).abs() <= 1e-4 * given.abs().max(1.0),
+                    "{got} vs {given}"
+                );
+            }
+        }
+        // The same boxes in the input's pixels, results there: the masks of the frame call
+        // are these pasted at the frame's size (same instances, same affordance scores).
+        let at_input = net
+            .detect_in_boxes(&image, &ground_truth_boxes(target))
+            .unwrap();
+        assert_eq!(at_input.len(), dets.len(), "scene {k}");
+        for (a, b) in at_input.iter().zip(&dets) {
+            let (a, b) = (a.affordance_scores.as_ref(), b.affordance_scores.as_ref());
+            for (x, y) in a.unwrap().iter().zip(b.unwrap()) {
+                assert!((x - y).abs() < 1e-4, "scene {k}: {x} vs {y}");
+            }
         }
         let in_boxes = accuracy(&affordance_map(&dets, frame));
         assert!(

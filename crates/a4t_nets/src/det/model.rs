@@ -477,8 +477,10 @@ impl AffordanceNet {
         self.instances_in_boxes(&image, boxes, input, input)
     }
 
-    /// [`Self::detect_in_boxes`] with the results in the pixels of `frame`
-    /// ([`Self::detect_at`]); `boxes` stay in `image`'s pixels.
+    /// [`Self::detect_in_boxes`] for `frame`, an image of the same view at another size
+    /// ([`Self::detect_at`]): `boxes` are in `frame`'s pixels, and so are the results. The
+    /// boxes are brought to `image`'s pixels by the same [`FrameScale`] that brings the
+    /// results back, so a box comes back as given up to rounding.
     pub fn detect_in_boxes_at(
         &self,
         image: &Tensor,
@@ -486,7 +488,15 @@ impl AffordanceNet {
         frame: ImageSize,
     ) -> Result<Vec<Detection>> {
         let (image, input) = self.single_image(image)?;
-        self.instances_in_boxes(&image, boxes, input, frame)
+        let scale = FrameScale::between(input, frame);
+        let boxes: Vec<ScoredBox> = boxes
+            .iter()
+            .map(|b| ScoredBox {
+                box_xyxy: scale.to_input(b.box_xyxy),
+                ..*b
+            })
+            .collect();
+        self.instances_in_boxes(&image, &boxes, input, frame)
     }
 
     /// The second stage on `boxes` of the batch-of-one `image` (`input`-sized), results in
@@ -604,14 +614,11 @@ impl AffordanceNet {
                 .reshape([-1]),
         )?;
         let per = channels * s * s;
-        // Frame pixels per input pixel; exactly 1 when the frame is the input.
-        let sx = frame.width as f32 / input.width as f32;
-        let sy = frame.height as f32 / input.height as f32;
+        let scale = FrameScale::between(input, frame);
         kept.iter()
             .enumerate()
             .map(|(i, sb)| {
-                let [x1, y1, x2, y2] = sb.box_xyxy;
-                let box_xyxy = [x1 * sx, y1 * sy, x2 * sx, y2 * sy];
+                let box_xyxy = scale.to_frame(sb.box_xyxy);
                 Ok(Detection {
                     box_xyxy,
                     score: sb.score,
@@ -630,5 +637,33 @@ impl AffordanceNet {
                 })
             })
             .collect()
+    }
+}
+
+/// Frame pixels per input pixel, per axis: the one conversion between the network's input
+/// and the frame it reports in (exactly 1 when the frame is the input, so boxes pass
+/// unchanged).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct FrameScale {
+    x: f32,
+    y: f32,
+}
+
+impl FrameScale {
+    fn between(input: ImageSize, frame: ImageSize) -> Self {
+        Self {
+            x: frame.width as f32 / input.width as f32,
+            y: frame.height as f32 / input.height as f32,
+        }
+    }
+
+    /// An `(x1, y1, x2, y2)` box from input to frame pixels.
+    fn to_frame(self, [x1, y1, x2, y2]: [f32; 4]) -> [f32; 4] {
+        [x1 * self.x, y1 * self.y, x2 * self.x, y2 * self.y]
+    }
+
+    /// An `(x1, y1, x2, y2)` box from frame to input pixels.
+    fn to_input(self, [x1, y1, x2, y2]: [f32; 4]) -> [f32; 4] {
+        [x1 / self.x, y1 / self.y, x2 / self.x, y2 / self.y]
     }
 }
