@@ -447,20 +447,39 @@ impl ResNet {
     /// `[N, 2w·e, ·/8]`, C4 `[N, 4w·e, ·/16]`, C5 `[N, 8w·e, ·/32]` (see
     /// [`ResNetConfig::feature_specs`] for the dilated strides).
     pub fn forward_features(&self, image: &Tensor, train: bool) -> Result<ResNetFeatures> {
+        let [c2, c3, c4, c5] = <[Tensor; 4]>::try_from(self.forward_stages(image, train, 4)?)
+            .expect("four stages asked, four returned");
+        Ok(ResNetFeatures { c2, c3, c4, c5 })
+    }
+
+    /// The outputs of layer1 up to layer`stages` (C2 … C`stages + 1`), the later layers not
+    /// run: a detector on C3 needs two of the four, and layer3 and layer4 would cost about
+    /// as much again as layer1 and layer2 (each stage halves the resolution and doubles the
+    /// channels, so its 3x3 convolutions cost the same). Errors unless `stages` is 1 to 4.
+    pub fn forward_stages(
+        &self,
+        image: &Tensor,
+        train: bool,
+        stages: usize,
+    ) -> Result<Vec<Tensor>> {
         self.check_input(image)?;
+        if !(1..=self.layers.len()).contains(&stages) {
+            return Err(NetsError::InvalidInput {
+                name: "stages".into(),
+                reason: format!("{stages} must be between 1 and {}", self.layers.len()),
+            });
+        }
         let mut xs = self.bn1.forward_t(&self.conv1.forward(image), train); // [N, w, H/2, W/2]
         let _ = xs.relu_();
-        let xs = xs.max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false); // [N, w, H/4, W/4]
-        let run = |xs: &Tensor, layer: &[Block]| {
-            layer.iter().fold(xs.shallow_clone(), |acc, block| {
-                block.forward_t(&acc, train)
-            })
-        };
-        let c2 = run(&xs, &self.layers[0]);
-        let c3 = run(&c2, &self.layers[1]);
-        let c4 = run(&c3, &self.layers[2]);
-        let c5 = run(&c4, &self.layers[3]);
-        Ok(ResNetFeatures { c2, c3, c4, c5 })
+        let mut xs = xs.max_pool2d([3, 3], [2, 2], [1, 1], [1, 1], false); // [N, w, H/4, W/4]
+        let mut outputs = Vec::with_capacity(stages);
+        for layer in &self.layers[..stages] {
+            xs = layer
+                .iter()
+                .fold(xs, |acc, block| block.forward_t(&acc, train));
+            outputs.push(xs.shallow_clone());
+        }
+        Ok(outputs)
     }
 
     /// Class logits `[N, num_classes]` (global average pooling then `fc`), or an error when
@@ -710,6 +729,28 @@ mod tests {
             assert_eq!(f.c3.size(), [2, 2 * w, 5, 7]);
             assert_eq!(f.c4.size(), [2, 4 * w, 3, 4]);
             assert_eq!(f.c5.size(), [2, 8 * w, 2, 2]);
+        }
+    }
+
+    #[test]
+    fn test_forward_stages_are_the_leading_features() {
+        let vs = nn::VarStore::new(Device::Cpu);
+        let net = ResNet::new(vs.root(), &ResNetConfig::tiny()).unwrap();
+        let image = Tensor::rand([2, 3, 40, 56], (Kind::Float, Device::Cpu));
+        let f = tch::no_grad(|| net.forward_features(&image, false)).unwrap();
+        let all = [&f.c2, &f.c3, &f.c4, &f.c5];
+        for stages in 1..=4 {
+            let got = tch::no_grad(|| net.forward_stages(&image, false, stages)).unwrap();
+            assert_eq!(got.len(), stages);
+            for (g, want) in got.iter().zip(all) {
+                assert!(g.equal(want), "{stages} stages");
+            }
+        }
+        for stages in [0, 5] {
+            assert!(matches!(
+                net.forward_stages(&image, false, stages),
+                Err(NetsError::InvalidInput { .. })
+            ));
         }
     }
 
