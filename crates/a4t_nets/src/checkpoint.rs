@@ -43,6 +43,17 @@ pub enum LoadMode {
     /// whose shape differs (an output layer or a head of another width) is not loaded
     /// either, and counts as missing.
     Transfer,
+    /// [`LoadMode::WarmStart`] into a wider network of the same layout, whose new channels
+    /// are appended after the old ones on every channel axis (a backbone of another
+    /// width): a tensor of another shape must have the file's rank, at least its size on
+    /// its first two axes (outputs, inputs) and the same size on the rest (kernels). It
+    /// goes into the leading corner, and the weights from the new inputs into the old
+    /// outputs are zeroed, so the old channels compute exactly the file's function and the
+    /// new ones, from their initialisation, feed nothing old until trained: a
+    /// function-preserving widening as Net2Net's (Chen, Goodfellow and Shlens, "Net2Net:
+    /// Accelerating Learning via Knowledge Transfer", ICLR 2016, Section 2.1), with zero
+    /// fan-out in place of its replicated units, so no symmetry needs breaking.
+    Widen,
 }
 
 /// What a load did.
@@ -55,6 +66,8 @@ pub struct LoadInfo {
     /// Variables of the network that the file does not have, sorted (only
     /// [`LoadMode::WarmStart`] allows any).
     pub missing: Vec<String>,
+    /// Of the loaded, those widened into a larger variable ([`LoadMode::Widen`]), sorted.
+    pub widened: Vec<String>,
 }
 
 /// A checkpoint read into memory (CPU tensors).
@@ -310,14 +323,18 @@ impl Checkpoint {
 
     /// Copies the file's tensors into the variables of `vs` (converted to each variable's
     /// device). Every variable must be present with its exact shape and element type, except
-    /// in [`LoadMode::WarmStart`], where absent ones keep their values.
+    /// in [`LoadMode::WarmStart`] and the modes built on it, where absent ones keep their
+    /// values; [`LoadMode::Widen`] also fills wider variables from narrower tensors.
     pub fn load_into(&self, vs: &VarStore, mode: LoadMode) -> Result<LoadInfo> {
         let variables: BTreeMap<String, Tensor> = vs.variables().into_iter().collect();
         let mut missing = Vec::new();
         // Check everything first, so a mismatch leaves the network untouched.
         for (name, var) in &variables {
             let Some(src) = self.tensors.get(name) else {
-                if matches!(mode, LoadMode::WarmStart | LoadMode::Transfer) {
+                if matches!(
+                    mode,
+                    LoadMode::WarmStart | LoadMode::Transfer | LoadMode::Widen
+                ) {
                     missing.push(name.clone());
                     continue;
                 }
@@ -331,7 +348,8 @@ impl Checkpoint {
                 missing.push(name.clone());
                 continue;
             }
-            if src.size() != var.size() {
+            let widens = mode == LoadMode::Widen && fits_widened(&src.size(), &var.size());
+            if src.size() != var.size() && !widens {
                 return Err(NetsError::TensorShape {
                     path: self.path.clone(),
                     name: name.clone(),
@@ -367,12 +385,17 @@ impl Checkpoint {
                 first: unused[0].clone(),
             });
         }
+        let mut widened = Vec::new();
         tch::no_grad(|| -> Result<()> {
             for (name, var) in &variables {
-                if let Some(src) = self.tensors.get(name)
-                    && src.size() == var.size()
-                {
+                let Some(src) = self.tensors.get(name) else {
+                    continue;
+                };
+                if src.size() == var.size() {
                     var.shallow_clone().f_copy_(src)?;
+                } else if mode == LoadMode::Widen {
+                    widen_into(var, src)?;
+                    widened.push(name.clone());
                 }
             }
             Ok(())
@@ -381,8 +404,37 @@ impl Checkpoint {
             loaded: variables.len() - missing.len(),
             unused,
             missing,
+            widened,
         })
     }
+}
+
+/// Whether a file's tensor of shape `file` widens into a variable of shape `var`
+/// ([`LoadMode::Widen`]): the same rank, no smaller on the first two axes, equal beyond.
+fn fits_widened(file: &[i64], var: &[i64]) -> bool {
+    file.len() == var.len()
+        && file.iter().zip(var).enumerate().all(
+            |(axis, (&f, &v))| {
+                if axis < 2 { f <= v } else { f == v }
+            },
+        )
+}
+
+/// Copies `src` into the leading corner of `var` and zeroes the weights from `var`'s new
+/// inputs (axis 1 beyond `src`'s) into its old outputs (axis 0 within `src`'s)
+/// ([`LoadMode::Widen`]); the rest of `var` keeps its initialisation.
+fn widen_into(var: &Tensor, src: &Tensor) -> Result<()> {
+    let (old, new) = (src.size(), var.size());
+    let mut outputs = var.narrow(0, 0, old[0]);
+    if old.len() < 2 {
+        outputs.f_copy_(src)?;
+        return Ok(());
+    }
+    outputs.narrow(1, 0, old[1]).f_copy_(src)?;
+    if new[1] > old[1] {
+        let _ = outputs.narrow(1, old[1], new[1] - old[1]).f_zero_()?;
+    }
+    Ok(())
 }
 
 /// Whether a tensor has no NaN or infinite element (integer tensors always).
@@ -595,6 +647,99 @@ mod tests {
                 .load_into(&vs16, LoadMode::WarmStart),
             Err(NetsError::TensorShape { .. })
         ));
+    }
+
+    #[test]
+    fn test_widen_keeps_the_function_and_trains_the_new_channels() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("narrow.safetensors");
+        let narrow = DeepLabConfig::tiny(); // backbone width 8
+        let wide = DeepLabConfig {
+            backbone: narrow.backbone.clone().with_width(12),
+            ..narrow.clone()
+        };
+        tch::manual_seed(3);
+        let vs = VarStore::new(Device::Cpu);
+        let net = NormalsNet::new(vs.root(), &narrow).unwrap();
+        let image = Tensor::rand([2, 3, 48, 64], (Kind::Float, Device::Cpu));
+        // Batch statistics into the running ones, so the eval-mode comparison uses them.
+        for _ in 0..3 {
+            let _ = tch::no_grad(|| net.forward_t(&image, true).unwrap());
+        }
+        // Saved before the train-mode pass, which moves the running statistics again.
+        let eval_before = tch::no_grad(|| net.forward_t(&image, false).unwrap());
+        save_checkpoint(&vs, &narrow, &[], &path).unwrap();
+        let train_before = tch::no_grad(|| net.forward_t(&image, true).unwrap());
+        let ckpt = Checkpoint::read(&path).unwrap();
+
+        tch::manual_seed(4);
+        let vs_wide = VarStore::new(Device::Cpu);
+        let net_wide = NormalsNet::new(vs_wide.root(), &wide).unwrap();
+        let info = ckpt.load_into(&vs_wide, LoadMode::Widen).unwrap();
+        assert!(info.missing.is_empty() && info.unused.is_empty());
+        // The backbone and the convolutions reading it (ASPP, the decoder's reduction) widen.
+        assert!(info.widened.contains(&"backbone.conv1.weight".to_string()));
+        assert!(info.widened.iter().all(|n| n.starts_with("backbone.")
+            || n.starts_with("aspp.")
+            || n.starts_with("decoder.reduce")));
+        let vars = vs_wide.variables();
+        // Widened: stem 8 -> 12 outputs; layer1's conv 8 -> 12 inputs, old outputs zeroed.
+        assert_eq!(vars["backbone.conv1.weight"].size(), [12, 3, 7, 7]);
+        let w = &vars["backbone.layer1.0.conv1.weight"];
+        assert_eq!(w.size(), [12, 12, 3, 3]);
+        let old = &ckpt.tensors["backbone.layer1.0.conv1.weight"];
+        assert!(w.narrow(0, 0, 8).narrow(1, 0, 8).equal(old));
+        let fan_out = w.narrow(0, 0, 8).narrow(1, 8, 4);
+        assert_eq!(fan_out.abs().sum(Kind::Float).double_value(&[]), 0.0);
+        assert!(w.narrow(0, 8, 4).abs().sum(Kind::Float).double_value(&[]) > 0.0);
+        let (eval_after, train_after) = tch::no_grad(|| {
+            (
+                net_wide.forward_t(&image, false).unwrap(),
+                net_wide.forward_t(&image, true).unwrap(),
+            )
+        });
+        let max_diff = |a: &Tensor, b: &Tensor| (a - b).abs().max().double_value(&[]);
+        let (eval_diff, train_diff) = (
+            max_diff(&eval_after, &eval_before),
+            max_diff(&train_after, &train_before),
+        );
+        let scale = eval_before.abs().max().double_value(&[]);
+        // Batch norm over a batch of two divides by small deviations: rounding grows there.
+        assert!(
+            eval_diff < 1e-5 && train_diff < 1e-4,
+            "{eval_diff} {train_diff} (outputs up to {scale})"
+        );
+        // The zeroed weights are not stuck: the loss has a gradient through them.
+        let loss = net_wide
+            .forward_t(&image, true)
+            .unwrap()
+            .square()
+            .mean(Kind::Float);
+        loss.backward();
+        assert!(
+            w.grad()
+                .narrow(0, 0, 8)
+                .narrow(1, 8, 4)
+                .abs()
+                .sum(Kind::Float)
+                .double_value(&[])
+                > 0.0
+        );
+
+        // Narrowing is no widening: the wide file does not fit the narrow network.
+        let wide_path = dir.path().join("wide.safetensors");
+        save_checkpoint(&vs_wide, &wide, &[], &wide_path).unwrap();
+        let vs_narrow = VarStore::new(Device::Cpu);
+        NormalsNet::new(vs_narrow.root(), &narrow).unwrap();
+        assert!(matches!(
+            Checkpoint::read(&wide_path)
+                .unwrap()
+                .load_into(&vs_narrow, LoadMode::Widen),
+            Err(NetsError::TensorShape { .. })
+        ));
+        // Nor is a kernel of another size.
+        assert!(!fits_widened(&[8, 8, 3, 3], &[12, 12, 5, 5]));
+        assert!(fits_widened(&[8], &[12]) && !fits_widened(&[8], &[12, 1]));
     }
 
     #[test]

@@ -266,6 +266,39 @@ impl Network {
             _ => None,
         }
     }
+
+    /// Whether this network is `narrower` with a wider backbone and nothing else changed
+    /// but what reads the backbone's width (the AffordanceNet's heads' `in_channels`), of
+    /// the same task: its checkpoint then loads with
+    /// [`crate::checkpoint::LoadMode::Widen`], which keeps its function. Only the backbone:
+    /// its new channels are appended on every axis they widen, and the heads read them
+    /// through convolutions and channel-major flattening alone (ASPP's branches, the
+    /// decoder's reduction; the RPN, the box and affordance MLPs, the mask head, the mask
+    /// FPN), never through a concatenation, which would interleave old and new channels,
+    /// nor a transposed convolution, whose weights hold their inputs first.
+    pub fn widens(&self, narrower: &Network) -> bool {
+        if self.task() != narrower.task() {
+            return false;
+        }
+        match (self, narrower) {
+            (Network::Affordance(wide), Network::Affordance(narrow)) => {
+                let mut same_but_width = narrow.as_ref().clone();
+                same_but_width.backbone.width = wide.backbone.width;
+                same_but_width.heads.in_channels = wide.heads.in_channels;
+                wide.backbone.width > narrow.backbone.width && same_but_width == **wide
+            }
+            _ => {
+                let (Some(wide), Some(narrow)) = (self.deeplab(), narrower.deeplab()) else {
+                    return false;
+                };
+                let same_but_width = DeepLabConfig {
+                    backbone: narrow.backbone.clone().with_width(wide.backbone.width),
+                    ..narrow.clone()
+                };
+                wide.backbone.width > narrow.backbone.width && same_but_width == *wide
+            }
+        }
+    }
 }
 
 impl ModelConfig {

@@ -5,11 +5,12 @@
 mod det_common;
 
 use a4t_core::ImageSize;
-use a4t_nets::checkpoint::{Checkpoint, LoadMode, save_checkpoint};
+use a4t_nets::checkpoint::{Checkpoint, LoadInfo, LoadMode, save_checkpoint};
 use a4t_nets::default_device;
 use a4t_nets::det::{
     AffordanceMode, AffordanceNet, AffordanceNetConfig, DetTarget, MaskFeatures, ScoredBox,
 };
+use a4t_nets::model::Network;
 use tch::{Device, Tensor, nn};
 
 /// Whether some variable under `prefix` received a non-zero gradient.
@@ -20,6 +21,36 @@ fn has_grad(vs: &nn::VarStore, prefix: &str) -> bool {
             && g.defined()
             && g.abs().sum(tch::Kind::Float).double_value(&[]) > 0.0
     })
+}
+
+/// The target's boxes as the second stage's input (score 1, the true class).
+fn true_boxes(target: &DetTarget) -> Vec<ScoredBox> {
+    target
+        .boxes
+        .iter()
+        .zip(&target.classes)
+        .map(|(b, &c)| ScoredBox {
+            box_xyxy: *b,
+            score: 1.0,
+            class_id: c,
+        })
+        .collect()
+}
+
+/// `from`'s variables saved as a checkpoint of `config`, then loaded into `into` by `mode`.
+fn reload(
+    from: &nn::VarStore,
+    config: &AffordanceNetConfig,
+    into: &nn::VarStore,
+    mode: LoadMode,
+) -> LoadInfo {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("net.safetensors");
+    save_checkpoint(from, config, &[], &path).unwrap();
+    Checkpoint::read(&path)
+        .unwrap()
+        .load_into(into, mode)
+        .unwrap()
 }
 
 #[test]
@@ -132,15 +163,9 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
     tch::manual_seed(4);
     let plain_vs = nn::VarStore::new(device);
     let plain = AffordanceNet::new(plain_vs.root(), &AffordanceNetConfig::tiny()).unwrap();
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("plain.safetensors");
-    save_checkpoint(&plain_vs, plain.config(), &[], &path).unwrap();
     let fresh_vs = nn::VarStore::new(device);
     let fresh = AffordanceNet::new(fresh_vs.root(), &config).unwrap();
-    let info = Checkpoint::read(&path)
-        .unwrap()
-        .load_into(&fresh_vs, LoadMode::WarmStart)
-        .unwrap();
+    let info = reload(&plain_vs, plain.config(), &fresh_vs, LoadMode::WarmStart);
     assert!(info.unused.is_empty(), "{:?}", info.unused);
     assert_eq!(
         info.missing,
@@ -152,16 +177,7 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
         ]
     );
     let image = scenes[0].0.to_device(device);
-    let boxes: Vec<ScoredBox> = targets[0]
-        .boxes
-        .iter()
-        .zip(&targets[0].classes)
-        .map(|(b, &c)| ScoredBox {
-            box_xyxy: *b,
-            score: 1.0,
-            class_id: c,
-        })
-        .collect();
+    let boxes = true_boxes(&targets[0]);
     let a = plain.detect_in_boxes(&image, &boxes).unwrap();
     let b = fresh.detect_in_boxes(&image, &boxes).unwrap();
     assert_eq!(a.len(), b.len());
@@ -180,6 +196,93 @@ fn test_fpn_c2_mask_features_train_and_warm_start() {
         let agreement = same as f64 / all as f64;
         eprintln!("warm-started masks agree on {agreement:.4} of {all} box pixels");
         assert!(agreement > 0.9, "masks agree on {agreement}");
+    }
+}
+
+/// A checkpoint widened into an AffordanceNet with a wider backbone (`LoadMode::Widen`, as
+/// `a4t train --init` does for one): every tensor used, and the same function, the training
+/// losses of every head and the second stage's outputs, as the narrow network's.
+#[test]
+fn test_widened_backbone_keeps_the_function() {
+    tch::set_num_threads(1);
+    let device = default_device();
+    let scenes = det_common::two_scenes();
+    let images = Tensor::stack(&[scenes[0].0.shallow_clone()], 0);
+    let targets = [scenes[0].1.clone()];
+    let mut narrow = AffordanceNetConfig::tiny();
+    narrow.mask_features = MaskFeatures::FpnC2;
+    narrow.heads.mode = AffordanceMode::AffCFusion;
+    let mut wide = narrow.clone();
+    wide.backbone.width = narrow.backbone.width * 3 / 2;
+    wide.heads.in_channels = narrow.heads.in_channels * 3 / 2;
+    let (narrow_net, wide_net) = (
+        Network::Affordance(Box::new(narrow.clone())),
+        Network::Affordance(Box::new(wide.clone())),
+    );
+    assert!(wide_net.widens(&narrow_net) && !narrow_net.widens(&wide_net));
+    let mut other = wide.clone();
+    other.heads.mask_channels += 1;
+    assert!(!Network::Affordance(Box::new(other)).widens(&narrow_net));
+
+    tch::manual_seed(5);
+    let vs = nn::VarStore::new(device);
+    let net = AffordanceNet::new(vs.root(), &narrow).unwrap();
+    tch::manual_seed(6);
+    let wide_vs = nn::VarStore::new(device);
+    let widened = AffordanceNet::new(wide_vs.root(), &wide).unwrap();
+    let info = reload(&vs, net.config(), &wide_vs, LoadMode::Widen);
+    assert!(
+        info.missing.is_empty() && info.unused.is_empty(),
+        "{info:?}"
+    );
+    for name in [
+        "backbone.conv1.weight",
+        "rpn.conv.0.0.weight",
+        "mask_fpn.smooth.weight",
+    ] {
+        assert!(
+            info.widened.iter().any(|n| n == name),
+            "{name} not widened: {info:?}"
+        );
+    }
+
+    // Training losses: the same samples (the same seed before each pass), the same values.
+    let losses = |net: &AffordanceNet| {
+        tch::manual_seed(7);
+        net.forward_train(&images, &targets).unwrap().scalars()
+    };
+    for ((name, a), (_, b)) in losses(&net).into_iter().zip(losses(&widened)) {
+        assert!(
+            (a - b).abs() <= 1e-4 * a.abs().max(1.0),
+            "{name}: {a} vs {b}"
+        );
+    }
+    // The second stage on the true boxes: the same affordance scores and masks.
+    let boxes = true_boxes(&targets[0]);
+    let image = scenes[0].0.to_device(device);
+    let a = net.detect_in_boxes(&image, &boxes).unwrap();
+    let b = widened.detect_in_boxes(&image, &boxes).unwrap();
+    assert_eq!(a.len(), b.len());
+    for (da, db) in a.iter().zip(&b) {
+        for (x, y) in da
+            .affordance_scores
+            .iter()
+            .flatten()
+            .zip(db.affordance_scores.iter().flatten())
+        {
+            assert!((x - y).abs() < 1e-5, "{x} vs {y}");
+        }
+        let differ = da
+            .mask
+            .as_slice()
+            .iter()
+            .zip(db.mask.as_slice())
+            .filter(|(p, q)| p != q)
+            .count();
+        assert!(
+            differ <= da.mask.as_slice().len() / 1000,
+            "{differ} mask pixels differ"
+        );
     }
 }
 

@@ -16,7 +16,8 @@ use a4t_nets::infer::{
     AffordancePredictor, BoundaryPrediction, BoundaryPredictor, DetectionOverrides, GlassPredictor,
     NormalsPredictor, tensor_to_labels,
 };
-use a4t_nets::model::AffordanceSpec;
+use a4t_nets::model::{AffordanceSpec, DeepLabPreset, DeepLabSpec};
+use a4t_nets::seg::DeepLabConfig;
 use a4t_nets::train::augment::SampleAugment;
 use a4t_nets::train::log::files;
 use a4t_nets::train::tasks::{BoundariesTask, GlassTask, NormalsTask};
@@ -395,6 +396,36 @@ fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
     let info = trainer.warm_start(&summary.last_checkpoint).unwrap();
     assert_eq!(info.missing, ["classifier.bias", "classifier.weight"]);
     assert_eq!(info.loaded, variables - 2);
+    assert!(info.widened.is_empty());
+
+    // A glass run with a wider backbone widens the glass file (its function kept,
+    // `checkpoint::tests`): every variable loads, the backbone's and its readers' widened.
+    let mut wcfg = config("ci-glass.toml");
+    let tiny = DeepLabPreset::Tiny.config();
+    wcfg.model.deeplab = Some(DeepLabSpec::Custom(DeepLabConfig {
+        backbone: tiny.backbone.clone().with_width(2 * tiny.backbone.width),
+        ..tiny
+    }));
+    let (train, val) = load_caches(&wcfg, &data, false, false).unwrap();
+    let wrun = tmp.path().join("wrun");
+    std::fs::create_dir_all(&wrun).unwrap();
+    let task = GlassTask::new(&wcfg, Device::Cpu).unwrap();
+    let variables = task.var_store().variables().len();
+    let mut trainer = Trainer::new(task, wcfg, train, val, &wrun).unwrap();
+    let info = trainer.warm_start(&summary.last_checkpoint).unwrap();
+    assert!(
+        info.missing.is_empty() && info.unused.is_empty(),
+        "{info:?}"
+    );
+    assert_eq!(info.loaded, variables);
+    assert!(
+        info.widened.iter().any(|n| n == "backbone.conv1.weight"),
+        "{info:?}"
+    );
+    assert!(
+        !info.widened.iter().any(|n| n.starts_with("classifier")),
+        "{info:?}"
+    );
 }
 
 #[test]

@@ -217,9 +217,10 @@ fn run_task<T: Task>(
     if let Some(path) = &options.init {
         let info = trainer.warm_start(path)?;
         tracing::info!(
-            "warm start from {}: {} variables loaded, {} new{}, {} of the file unused",
+            "warm start from {}: {} variables loaded ({} widened, function kept), {} new{}, {} of the file unused",
             path.display(),
             info.loaded,
+            info.widened.len(),
             info.missing.len(),
             summarize_names(&info.missing),
             info.unused.len()

@@ -187,7 +187,9 @@ impl<T: Task> Trainer<T> {
     /// a checkpoint trained without it, or widens a layer (`mask_channels`: the layers whose
     /// shape changed start fresh and are reported missing). The DeepLabv3+ tasks (normals,
     /// boundaries, glass) may start from each other: they share the backbone, ASPP and
-    /// decoder names, and the output layer, of another width, keeps its initialisation.
+    /// decoder names, and the output layer, of another width, keeps its initialisation. A
+    /// DeepLabv3+ of the same task with a narrower backbone is widened into this one with
+    /// its function kept ([`LoadMode::Widen`], [`crate::model::Network::widens`]).
     pub fn warm_start(&mut self, path: &Path) -> TrainResult<LoadInfo> {
         let ckpt = Checkpoint::read(path)?;
         let bad = |reason: String| TrainError::Checkpoint {
@@ -203,10 +205,15 @@ impl<T: Task> Trainer<T> {
             } else {
                 self.check_same_task(&saved, path)?;
                 // Another width of a layer (e.g. `mask_channels`) is a new layer: it keeps
-                // its initialisation. The same network's file (whatever its input size)
-                // must fit exactly.
-                if saved.network().ok() != self.config.network().ok() {
-                    mode = LoadMode::Transfer;
+                // its initialisation. A narrower backbone widens, keeping the file's
+                // function. The same network's file (whatever its input size) must fit
+                // exactly.
+                let (saved_net, net) = (saved.network().ok(), self.config.network().ok());
+                if saved_net != net {
+                    mode = match (&saved_net, &net) {
+                        (Some(s), Some(n)) if n.widens(s) => LoadMode::Widen,
+                        _ => LoadMode::Transfer,
+                    };
                 }
             }
         }
