@@ -24,6 +24,17 @@ pub enum FeatureLevel {
     C4,
 }
 
+impl FeatureLevel {
+    /// The backbone stage it is the output of, from 0 (layer1, C2): its index in
+    /// [`ResNetConfig::feature_specs`], and one less than the stages a forward pass runs.
+    pub fn stage(self) -> usize {
+        match self {
+            FeatureLevel::C3 => 1,
+            FeatureLevel::C4 => 2,
+        }
+    }
+}
+
 /// The architecture and the training and inference knobs of [`AffordanceNet`](crate::det::AffordanceNet)
 /// (torchvision's `FasterRCNN`/`MaskRCNN` arguments in brackets where they exist).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -360,11 +371,7 @@ fn invalid(field: &str, reason: String) -> Result<()> {
 }
 
 fn level_spec(backbone: &ResNetConfig, level: FeatureLevel) -> FeatureSpec {
-    let specs = backbone.feature_specs();
-    match level {
-        FeatureLevel::C3 => specs[1],
-        FeatureLevel::C4 => specs[2],
-    }
+    backbone.feature_specs()[level.stage()]
 }
 
 #[cfg(test)]

@@ -209,14 +209,13 @@ impl AffordanceNet {
             .to_device(self.device);
         let xs = (images.to_kind(options.0).to_device(options.1) - mean) / std;
         // C2 up to the detection level; the stages after it are not run.
-        let stages = match self.config.feature_level {
-            FeatureLevel::C3 => 2,
-            FeatureLevel::C4 => 3,
-        };
-        let f =
-            self.backbone
-                .forward_stages(&xs, train && !self.config.frozen_batch_norm, stages)?;
-        let detection = f[stages - 1].shallow_clone();
+        let level = self.config.feature_level.stage();
+        let f = self.backbone.forward_stages(
+            &xs,
+            train && !self.config.frozen_batch_norm,
+            level + 1,
+        )?;
+        let detection = f[level].shallow_clone();
         let mask = match &self.mask_fpn {
             Some(fpn) => fpn.forward(&f[0], &detection)?,
             None => detection.shallow_clone(),

@@ -188,8 +188,8 @@ impl<T: Task> Trainer<T> {
     /// shape changed start fresh and are reported missing). The DeepLabv3+ tasks (normals,
     /// boundaries, glass) may start from each other: they share the backbone, ASPP and
     /// decoder names, and the output layer, of another width, keeps its initialisation. A
-    /// DeepLabv3+ of the same task with a narrower backbone is widened into this one with
-    /// its function kept ([`LoadMode::Widen`], [`crate::model::Network::widens`]).
+    /// network of the same task with a narrower backbone (a DeepLabv3+ or an AffordanceNet)
+    /// is widened into this one with its function kept ([`LoadMode::Widen`], [`crate::model::Network::widens`]).
     pub fn warm_start(&mut self, path: &Path) -> TrainResult<LoadInfo> {
         let ckpt = Checkpoint::read(path)?;
         let bad = |reason: String| TrainError::Checkpoint {

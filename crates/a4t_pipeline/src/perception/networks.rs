@@ -191,24 +191,21 @@ impl NetworkPerception {
         detection: DetectionOverrides,
     ) -> Result<Self, PipelineError> {
         let device = a4t_nets::default_device();
-        Ok(Self {
+        Self {
             normals: NormalsPredictor::load(&weights.normals, device)?,
             boundaries: BoundaryPredictor::load(&weights.boundaries, device)?
                 .with_log_offsets([OCCLUSION_LOG_OFFSET, 0.0]),
-            objects: AffordancePredictor::load(&weights.affordance, device, detection)?
-                .with_mask_foreground_log_offset(MASK_FOREGROUND_LOG_OFFSET)?,
+            objects: AffordancePredictor::load(&weights.affordance, device, detection)?,
             region_detector: match &weights.region_detector {
-                Some(path) => Some(
-                    AffordancePredictor::load(path, device, detection)?
-                        .with_mask_foreground_log_offset(MASK_FOREGROUND_LOG_OFFSET)?,
-                ),
+                Some(path) => Some(AffordancePredictor::load(path, device, detection)?),
                 None => None,
             },
             glass: match &weights.glass {
                 Some(path) => Some(GlassPredictor::load(path, device)?),
                 None => None,
             },
-        })
+        }
+        .with_mask_foreground_log_offset(MASK_FOREGROUND_LOG_OFFSET)
     }
 
     /// The same networks with the boundary labels decided with occlusion offset `b`
