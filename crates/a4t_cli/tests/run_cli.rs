@@ -451,7 +451,8 @@ fn test_eval_normals_and_detections_on_the_real_cleargrasp_frames() {
     let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
     let net =
         a4t_nets::infer::NormalsPredictor::load(&weights, a4t_nets::default_device()).unwrap();
-    let pred = net.predict(&s.rgb.resize_nearest(size)).unwrap();
+    let depth = s.raw_depth.as_ref().unwrap().resize_nearest(size);
+    let pred = net.predict(&s.rgb.resize_nearest(size), &depth).unwrap();
     let (gt, mask) = (s.normals.resize_nearest(size), s.mask.resize_nearest(size));
     let (mut sum, mut count) = (0.0f64, 0usize);
     for y in 0..size.height {

@@ -16,7 +16,7 @@
 use std::path::Path;
 
 use a4t_core::labels::BoundaryDecision;
-use a4t_core::{Image, ImageSize, LabelMap, NormalMap, RgbImage};
+use a4t_core::{DepthMap, Image, ImageSize, LabelMap, NormalMap, RgbImage};
 use tch::nn::VarStore;
 use tch::{Device, Kind, Tensor};
 
@@ -24,7 +24,7 @@ use crate::checkpoint::{Checkpoint, LoadMode};
 use crate::det::{AffordanceNet, Detection, DetectionScore, ScoredBox, affordance_map};
 use crate::error::{NetsError, Result};
 use crate::layers::{infers_channels_last, nchw, store_channels_last, to_channels_last};
-use crate::model::{ModelConfig, Network, TaskKind, checkpoint_network};
+use crate::model::{DEPTH_INPUT_CHANNELS, ModelConfig, Network, TaskKind, checkpoint_network};
 use crate::seg::heads::l2_normalize;
 use crate::seg::{BoundaryNet, DeepLabConfig, GlassNet, NormalsNet};
 use crate::train::augment::hflip_normals;
@@ -38,6 +38,68 @@ pub fn rgb_to_tensor(rgb: &RgbImage) -> Tensor {
         .to_kind(Kind::Float)
         .unsqueeze(0)
         / 255.0
+}
+
+/// Metres of raw depth per unit of the normalised depth channel ([`depth_to_tensor`]): a
+/// 1 cm jump (the occlusion labels' threshold, `configs/synth.toml` `occlusion_jump_m`) is
+/// 0.1, a container's height about 1.
+pub const DEPTH_INPUT_SCALE_M: f32 = 0.1;
+
+/// The normalised depth channel is clamped to ±this (±0.5 m from the frame's median).
+pub const DEPTH_INPUT_CLAMP: f32 = 5.0;
+
+/// A raw depth map (metres, 0 = missing) as the [`DEPTH_INPUT_CHANNELS`] input channels of
+/// a network that reads it ([`ModelConfig::depth_input`]), `[1, 2, H, W]`: 1 where the
+/// sensor returned a depth, else 0; then (d − median) / [`DEPTH_INPUT_SCALE_M`] clamped to
+/// ±[`DEPTH_INPUT_CLAMP`] where it returned one, 0 where not. The median of the frame's
+/// valid readings takes the camera's distance out (the synthetic views are 0.4–0.7 m
+/// away, a user's camera need not be), so the channel carries the relief the boundaries
+/// are made of; a frame without any reading has only zeros. Non-finite or negative
+/// readings count as missing.
+pub fn depth_to_tensor(depth: &DepthMap) -> Tensor {
+    let valid = |d: f32| d.is_finite() && d > 0.0;
+    let mut readings: Vec<f32> = depth
+        .as_slice()
+        .iter()
+        .copied()
+        .filter(|&d| valid(d))
+        .collect();
+    let median = if readings.is_empty() {
+        0.0
+    } else {
+        let mid = readings.len() / 2;
+        *readings.select_nth_unstable_by(mid, f32::total_cmp).1
+    };
+    let n = depth.as_slice().len();
+    let mut data = vec![0f32; 2 * n];
+    let (validity, relief) = data.split_at_mut(n);
+    for (i, &d) in depth.as_slice().iter().enumerate() {
+        if valid(d) {
+            validity[i] = 1.0;
+            relief[i] =
+                ((d - median) / DEPTH_INPUT_SCALE_M).clamp(-DEPTH_INPUT_CLAMP, DEPTH_INPUT_CLAMP);
+        }
+    }
+    let (w, h) = (depth.width() as i64, depth.height() as i64);
+    Tensor::from_slice(&data).view([1, DEPTH_INPUT_CHANNELS, h, w])
+}
+
+/// What a network of `model` reads of one frame, `[1, C, H, W]`: the RGB
+/// ([`rgb_to_tensor`]), then, where it reads the raw depth, [`depth_to_tensor`] (a depth
+/// map of another size than the image is an error naming both).
+pub fn frame_to_tensor(model: &ModelConfig, rgb: &RgbImage, depth: &DepthMap) -> Result<Tensor> {
+    let image = rgb_to_tensor(rgb);
+    if !model.depth_input {
+        return Ok(image);
+    }
+    if depth.size() != rgb.size() {
+        return Err(NetsError::InputShape {
+            name: "raw depth".into(),
+            expected: format!("the RGB image's size {}", rgb.size()),
+            actual: vec![depth.height() as i64, depth.width() as i64],
+        });
+    }
+    Ok(Tensor::cat(&[image, depth_to_tensor(depth)], 1))
 }
 
 /// A normal map (HWC) as a tensor `[3, H, W]`.
@@ -116,13 +178,23 @@ fn shape_error(name: &str, expected: &str, t: &Tensor) -> NetsError {
     }
 }
 
-/// Checks an image batch `[N, 3, H, W]` of floats.
-fn check_images(images: &Tensor) -> Result<[i64; 4]> {
+/// Checks an image batch `[N, channels, H, W]` of floats (3: RGB; 5: RGB and the raw
+/// depth, [`frame_to_tensor`]).
+fn check_images(images: &Tensor, channels: i64) -> Result<[i64; 4]> {
     match nchw(images) {
-        Some(s @ [n, 3, h, w]) if n >= 1 && h >= 1 && w >= 1 && images.is_floating_point() => Ok(s),
-        _ => Err(shape_error(
+        Some(s @ [n, c, h, w])
+            if c == channels && n >= 1 && h >= 1 && w >= 1 && images.is_floating_point() =>
+        {
+            Ok(s)
+        }
+        _ if channels == 3 => Err(shape_error(
             "image",
             "[N, 3, H, W] (float RGB in [0, 1])",
+            images,
+        )),
+        _ => Err(shape_error(
+            "image",
+            &format!("[N, {channels}, H, W] (float RGB in [0, 1] and the raw depth's channels)"),
             images,
         )),
     }
@@ -163,11 +235,12 @@ fn load_seg_checkpoint(
 /// infers so, [`infers_channels_last`]) and resizes its output, contiguous, back.
 fn run_resized(
     images: &Tensor,
+    model: &ModelConfig,
     input_size: ImageSize,
     device: Device,
     forward: impl Fn(&Tensor) -> Result<Tensor>,
 ) -> Result<Tensor> {
-    let [_, _, h, w] = check_images(images)?;
+    let [_, _, h, w] = check_images(images, model.input_channels())?;
     let out = tch::no_grad(|| -> Result<Tensor> {
         let x = resize_bilinear(&images.to_device(device).to_kind(Kind::Float), input_size);
         // Back to the contiguous layout: resizing and normalising 3-channel maps stored
@@ -267,7 +340,9 @@ impl<N: SegHead> SegModel<N> {
     /// [`SegModel::run`] with the network's input size scaled by `scale`.
     fn run_scaled(&self, images: &Tensor, scale: f64) -> Result<Tensor> {
         let scaled = self.scaled_input_size(scale);
-        run_resized(images, scaled, self.vs.device(), |x| self.net.forward(x))
+        run_resized(images, &self.model, scaled, self.vs.device(), |x| {
+            self.net.forward(x)
+        })
     }
 
     /// The network's input size scaled by `scale` (at least 1x1).
@@ -351,7 +426,9 @@ impl NormalsPredictor {
     }
 
     /// Unit normals `[N, 3, H, W]` (camera frame, OpenCV convention) of `images`
-    /// `[N, 3, H, W]` in [0, 1], at the images' own size.
+    /// `[N, C, H, W]` at the images' own size: RGB in [0, 1], followed by the raw depth's
+    /// channels where the network reads them ([`frame_to_tensor`]; a mirrored view mirrors
+    /// them too).
     pub fn predict_batch(&self, images: &Tensor) -> Result<Tensor> {
         // `with_scales` keeps at least one scale.
         let (first, rest) = self.scales.split_first().expect("at least one scale");
@@ -380,7 +457,7 @@ impl NormalsPredictor {
             return Ok(l2_normalize(&model.run_scaled(images, scale)?));
         }
         let size = model.scaled_input_size(scale);
-        let summed = run_resized(images, size, model.vs.device(), |x| {
+        let summed = run_resized(images, &model.model, size, model.vs.device(), |x| {
             let both = Tensor::cat(&[x, &x.flip([3])], 0);
             let y = model.net.forward(&inference_layout(&both))?.contiguous();
             Ok(mirror_sum(&y))
@@ -388,9 +465,16 @@ impl NormalsPredictor {
         Ok(l2_normalize(&summed))
     }
 
-    /// Unit normals of one RGB frame, at its size.
-    pub fn predict(&self, rgb: &RgbImage) -> Result<NormalMap> {
-        tensor_to_normals(&self.predict_batch(&rgb_to_tensor(rgb))?.squeeze_dim(0))
+    /// Whether it reads the raw depth as well as the RGB ([`ModelConfig::depth_input`]).
+    pub fn reads_depth(&self) -> bool {
+        self.model.model.depth_input
+    }
+
+    /// Unit normals of one frame, at its size; `depth` (the sensor's, metres, 0 = missing)
+    /// is read only by a network trained with it ([`Self::reads_depth`]).
+    pub fn predict(&self, rgb: &RgbImage, depth: &DepthMap) -> Result<NormalMap> {
+        let input = frame_to_tensor(&self.model.model, rgb, depth)?;
+        tensor_to_normals(&self.predict_batch(&input)?.squeeze_dim(0))
     }
 }
 
@@ -457,23 +541,33 @@ impl BoundaryPredictor {
         &self.seg.vs
     }
 
-    /// Class logits `[N, 3, H, W]` of `images` `[N, 3, H, W]` in [0, 1], at their size.
+    /// Whether it reads the raw depth as well as the RGB ([`ModelConfig::depth_input`]).
+    pub fn reads_depth(&self) -> bool {
+        self.seg.model.depth_input
+    }
+
+    /// Class logits `[N, 3, H, W]` of `images` `[N, C, H, W]` at their size: RGB in [0, 1],
+    /// followed by the raw depth's channels where the network reads them
+    /// ([`frame_to_tensor`]).
     pub fn predict_logits(&self, images: &Tensor) -> Result<Tensor> {
         self.seg.run(images)
     }
 
-    /// The softmax probabilities of one RGB frame, at its size.
-    pub fn predict_probabilities(&self, rgb: &RgbImage) -> Result<Image<f32, 3>> {
-        let logits = self.predict_logits(&rgb_to_tensor(rgb))?.squeeze_dim(0); // [3, H, W]
+    /// The softmax probabilities of one frame, at its size; `depth` (the sensor's, metres,
+    /// 0 = missing) is read only by a network trained with it ([`Self::reads_depth`]).
+    pub fn predict_probabilities(&self, rgb: &RgbImage, depth: &DepthMap) -> Result<Image<f32, 3>> {
+        let input = frame_to_tensor(&self.seg.model, rgb, depth)?;
+        let logits = self.predict_logits(&input)?.squeeze_dim(0); // [3, H, W]
         tensor_to_normals(&logits.softmax(0, Kind::Float)) // any 3-channel f32 map
     }
 
-    /// Labels and probabilities of one RGB frame, at its size: the labels are
+    /// Labels and probabilities of one frame, at its size (`depth` as in
+    /// [`Self::predict_probabilities`]): the labels are
     /// [`a4t_core::labels::boundary_label`] of the probabilities with [`Self::log_offsets`]
     /// (on the CPU here, libtorch's argmax over the channel dimension of a 640x360 map plus
     /// its uint8 copy took 34 ms, this loop well under 1).
-    pub fn predict(&self, rgb: &RgbImage) -> Result<BoundaryPrediction> {
-        let probs = self.predict_probabilities(rgb)?;
+    pub fn predict(&self, rgb: &RgbImage, depth: &DepthMap) -> Result<BoundaryPrediction> {
+        let probs = self.predict_probabilities(rgb, depth)?;
         let decision = BoundaryDecision::new(self.log_offsets);
         let labels = probs.map(|p| [decision.label([p[0], p[1], p[2]])]);
         Ok(BoundaryPrediction {
@@ -733,17 +827,69 @@ mod tests {
         assert!(mirror_sum(&both).allclose(&(&normals * 2.0), 1e-5, 1e-6, false));
     }
 
+    /// The raw depth's two channels by hand: validity, then the relief about the median
+    /// of the valid readings (0.5, 0.7, 0.85, 0.9, 2.0: 0.85) in tenths of
+    /// a metre, clamped to ±5; missing, NaN and negative readings are zeros in both.
+    #[test]
+    fn test_depth_channels_by_hand() {
+        let depth = DepthMap::try_new(
+            ImageSize::new(4, 2),
+            vec![0.5, 0.7, 0.0, 0.9, f32::NAN, 2.0, -1.0, 0.85],
+        )
+        .unwrap();
+        let t = depth_to_tensor(&depth);
+        assert_eq!(t.size(), [1, 2, 2, 4]);
+        let v: Vec<f32> = t.view([-1]).try_into().unwrap();
+        let (validity, relief) = v.split_at(8);
+        assert_eq!(validity, [1.0, 1.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0]);
+        let expected = [-3.5, -1.5, 0.0, 0.5, 0.0, 5.0, 0.0, 0.0];
+        for (got, want) in relief.iter().zip(expected) {
+            assert!((got - want).abs() < 1e-5, "{relief:?}");
+        }
+        // A frame without readings: zeros.
+        let none = depth_to_tensor(&DepthMap::filled(ImageSize::new(3, 2), 0.0));
+        assert_eq!(none.abs().sum(Kind::Float).double_value(&[]), 0.0);
+    }
+
+    /// A network reads what its configuration says: RGB alone, or RGB then the depth's
+    /// channels; a depth map of another size is an error naming it.
+    #[test]
+    fn test_frame_to_tensor_follows_the_model() {
+        let rgb = RgbImage::filled(ImageSize::new(4, 2), 51);
+        let depth = DepthMap::filled(ImageSize::new(4, 2), 0.6);
+        let mut model: ModelConfig =
+            serde_json::from_str(r#"{"input_size": [64, 48], "deeplab": "tiny"}"#).unwrap();
+        let x = frame_to_tensor(&model, &rgb, &depth).unwrap();
+        assert!(x.equal(&rgb_to_tensor(&rgb)));
+        model.depth_input = true;
+        let x = frame_to_tensor(&model, &rgb, &depth).unwrap();
+        assert_eq!(x.size(), [1, 5, 2, 4]);
+        assert!(x.narrow(1, 0, 3).equal(&rgb_to_tensor(&rgb)));
+        assert!(x.narrow(1, 3, 2).equal(&depth_to_tensor(&depth)));
+        let small = DepthMap::filled(ImageSize::new(2, 1), 0.6);
+        let err = frame_to_tensor(&model, &rgb, &small)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("raw depth") && err.contains("4x2"), "{err}");
+    }
+
     #[test]
     fn test_bad_image_shapes_are_named() {
-        let err = check_images(&Tensor::zeros([1, 4, 8, 8], (Kind::Float, Device::Cpu)))
+        let err = check_images(&Tensor::zeros([1, 4, 8, 8], (Kind::Float, Device::Cpu)), 3)
             .unwrap_err()
             .to_string();
         assert!(
             err.contains("`image`") && err.contains("[1, 4, 8, 8]"),
             "{err}"
         );
-        assert!(check_images(&Tensor::zeros([3, 8, 8], (Kind::Float, Device::Cpu))).is_err());
-        assert!(check_images(&Tensor::zeros([1, 3, 8, 8], (Kind::Uint8, Device::Cpu))).is_err());
+        assert!(check_images(&Tensor::zeros([3, 8, 8], (Kind::Float, Device::Cpu)), 3).is_err());
+        let bytes = Tensor::zeros([1, 3, 8, 8], (Kind::Uint8, Device::Cpu));
+        assert!(check_images(&bytes, 3).is_err());
+        // A network reading the raw depth wants its two channels too.
+        let rgb = Tensor::zeros([1, 3, 8, 8], (Kind::Float, Device::Cpu));
+        let err = check_images(&rgb, 5).unwrap_err().to_string();
+        assert!(err.contains("[N, 5, H, W]"), "{err}");
+        assert!(check_images(&Tensor::zeros([1, 5, 8, 8], (Kind::Float, Device::Cpu)), 5).is_ok());
     }
 
     /// Two copies of the same weights, one prepared for inference contiguous and one

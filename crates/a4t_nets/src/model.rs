@@ -217,12 +217,33 @@ pub struct ModelConfig {
     /// The hierarchical AffordanceNet of the affordance task.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub affordance: Option<AffordanceSpec>,
+    /// Whether the network also reads the frame's raw sensor depth, as
+    /// [`DEPTH_INPUT_CHANNELS`] more input channels after the RGB ones
+    /// (`crate::infer::depth_to_tensor`; the boundaries and normals tasks): occlusion boundaries
+    /// are depth jumps by definition (DESIGN.md, ClearGrasp's labels), and on glass the
+    /// sensor's holes and the surfaces it reads behind the glass outline the object.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub depth_input: bool,
 }
+
+/// Input channels the raw depth adds ([`ModelConfig::depth_input`]): its validity and its
+/// normalised value.
+pub const DEPTH_INPUT_CHANNELS: i64 = 2;
 
 impl ModelConfig {
     /// `input_size` as an [`ImageSize`].
     pub fn input_image_size(&self) -> ImageSize {
         ImageSize::new(self.input_size[0], self.input_size[1])
+    }
+
+    /// Channels of the network's input: RGB, and the raw depth's where
+    /// [`ModelConfig::depth_input`].
+    pub fn input_channels(&self) -> i64 {
+        3 + if self.depth_input {
+            DEPTH_INPUT_CHANNELS
+        } else {
+            0
+        }
     }
 }
 
@@ -275,7 +296,9 @@ impl Network {
     /// through convolutions and channel-major flattening alone (ASPP's branches, the
     /// decoder's reduction; the RPN, the box and affordance MLPs, the mask head, the mask
     /// FPN), never through a concatenation, which would interleave old and new channels,
-    /// nor a transposed convolution, whose weights hold their inputs first.
+    /// nor a transposed convolution, whose weights hold their inputs first. A DeepLabv3+
+    /// may also read more input channels (the raw depth, [`ModelConfig::depth_input`]):
+    /// only the stem's convolution sees them, and their weights start at zero.
     pub fn widens(&self, narrower: &Network) -> bool {
         if self.task() != narrower.task() {
             return false;
@@ -291,11 +314,17 @@ impl Network {
                 let (Some(wide), Some(narrow)) = (self.deeplab(), narrower.deeplab()) else {
                     return false;
                 };
-                let same_but_width = DeepLabConfig {
+                let mut same_but_width = DeepLabConfig {
                     backbone: narrow.backbone.clone().with_width(wide.backbone.width),
                     ..narrow.clone()
                 };
-                wide.backbone.width > narrow.backbone.width && same_but_width == *wide
+                same_but_width.backbone.in_channels = wide.backbone.in_channels;
+                let wider = wide.backbone.width > narrow.backbone.width;
+                let more_inputs = wide.backbone.in_channels > narrow.backbone.in_channels;
+                wide.backbone.width >= narrow.backbone.width
+                    && wide.backbone.in_channels >= narrow.backbone.in_channels
+                    && (wider || more_inputs)
+                    && same_but_width == *wide
             }
         }
     }
@@ -326,15 +355,30 @@ impl ModelConfig {
                 let Some(spec) = &self.deeplab else {
                     return bad("model.deeplab", format!("is required for task {task}"));
                 };
-                let deeplab = spec.resolve();
+                let mut deeplab = spec.resolve();
+                if self.depth_input && task == TaskKind::Glass {
+                    return bad(
+                        "model.depth_input",
+                        "applies to tasks boundaries and normals, not glass".into(),
+                    );
+                }
+                // A preset reads RGB; with the depth it reads its channels too.
+                if self.depth_input && deeplab.backbone.in_channels == 3 {
+                    deeplab.backbone.in_channels = self.input_channels();
+                }
                 if let Err(e) = deeplab.validate() {
                     return bad("model.deeplab", e.to_string());
                 }
-                if deeplab.backbone.in_channels != 3 {
+                if deeplab.backbone.in_channels != self.input_channels() {
+                    let reads = if self.depth_input {
+                        "RGB and the raw depth (5 channels)"
+                    } else {
+                        "RGB images (3 channels)"
+                    };
                     return bad(
                         "model.deeplab.backbone.in_channels",
                         format!(
-                            "is {}; the networks read RGB images (3 channels)",
+                            "is {}; the network reads {reads}",
                             deeplab.backbone.in_channels
                         ),
                     );
@@ -355,6 +399,12 @@ impl ModelConfig {
                 let net = spec.resolve();
                 if let Err(e) = net.validate() {
                     return bad("model.affordance", e.to_string());
+                }
+                if self.depth_input {
+                    return bad(
+                        "model.depth_input",
+                        "does not apply to task affordance".into(),
+                    );
                 }
                 if present {
                     return bad(key, format!("does not apply to task {task}"));
@@ -471,5 +521,48 @@ mod tests {
         assert_eq!(key(seg, TaskKind::Affordance), "model.affordance");
         let small = r#"{"input_size": [8, 48], "deeplab": "tiny"}"#;
         assert_eq!(key(small, TaskKind::Normals), "model.input_size");
+    }
+
+    #[test]
+    fn test_depth_input_adds_two_channels_to_boundaries_and_normals() {
+        let rgb = model(r#"{"input_size": [64, 48], "deeplab": "tiny"}"#);
+        let depth = model(r#"{"input_size": [64, 48], "deeplab": "tiny", "depth_input": true}"#);
+        assert_eq!((rgb.input_channels(), depth.input_channels()), (3, 5));
+        let wide = depth.network(TaskKind::Boundaries).unwrap();
+        let narrow = rgb.network(TaskKind::Boundaries).unwrap();
+        assert_eq!(wide.deeplab().unwrap().backbone.in_channels, 5);
+        // The RGB file widens into the depth network (the stem's new inputs), not back.
+        assert!(wide.widens(&narrow) && !narrow.widens(&wide));
+        assert!(!wide.widens(&wide));
+        // Resolved (presets spelt out, as checkpoints embed it), the same network.
+        assert_eq!(
+            depth.clone().resolved().network(TaskKind::Boundaries),
+            Ok(wide)
+        );
+        assert_eq!(
+            depth.network(TaskKind::Glass).unwrap_err().0,
+            "model.depth_input"
+        );
+        let normals = depth.network(TaskKind::Normals).unwrap();
+        assert_eq!(normals.deeplab().unwrap().backbone.in_channels, 5);
+        let det = model(
+            r#"{"input_size": [64, 48], "affordance": {"preset": "tiny"}, "depth_input": true}"#,
+        );
+        assert_eq!(
+            det.network(TaskKind::Affordance).unwrap_err().0,
+            "model.depth_input"
+        );
+        // Another channel count than RGB + depth's two is refused, naming the key.
+        let mut four = DeepLabConfig::tiny();
+        four.backbone.in_channels = 4;
+        let odd = ModelConfig {
+            deeplab: Some(DeepLabSpec::Custom(four)),
+            ..depth.clone()
+        };
+        let (key, reason) = odd.network(TaskKind::Boundaries).unwrap_err();
+        assert_eq!(key, "model.deeplab.backbone.in_channels");
+        assert!(reason.contains("5 channels"), "{reason}");
+        // An RGB configuration serialises as before (no `depth_input` key).
+        assert!(!serde_json::to_string(&rgb).unwrap().contains("depth_input"));
     }
 }

@@ -82,7 +82,7 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
     let mut iou = BoundaryIouAccumulator::new();
     let mut fw = AffordanceFwAccumulator::new();
     for s in &scenes {
-        let n = normals.predict(&s.rgb).unwrap();
+        let n = normals.predict(&s.rgb, &s.raw_depth).unwrap();
         all.add_image(&n, &s.normals, None).unwrap();
         objects
             .add_image(&n, &s.normals, Some(&s.instances))
@@ -90,11 +90,14 @@ fn test_shipped_weights_beat_trivial_predictors_on_unseen_scenes() {
         table_on_objects
             .add_image(&table_normal(s), &s.normals, Some(&s.instances))
             .unwrap();
-        let predicted = boundaries.predict(&s.rgb).unwrap();
+        let predicted = boundaries.predict(&s.rgb, &s.raw_depth).unwrap();
         // The decision at offsets (0, 0) is libtorch's argmax of the logits (computed in
         // Rust, for speed); the labels are decided with the file's calibrated offsets.
         let logits = boundaries
-            .predict_logits(&a4t_nets::infer::rgb_to_tensor(&s.rgb))
+            .predict_logits(
+                &a4t_nets::infer::frame_to_tensor(boundaries.model(), &s.rgb, &s.raw_depth)
+                    .unwrap(),
+            )
             .unwrap()
             .squeeze_dim(0);
         let torch = a4t_nets::infer::tensor_to_labels(&logits.argmax(0, false)).unwrap();
@@ -188,7 +191,7 @@ fn test_shipped_detector_and_boundaries_at_640x360() {
     for s in scenes_at(640, 360) {
         fw.add_image(&affordance.predict(&s.rgb).unwrap(), &s.affordance)
             .unwrap();
-        let pred = boundaries.predict(&s.rgb).unwrap();
+        let pred = boundaries.predict(&s.rgb, &s.raw_depth).unwrap();
         iou.add_image(&pred.labels, &s.boundary, None).unwrap();
         let argmax = pred
             .probabilities
@@ -253,8 +256,13 @@ fn test_shipped_normals_on_real_glass() {
         let s = ds.load(id).unwrap();
         let (rgb, gt) = (s.rgb.resize_nearest(size), s.normals.resize_nearest(size));
         let mask = s.mask.resize_nearest(size);
+        let depth = s
+            .raw_depth
+            .as_ref()
+            .expect("raw depth")
+            .resize_nearest(size);
         for (net, [glass, all]) in [(&flip_averaged, &mut averaged), (&single, &mut one_pass)] {
-            let pred = net.predict(&rgb).unwrap();
+            let pred = net.predict(&rgb, &depth).unwrap();
             glass.add_image(&pred, &gt, Some(&mask)).unwrap();
             all.add_image(&pred, &gt, None).unwrap();
         }

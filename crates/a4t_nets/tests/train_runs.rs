@@ -189,7 +189,7 @@ fn test_normals_training_learns_checkpoints_and_resumes() {
     // Inference at the dataset's own frame size (96x54, not the 64x48 input size).
     let scene = first_test_scene(&data);
     let net = NormalsPredictor::load(&summary.best_checkpoint, Device::Cpu).unwrap();
-    let normals = net.predict(&scene.rgb).unwrap();
+    let normals = net.predict(&scene.rgb, &scene.raw_depth).unwrap();
     assert_eq!(normals.size(), ImageSize::new(96, 54));
     for px in normals.as_slice().chunks(3) {
         let norm = px.iter().map(|v| v * v).sum::<f32>().sqrt();
@@ -203,7 +203,7 @@ fn test_normals_training_learns_checkpoints_and_resumes() {
             .unwrap()
             .with_scales(scales)
             .unwrap()
-            .predict(&scene.rgb)
+            .predict(&scene.rgb, &scene.raw_depth)
             .unwrap()
     };
     assert_eq!(at(&[1.0]), normals);
@@ -292,13 +292,14 @@ fn test_boundary_training_runs_and_predicts_labels() {
     );
     let scene = first_test_scene(&data);
     let net = BoundaryPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
-    let pred = net.predict(&scene.rgb).unwrap();
+    let pred = net.predict(&scene.rgb, &scene.raw_depth).unwrap();
     assert_eq!(pred.labels.size(), ImageSize::new(96, 54));
     assert!(pred.labels.as_slice().iter().all(|&l| l < 3));
     for px in pred.probabilities.as_slice().chunks(3) {
         assert!((px.iter().sum::<f32>() - 1.0).abs() < 1e-4);
     }
-    check_decision_offsets(&summary.last_checkpoint, &scene.rgb, &pred);
+    check_decision_offsets(&summary.last_checkpoint, &scene, &pred);
+    check_depth_reading_boundaries(&summary.last_checkpoint, &data, tmp.path());
     let err = NormalsPredictor::load(&summary.last_checkpoint, Device::Cpu)
         .unwrap_err()
         .to_string();
@@ -308,13 +309,98 @@ fn test_boundary_training_runs_and_predicts_labels() {
     );
 }
 
+/// A boundary network that reads the raw depth too (`[model] depth_input`): batches carry
+/// the depth's two channels after the RGB, moved with the pixels (crop, flip) but not
+/// coloured; warm-started from the RGB file `ckpt` it loads every variable, widens the
+/// stem's convolution alone and computes the RGB network's function whatever the depth;
+/// trained, its predictor reads the depth (another depth, other probabilities) and refuses
+/// a depth map of another size than the image.
+fn check_depth_reading_boundaries(ckpt: &Path, data: &Path, tmp: &Path) {
+    let rgb_cfg = config("ci-boundaries.toml");
+    let mut cfg = config("ci-boundaries.toml");
+    cfg.model.depth_input = true;
+    cfg.train.epochs = 2;
+    let (train, val) = load_caches(&cfg, data, false, false).unwrap();
+    let s = &train.samples()[0];
+    let depth = s.depth.as_ref().expect("depth cached");
+    assert_eq!(depth.size(), [2, 48, 64]);
+    let aug = SampleAugment {
+        flip: true,
+        brightness: 0.5,
+        ..SampleAugment::IDENTITY
+    };
+    let batch = train.batch(&[0], &[aug], Device::Cpu);
+    assert_eq!(batch.images.size(), [1, 5, 48, 64]);
+    assert!(batch.images.get(0).narrow(0, 3, 2).equal(&depth.flip([-1])));
+    let rgb = batch.images.get(0).narrow(0, 0, 3);
+    assert!(rgb.allclose(&(s.image.flip([-1]) * 0.5), 1e-6, 1e-6, false));
+    // Dropped on the objects' pixels (`augment.object_depth_dropout`), kept elsewhere.
+    let dropped = SampleAugment {
+        drop_object_depth: true,
+        ..SampleAugment::IDENTITY
+    };
+    let cut = train
+        .batch(&[0], &[dropped], Device::Cpu)
+        .images
+        .get(0)
+        .narrow(0, 3, 2);
+    let background = s.instances.eq(0).to_kind(tch::Kind::Float);
+    assert!(cut.equal(&(depth * &background)));
+    assert!(
+        s.instances.ne(0).any().int64_value(&[]) == 1,
+        "an object in the scene"
+    );
+    assert!(!cut.equal(depth));
+
+    let (rgb_train, rgb_val) = load_caches(&rgb_cfg, data, false, false).unwrap();
+    let dir = |name: &str| {
+        let d = tmp.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    };
+    let rgb_task = BoundariesTask::new(&rgb_cfg, Device::Cpu).unwrap();
+    let mut rgb_trainer = Trainer::new(rgb_task, rgb_cfg, rgb_train, rgb_val, &dir("rgb")).unwrap();
+    rgb_trainer.warm_start(ckpt).unwrap();
+    let task = BoundariesTask::new(&cfg, Device::Cpu).unwrap();
+    let variables = task.var_store().variables().len();
+    let mut trainer = Trainer::new(task, cfg, train, val, &dir("depth")).unwrap();
+    let info = trainer.warm_start(ckpt).unwrap();
+    assert_eq!(info.loaded, variables, "{info:?}");
+    assert_eq!(info.widened, ["backbone.conv1.weight"], "{info:?}");
+    let images = &batch.images;
+    let with_depth = trainer.task().net().forward_t(images, false).unwrap();
+    let rgb_only = rgb_trainer
+        .task()
+        .net()
+        .forward_t(&images.narrow(1, 0, 3), false)
+        .unwrap();
+    let diff = (&with_depth - &rgb_only).abs().max().double_value(&[]);
+    assert!(diff < 1e-5, "the widened network differs by {diff}");
+
+    let summary = trainer.run().unwrap();
+    let net = BoundaryPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
+    assert!(net.reads_depth());
+    let scene = first_test_scene(data);
+    let pred = net.predict(&scene.rgb, &scene.raw_depth).unwrap();
+    let blind = net
+        .predict(
+            &scene.rgb,
+            &a4t_core::DepthMap::filled(scene.raw_depth.size(), 0.0),
+        )
+        .unwrap();
+    assert_ne!(pred.probabilities, blind.probabilities);
+    let small = a4t_core::DepthMap::filled(ImageSize::new(48, 27), 0.0);
+    let err = net.predict(&scene.rgb, &small).unwrap_err().to_string();
+    assert!(err.contains("raw depth") && err.contains("96x54"), "{err}");
+}
+
 /// Decision offsets written into a copy of a boundary checkpoint
 /// (`Checkpoint::write_with_metadata`, as `a4t calibrate boundaries --out` does) are read
 /// back by `BoundaryPredictor::load` and decide its labels from the same probabilities
 /// (`boundary_label`); an entry that is not two numbers is an error naming the key.
 fn check_decision_offsets(
     ckpt: &std::path::Path,
-    rgb: &a4t_core::RgbImage,
+    scene: &a4t_io::dataset::SceneSample,
     plain: &BoundaryPrediction,
 ) {
     use a4t_core::labels::boundary_label;
@@ -332,7 +418,7 @@ fn check_decision_offsets(
     .unwrap();
     let net = BoundaryPredictor::load(&calibrated, Device::Cpu).unwrap();
     assert_eq!(net.log_offsets(), offsets);
-    let pred = net.predict(rgb).unwrap();
+    let pred = net.predict(&scene.rgb, &scene.raw_depth).unwrap();
     assert_eq!(pred.probabilities, plain.probabilities);
     let expected = pred
         .probabilities
@@ -340,7 +426,10 @@ fn check_decision_offsets(
     assert_eq!(pred.labels, expected);
     assert_ne!(pred.labels, plain.labels, "the offsets changed no label");
     // The plain decision back on demand.
-    let again = net.with_log_offsets([0.0, 0.0]).predict(rgb).unwrap();
+    let again = net
+        .with_log_offsets([0.0, 0.0])
+        .predict(&scene.rgb, &scene.raw_depth)
+        .unwrap();
     assert_eq!(again.labels, plain.labels);
 
     let bad = dir.path().join("bad.safetensors");
@@ -426,6 +515,48 @@ fn test_glass_training_runs_and_transfers_to_another_deeplab_task() {
         !info.widened.iter().any(|n| n.starts_with("classifier")),
         "{info:?}"
     );
+}
+
+/// A normals network that reads the raw depth (`[model] depth_input`) trains, and its
+/// flip-averaged prediction of a mirrored frame is the mirrored prediction with x negated,
+/// which holds only if the mirrored view mirrors the depth's channels with the RGB; the
+/// depth changes the prediction.
+#[test]
+fn test_normals_reading_the_depth_train_and_mirror_with_the_frame() {
+    let _turn = serial();
+    tch::set_num_threads(2);
+    let tmp = tempfile::tempdir().unwrap();
+    let data = dataset(tmp.path());
+    let mut cfg = config("ci-normals.toml");
+    cfg.model.depth_input = true;
+    cfg.train.epochs = 2;
+    let caches = load_caches(&cfg, &data, true, false).unwrap();
+    let run = tmp.path().join("run");
+    let task = NormalsTask::new(&cfg, Device::Cpu).unwrap();
+    let summary = train_to_end(task, cfg, caches, &run);
+    assert!(summary.history.iter().all(|r| r.train_loss.is_finite()));
+    let net = NormalsPredictor::load(&summary.last_checkpoint, Device::Cpu).unwrap();
+    assert!(net.reads_depth());
+    let scene = first_test_scene(&data);
+    let size = scene.rgb.size();
+    let mirror_x = |x: usize| size.width - 1 - x;
+    let rgb = a4t_core::RgbImage::from_fn(size, |y, x| scene.rgb.at(y, mirror_x(x)));
+    let depth = a4t_core::DepthMap::from_fn(size, |y, x| scene.raw_depth.at(y, mirror_x(x)));
+    let direct = net.predict(&scene.rgb, &scene.raw_depth).unwrap();
+    let mirrored = net.predict(&rgb, &depth).unwrap();
+    let mut worst = 0f32;
+    for y in 0..size.height {
+        for x in 0..size.width {
+            let [a, b, c] = direct.at(y, x);
+            let m = mirrored.at(y, mirror_x(x));
+            worst = worst.max((m[0] + a).abs().max((m[1] - b).abs()).max((m[2] - c).abs()));
+        }
+    }
+    assert!(worst < 1e-4, "mirrored prediction off by {worst}");
+    let blind = net
+        .predict(&scene.rgb, &a4t_core::DepthMap::filled(size, 0.0))
+        .unwrap();
+    assert_ne!(blind, direct);
 }
 
 #[test]

@@ -103,7 +103,7 @@ fn test_networks_boundaries_favour_occlusion() {
     // On the device the pipeline's networks use, so the probabilities are the same.
     let device = a4t_nets::default_device();
     let net = BoundaryPredictor::load(NetworkWeights::shipped().boundaries, device).unwrap();
-    let probs = net.predict_probabilities(&frame.rgb).unwrap();
+    let probs = net.predict_probabilities(&frame.rgb, &frame.depth).unwrap();
     let decide = |b: f32| probs.map(|p| [boundary_label([p[0], p[1], p[2]], [b, 0.0])]);
     assert_eq!(labels, decide(OCCLUSION_LOG_OFFSET));
     let occlusion = |m: &a4t_core::LabelMap| m.as_slice().iter().filter(|&&l| l == 1).count();

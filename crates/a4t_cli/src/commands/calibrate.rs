@@ -99,7 +99,7 @@ fn boundaries(args: Args) -> anyhow::Result<()> {
             let s = ds
                 .load(id)
                 .with_context(|| format!("loading scene {id} of {}", dir.display()))?;
-            let probabilities = net.predict_probabilities(&s.rgb)?;
+            let probabilities = net.predict_probabilities(&s.rgb, &s.raw_depth)?;
             sweep.add_image(&probabilities, &s.boundary)?;
             pb.inc(1);
         }

@@ -76,6 +76,8 @@ pub struct SampleAugment {
     pub crop: Option<[usize; 4]>,
     /// The size `[width, height]` the window is resized to (none = its own).
     pub crop_to: Option<[usize; 2]>,
+    /// Drop the raw depth on the objects' pixels (`augment.object_depth_dropout`).
+    pub drop_object_depth: bool,
 }
 
 impl SampleAugment {
@@ -90,11 +92,13 @@ impl SampleAugment {
         noise_std: 0.0,
         crop: None,
         crop_to: None,
+        drop_object_depth: false,
     };
 
     /// Draws the choices for one image: always four draws for the flip and the jitter,
-    /// then three for the white balance, two for the blur and one for the noise, each
-    /// only where configured (so configurations without camera effects draw as before).
+    /// then three for the white balance, two for the blur, one for the noise and one for
+    /// the objects' depth dropout, each only where configured (so configurations without
+    /// them draw as before).
     pub fn draw(config: &AugmentConfig, rng: &mut ChaCha8Rng) -> Self {
         let flip = uniform(rng) < config.hflip_prob;
         let factor = |b: f64, rng: &mut ChaCha8Rng| {
@@ -119,6 +123,9 @@ impl SampleAugment {
         }
         if config.noise_std > 0.0 {
             aug.noise_std = config.noise_std * uniform(rng);
+        }
+        if config.object_depth_dropout > 0.0 {
+            aug.drop_object_depth = uniform(rng) < config.object_depth_dropout;
         }
         aug
     }
@@ -211,6 +218,17 @@ impl SampleAugment {
         (shape[n - 2], shape[n - 1]) = (h as i64, w as i64);
         x.internal_upsample_nearest_exact2d([h as i64, w as i64], None, None)
             .reshape(&shape)
+    }
+
+    /// Applies the crop (resized bilinearly as [`Self::apply_image`] resizes the image) and
+    /// the flip, and nothing else, to input channels `[C, H, W]` that are not colour (the
+    /// raw depth's).
+    pub fn apply_geometry(&self, t: &Tensor) -> Tensor {
+        let mut x = self.window(t);
+        if let Some([w, h]) = self.crop_to {
+            x = resize_bilinear(&x.unsqueeze(0), ImageSize::new(w, h)).squeeze_dim(0);
+        }
+        if self.flip { hflip(&x) } else { x }
     }
 
     /// Applies the crop, the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
@@ -432,9 +450,35 @@ mod tests {
             blur_sigma: 1.5,
             ..base.clone()
         };
+        // The objects' depth dropout draws once more, after everything else, and only
+        // where configured.
+        let dropout = AugmentConfig {
+            object_depth_dropout: 0.5,
+            ..base.clone()
+        };
+        let mut d = ChaCha8Rng::seed_from_u64(9);
+        let drawn: Vec<SampleAugment> = (0..64)
+            .map(|_| SampleAugment::draw(&dropout, &mut d))
+            .collect();
+        let mut e = ChaCha8Rng::seed_from_u64(9);
+        for aug in &drawn {
+            let plain = SampleAugment::draw(&base, &mut e);
+            assert_eq!(
+                *aug,
+                SampleAugment {
+                    drop_object_depth: aug.drop_object_depth,
+                    ..plain
+                }
+            );
+            assert_eq!(aug.drop_object_depth, uniform(&mut e) < 0.5);
+        }
+        assert!(
+            drawn.iter().any(|a| a.drop_object_depth) && drawn.iter().any(|a| !a.drop_object_depth)
+        );
         let mut a = ChaCha8Rng::seed_from_u64(9);
         let mut b = ChaCha8Rng::seed_from_u64(9);
         let plain = SampleAugment::draw(&base, &mut a);
+        assert!(!plain.drop_object_depth);
         // Four draws without camera effects: the next value of the stream is the fifth.
         let mut c = ChaCha8Rng::seed_from_u64(9);
         for _ in 0..4 {

@@ -126,6 +126,12 @@ pub struct AugmentConfig {
     /// Absent: windows of the crop's own size.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub crop_scale: Option<[f64; 2]>,
+    /// Probability per image that a network reading the raw depth (`model.depth_input`)
+    /// sees none on the objects' pixels (both its channels zero, as where the sensor
+    /// returns nothing): the generator's readings on glass need not be a real sensor's, so
+    /// the network must not need them (issue #15). 0: off.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub object_depth_dropout: f64,
 }
 
 /// Whether an optional switch is off (kept out of the serialised config, as [`is_zero`]).
@@ -154,6 +160,7 @@ impl Default for AugmentConfig {
             crop: None,
             crop_on_object: 0.0,
             crop_scale: None,
+            object_depth_dropout: 0.0,
         }
     }
 }
@@ -426,6 +433,19 @@ impl TrainConfig {
                 return bad(key, format!("{v} must be finite and >= 0"));
             }
         }
+        let p = a.object_depth_dropout;
+        if !(0.0..=1.0).contains(&p) {
+            return bad(
+                "augment.object_depth_dropout",
+                format!("{p} must be between 0 and 1"),
+            );
+        }
+        if p > 0.0 && !self.model.depth_input {
+            return bad(
+                "augment.object_depth_dropout",
+                "needs model.depth_input".into(),
+            );
+        }
         if let Some([cw, ch]) = a.crop {
             let [w, h] = self.model.input_size;
             if !(16..=w).contains(&cw) || !(16..=h).contains(&ch) {
@@ -577,6 +597,26 @@ pub(crate) mod tests {
         assert!(reversed.contains("`augment.crop_scale`"), "{reversed}");
         let scaled = augmented("crop = [32, 24]\ncrop_scale = [0.8, 1.25]\n");
         assert_eq!(scaled.augment.crop_scale, Some([0.8, 1.25]));
+        // The objects' depth dropout: a probability, for a network that reads the depth.
+        let rgb_only = bad_augment("object_depth_dropout = 0.5\n");
+        assert!(
+            rgb_only.contains("`augment.object_depth_dropout`")
+                && rgb_only.contains("model.depth_input"),
+            "{rgb_only}"
+        );
+        let with_depth = |extra: &str| {
+            let text = MINIMAL.replace(
+                "deeplab = \"tiny\"",
+                "deeplab = \"tiny\"\ndepth_input = true",
+            );
+            TrainConfig::from_toml(&format!("{text}\n{aug}{extra}"), "test.toml")
+        };
+        let over = with_depth("object_depth_dropout = 1.5\n")
+            .unwrap_err()
+            .to_string();
+        assert!(over.contains("`augment.object_depth_dropout`"), "{over}");
+        let half = with_depth("object_depth_dropout = 0.5\n").unwrap();
+        assert_eq!(half.augment.object_depth_dropout, 0.5);
     }
 
     #[test]

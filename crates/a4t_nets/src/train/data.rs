@@ -5,15 +5,29 @@
 //! Resizing: the RGB image with antialiased bilinear filtering ([`resize_bilinear`], the
 //! same function inference uses), the normals and label maps nearest-neighbour
 //! (OpenCV's INTER_NEAREST_EXACT, as ClearGrasp resizes its normals and masks), so targets
-//! keep exact label ids and unit normals.
+//! keep exact label ids and unit normals. The raw depth of a network that reads it
+//! ([`crate::model::ModelConfig::depth_input`]) is encoded at the frame's size
+//! ([`depth_to_tensor`]) and resized with the RGB's filter, as inference resizes the two
+//! together.
 
 use a4t_core::{ImageSize, LabelMap};
 use a4t_io::dataset::{Dataset, SceneId, SceneSample};
 use tch::{Device, Kind, Tensor};
 
-use crate::infer::{labels_to_tensor, normals_to_tensor, resize_bilinear, rgb_to_tensor};
+use crate::infer::{
+    depth_to_tensor, labels_to_tensor, normals_to_tensor, resize_bilinear, rgb_to_tensor,
+};
 use crate::train::augment::{SampleAugment, hflip, hflip_normals};
 use crate::train::error::{TrainError, TrainResult};
+
+/// What a task reads of a scene beyond its RGB image and label maps.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct CachedParts {
+    /// The normal map (the normals task).
+    pub normals: bool,
+    /// The raw depth's input channels (a network with `depth_input`).
+    pub depth: bool,
+}
 
 /// One scene at the model's input size, on the CPU.
 #[derive(Debug)]
@@ -24,6 +38,9 @@ pub struct CachedSample {
     pub image: Tensor,
     /// Camera-frame normals `[3, h, w]` (zeros where none), when the task needs them.
     pub normals: Option<Tensor>,
+    /// The raw depth's input channels `[2, h, w]` ([`depth_to_tensor`]), when the network
+    /// reads them.
+    pub depth: Option<Tensor>,
     /// Boundary ids `[h, w]` uint8.
     pub boundary: Tensor,
     /// Instance ids `[h, w]` uint8 (0 background, k = object k).
@@ -37,11 +54,14 @@ pub struct CachedSample {
 }
 
 impl CachedSample {
-    /// Converts a loaded scene; `with_normals` keeps the normal map.
-    pub fn from_scene(scene: &SceneSample, size: ImageSize, with_normals: bool) -> Self {
+    /// Converts a loaded scene, keeping the `parts` asked for.
+    pub fn from_scene(scene: &SceneSample, size: ImageSize, parts: CachedParts) -> Self {
         let image = resize_bilinear(&rgb_to_tensor(&scene.rgb), size).squeeze_dim(0);
         let labels = |l: &LabelMap| labels_to_tensor(&resize_nearest(l, size));
-        let normals = with_normals.then(|| {
+        let depth = parts
+            .depth
+            .then(|| resize_bilinear(&depth_to_tensor(&scene.raw_depth), size).squeeze_dim(0));
+        let normals = parts.normals.then(|| {
             let n = if scene.normals.size() == size {
                 scene.normals.clone()
             } else {
@@ -60,6 +80,7 @@ impl CachedSample {
             id: scene.id,
             image,
             normals,
+            depth,
             boundary: labels(&scene.boundary),
             objects: object_boxes(&instances),
             instances: labels_to_tensor(&instances),
@@ -94,7 +115,7 @@ fn resize_nearest(l: &LabelMap, size: ImageSize) -> LabelMap {
 /// A batch on the training device.
 #[derive(Debug)]
 pub struct Batch {
-    /// Images `[B, 3, h, w]` in [0, 1].
+    /// Images `[B, C, h, w]`: RGB in [0, 1], then the raw depth's channels where cached.
     pub images: Tensor,
     /// Normals `[B, 3, h, w]`, when cached.
     pub normals: Option<Tensor>,
@@ -123,7 +144,7 @@ impl SampleCache {
         dataset: &Dataset,
         ids: &[SceneId],
         size: ImageSize,
-        with_normals: bool,
+        parts: CachedParts,
         progress: &dyn Fn(),
     ) -> TrainResult<Self> {
         if ids.is_empty() {
@@ -135,18 +156,18 @@ impl SampleCache {
         let mut samples = Vec::with_capacity(ids.len());
         for &id in ids {
             let scene = dataset.load(id)?;
-            samples.push(CachedSample::from_scene(&scene, size, with_normals));
+            samples.push(CachedSample::from_scene(&scene, size, parts));
             progress();
         }
         Ok(Self { samples, size })
     }
 
     /// Converts scenes already in memory (tests).
-    pub fn from_scenes(scenes: &[SceneSample], size: ImageSize, with_normals: bool) -> Self {
+    pub fn from_scenes(scenes: &[SceneSample], size: ImageSize, parts: CachedParts) -> Self {
         Self {
             samples: scenes
                 .iter()
-                .map(|s| CachedSample::from_scene(s, size, with_normals))
+                .map(|s| CachedSample::from_scene(s, size, parts))
                 .collect(),
             size,
         }
@@ -200,11 +221,26 @@ impl SampleCache {
         let mut class_ids = Vec::with_capacity(indices.len());
         for (&i, aug) in indices.iter().zip(augment) {
             let s = &self.samples[i];
-            images.push(aug.apply_image(&s.image));
             let label = |t: &Tensor| {
                 let t = aug.crop(t);
                 if aug.flip { hflip(&t) } else { t }
             };
+            let image = aug.apply_image(&s.image);
+            images.push(match &s.depth {
+                // The depth moves with the pixels; the colour effects leave it alone.
+                Some(d) => {
+                    let moved = aug.apply_geometry(d);
+                    // Not in place: without a crop or flip `moved` is the cached tensor.
+                    let depth = if aug.drop_object_depth {
+                        let background = label(&s.instances).eq(0).to_kind(Kind::Float);
+                        moved * background.unsqueeze(0)
+                    } else {
+                        moved
+                    };
+                    Tensor::cat(&[image, depth], 0)
+                }
+                None => image,
+            });
             if let Some(n) = &s.normals {
                 let n = aug.crop(n);
                 normals.push(if aug.flip { hflip_normals(&n) } else { n });

@@ -34,7 +34,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use tch::Device;
 
 pub use config::{TaskKind, TrainConfig};
-pub use data::SampleCache;
+pub use data::{CachedParts, SampleCache};
 pub use error::{TrainError, TrainResult};
 pub use trainer::{Task, TrainSummary, Trainer, Validation};
 
@@ -177,13 +177,13 @@ pub fn load_caches(
         } else {
             ProgressBar::hidden()
         };
-        caches.push(SampleCache::load(
-            &dataset,
-            &ids,
-            size,
-            with_normals,
-            &|| pb.inc(1),
-        )?);
+        let parts = CachedParts {
+            normals: with_normals,
+            depth: config.model.depth_input,
+        };
+        caches.push(SampleCache::load(&dataset, &ids, size, parts, &|| {
+            pb.inc(1)
+        })?);
         pb.finish_and_clear();
     }
     let val = caches.pop().expect("two caches");

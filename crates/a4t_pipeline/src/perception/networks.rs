@@ -239,7 +239,7 @@ impl Perceive for NetworkPerception {
         frame: &RgbdFrame,
         _truth: Option<&GroundTruth>,
     ) -> Result<NormalMap, PipelineError> {
-        Ok(self.normals.predict(&frame.rgb)?)
+        Ok(self.normals.predict(&frame.rgb, &frame.depth)?)
     }
 
     fn boundaries(
@@ -247,7 +247,7 @@ impl Perceive for NetworkPerception {
         frame: &RgbdFrame,
         _truth: Option<&GroundTruth>,
     ) -> Result<BoundaryEvidence, PipelineError> {
-        let p = self.boundaries.predict(&frame.rgb)?;
+        let p = self.boundaries.predict(&frame.rgb, &frame.depth)?;
         let p_occlusion = p.probabilities.map(|c| [c[1]]);
         Ok(BoundaryEvidence {
             labels: p.labels,

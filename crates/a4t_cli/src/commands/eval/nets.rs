@@ -205,7 +205,7 @@ fn normals_on_cleargrasp(args: &Args, dir: &std::path::Path) -> anyhow::Result<(
         let (Some(gt), Some(mask)) = (truth.normals.as_ref(), truth.transparent.as_ref()) else {
             anyhow::bail!("ClearGrasp frame {id} without normals or transparent mask");
         };
-        let pred = net.predict(&frame.rgb)?;
+        let pred = net.predict(&frame.rgb, &frame.depth)?;
         for (acc, m, what) in [
             (&mut glass, Some(mask), "transparent"),
             (&mut all, None, "all valid"),
@@ -258,7 +258,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
             for &id in &ids {
                 let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
                 let t = Instant::now();
-                let pred = net.predict(&s.rgb)?;
+                let pred = net.predict(&s.rgb, &s.raw_depth)?;
                 seconds += t.elapsed().as_secs_f64();
                 all.add_image(&pred, &s.normals, None)?;
                 transparent.add_image(&pred, &s.normals, Some(&s.instances))?;
@@ -282,7 +282,7 @@ fn run_synthetic(which: Which, args: &Args, data: &std::path::Path) -> anyhow::R
             for &id in &ids {
                 let s = ds.load(id).with_context(|| format!("loading scene {id}"))?;
                 let t = Instant::now();
-                let pred = net.predict(&s.rgb)?;
+                let pred = net.predict(&s.rgb, &s.raw_depth)?;
                 seconds += t.elapsed().as_secs_f64();
                 acc.add_image(&pred.labels, &s.boundary, None)?;
                 pb.inc(1);
