@@ -333,7 +333,9 @@ impl Network {
 impl ModelConfig {
     /// Checks the configuration against `task` and resolves it: the input size within
     /// [16, [`MAX_INPUT_SIDE`]], the task's network present and valid (a DeepLabv3+ reading
-    /// RGB), the other task's absent. The error is `(key, reason)`, the key under `model`
+    /// RGB, and the raw depth's channels where [`ModelConfig::depth_input`], which only the
+    /// boundaries and normals tasks take), the other task's absent. The error is
+    /// `(key, reason)`, the key under `model`
     /// (as a configuration file spells it).
     pub fn network(&self, task: TaskKind) -> std::result::Result<Network, (String, String)> {
         let bad = |key: &str, reason: String| Err((key.to_string(), reason));
