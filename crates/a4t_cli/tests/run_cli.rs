@@ -279,6 +279,49 @@ fn test_eval_depth_prints_the_oracle_and_the_predicted_tables() {
     }
 }
 
+/// The per-frame table of `a4t eval depth --cleargrasp … --out OUT`
+/// (`cleargrasp_real_predicted_per_frame.json`): one row per frame, whose raw-depth RMSE
+/// is the one computed here from the frame alone (ClearGrasp's protocol,
+/// `frames::cleargrasp_frame`; the transparent pixels with a true depth).
+#[cfg(feature = "nets")]
+fn check_per_frame_raw_depth(out: &Path, real: &str) {
+    use a4t_eval::depth::{DepthAccumulator, DepthRegion};
+    let table: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(out.join("cleargrasp_real_predicted_per_frame.json")).unwrap(),
+    )
+    .unwrap();
+    let rows = table["rows"].as_array().unwrap();
+    let ds = a4t_io::cleargrasp::ClearGraspDataset::open(Path::new(real)).unwrap();
+    assert_eq!(rows.len(), ds.ids().len(), "{table}");
+    for id in ds.ids() {
+        let s = ds.load(id).unwrap();
+        let size = a4t_pipeline::frames::CLEARGRASP_FRAME_SIZE;
+        let (frame, truth) = a4t_pipeline::frames::cleargrasp_frame(&s, size)
+            .unwrap()
+            .unwrap();
+        let mut acc = DepthAccumulator::new();
+        let labels = truth.evaluation_labels().unwrap();
+        acc.add_image(
+            &frame.depth.sanitized(),
+            truth.depth.as_ref().unwrap(),
+            &labels,
+        )
+        .unwrap();
+        let expected = acc.mean(DepthRegion::All).unwrap().rmse_m;
+        let row = rows.iter().find(|r| r["name"] == id.as_str()).unwrap();
+        let got = row["values"][0].as_f64().unwrap();
+        assert!((got - expected).abs() < 1e-6, "{id}: {got} vs {expected}");
+        // The other methods have a figure per frame too.
+        assert!(
+            row["values"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .all(|v| v.as_f64().is_some())
+        );
+    }
+}
+
 /// `a4t eval depth --cleargrasp --inputs predicted`: with the files' true normals
 /// (`--predict boundaries,affordance`) and the object's readings as a last resort (the
 /// paper's choice for exact normals) the real frames' a4t error drops below the one with
@@ -326,6 +369,7 @@ fn test_eval_depth_on_the_real_frames_with_their_true_normals() {
             r["values"][column].as_f64().unwrap()
         };
         let a4t = [2, 3].map(|c| value(name, c));
+        check_per_frame_raw_depth(&out, &real);
         (a4t, value("Raw depth", 0))
     };
     let ([mae_p, delta_p], raw_p) =

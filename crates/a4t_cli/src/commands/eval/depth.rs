@@ -487,5 +487,37 @@ fn eval_cleargrasp(
         dir.display(),
         eval.frames
     );
-    print_evaluation(&eval, &title, out, "cleargrasp_real_predicted")
+    print_evaluation(&eval, &title, out, "cleargrasp_real_predicted")?;
+    let ids: Vec<&str> = loaded.iter().map(|(id, _)| id.as_str()).collect();
+    let per_frame = per_frame_rmse_table(&eval, &ids, &format!("{title}, RMSE (m) per frame"))?;
+    println!("{}", per_frame.to_text());
+    if let Some(out) = out {
+        write_table(&per_frame, out, "cleargrasp_real_predicted_per_frame")?;
+    }
+    Ok(())
+}
+
+/// Each frame's RMSE over its transparent pixels, one column per method: with two real
+/// frames the mean hides which one moved.
+fn per_frame_rmse_table(
+    eval: &DepthEvaluation,
+    ids: &[&str],
+    title: &str,
+) -> anyhow::Result<Table> {
+    let columns = eval
+        .methods
+        .iter()
+        .map(|m| a4t_eval::table::Column::new(m.name(), 4))
+        .collect();
+    let mut table = Table::new(title, "frame", &[], columns);
+    for (id, frame) in ids.iter().zip(&eval.per_frame) {
+        // Region 0 of `DepthRegion::ALL`: all transparent pixels.
+        let rmse = frame
+            .metrics
+            .iter()
+            .map(|m| m[0].map(|d| d.rmse_m))
+            .collect();
+        table.push_row(id, rmse)?;
+    }
+    Ok(table)
 }
