@@ -187,16 +187,15 @@ fn check_images(images: &Tensor, channels: i64) -> Result<[i64; 4]> {
         {
             Ok(s)
         }
-        _ if channels == 3 => Err(shape_error(
-            "image",
-            "[N, 3, H, W] (float RGB in [0, 1])",
-            images,
-        )),
-        _ => Err(shape_error(
-            "image",
-            &format!("[N, {channels}, H, W] (float RGB in [0, 1] and the raw depth's channels)"),
-            images,
-        )),
+        _ => {
+            let depth = if channels == 3 {
+                ""
+            } else {
+                " and the raw depth's channels"
+            };
+            let expected = format!("[N, {channels}, H, W] (float RGB in [0, 1]{depth})");
+            Err(shape_error("image", &expected, images))
+        }
     }
 }
 

@@ -373,15 +373,16 @@ impl ModelConfig {
                 }
                 if deeplab.backbone.in_channels != self.input_channels() {
                     let reads = if self.depth_input {
-                        "RGB and the raw depth (5 channels)"
+                        "RGB and the raw depth"
                     } else {
-                        "RGB images (3 channels)"
+                        "RGB images"
                     };
                     return bad(
                         "model.deeplab.backbone.in_channels",
                         format!(
-                            "is {}; the network reads {reads}",
-                            deeplab.backbone.in_channels
+                            "is {}; the network reads {reads} ({} channels)",
+                            deeplab.backbone.in_channels,
+                            self.input_channels()
                         ),
                     );
                 }

@@ -224,19 +224,23 @@ impl SampleAugment {
     /// the flip, and nothing else, to input channels `[C, H, W]` that are not colour (the
     /// raw depth's).
     pub fn apply_geometry(&self, t: &Tensor) -> Tensor {
-        let mut x = self.window(t);
-        if let Some([w, h]) = self.crop_to {
-            x = resize_bilinear(&x.unsqueeze(0), ImageSize::new(w, h)).squeeze_dim(0);
-        }
+        let x = self.resized_window(t);
         if self.flip { hflip(&x) } else { x }
+    }
+
+    /// The crop window of input channels `[C, H, W]`, resized bilinearly (antialiased when
+    /// shrunk, as inference resizes) to `crop_to` where set.
+    fn resized_window(&self, t: &Tensor) -> Tensor {
+        let x = self.window(t);
+        match self.crop_to {
+            Some([w, h]) => resize_bilinear(&x.unsqueeze(0), ImageSize::new(w, h)).squeeze_dim(0),
+            None => x,
+        }
     }
 
     /// Applies the crop, the colour jitter and the flip to an image `[3, H, W]` in [0, 1].
     pub fn apply_image(&self, image: &Tensor) -> Tensor {
-        let mut x = self.window(image);
-        if let Some([w, h]) = self.crop_to {
-            x = resize_bilinear(&x.unsqueeze(0), ImageSize::new(w, h)).squeeze_dim(0);
-        }
+        let mut x = self.resized_window(image);
         if self.brightness != 1.0 {
             x = (x * self.brightness).clamp(0.0, 1.0);
         }

@@ -225,6 +225,7 @@ impl SampleCache {
                 let t = aug.crop(t);
                 if aug.flip { hflip(&t) } else { t }
             };
+            let object_ids = label(&s.instances);
             let image = aug.apply_image(&s.image);
             images.push(match &s.depth {
                 // The depth moves with the pixels; the colour effects leave it alone.
@@ -232,7 +233,7 @@ impl SampleCache {
                     let moved = aug.apply_geometry(d);
                     // Not in place: without a crop or flip `moved` is the cached tensor.
                     let depth = if aug.drop_object_depth {
-                        let background = label(&s.instances).eq(0).to_kind(Kind::Float);
+                        let background = object_ids.eq(0).to_kind(Kind::Float);
                         moved * background.unsqueeze(0)
                     } else {
                         moved
@@ -246,7 +247,7 @@ impl SampleCache {
                 normals.push(if aug.flip { hflip_normals(&n) } else { n });
             }
             boundary.push(label(&s.boundary));
-            instances.push(label(&s.instances));
+            instances.push(object_ids);
             affordance.push(label(&s.affordance));
             class_ids.push(s.class_ids.clone());
         }
