@@ -460,12 +460,21 @@ fn test_readings_behind_their_neighbours_are_dropped() {
         raw_local,
         ..MultistepParams::default()
     };
-    let kept_all = RawLocalFilter {
-        tolerance_m: f64::INFINITY,
+    // The drop alone: the front envelope would also move the readings behind forward. On
+    // this scene (walls seen nearly edge-on, normals 35° off) the defaults do a little
+    // worse (0.0274 m against the drop's 0.0256 m: the near depth of a window on a steep
+    // wall lies in front of most of it); on the generator's scenes and the real frames
+    // they do better (README "Table II on the networks' predictions").
+    let drop_only = RawLocalFilter {
+        front_envelope: false,
         ..RawLocalFilter::default()
     };
+    let kept_all = RawLocalFilter {
+        tolerance_m: f64::INFINITY,
+        ..drop_only
+    };
     let all = reconstruct_scene(&s.evidence(), &with(kept_all)).unwrap();
-    let filtered = reconstruct_scene(&s.evidence(), &with(RawLocalFilter::default())).unwrap();
+    let filtered = reconstruct_scene(&s.evidence(), &with(drop_only)).unwrap();
     let (all, filtered) = (s.rmse(&all.depth, 0), s.rmse(&filtered.depth, 0));
     eprintln!("readings behind kept: {all:.4} m; dropped: {filtered:.4} m");
     assert!(all > 0.02, "the readings behind should hurt: {all}");

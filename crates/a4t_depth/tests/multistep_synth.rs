@@ -55,3 +55,68 @@ fn test_a4t_beats_cleargrasp_style_on_generated_scenes() {
     assert!(a4t_w <= cg_w, "wrap-grasp: a4t {a4t_w} vs {cg_w}");
     assert!(a4t_s <= cg_s, "support: a4t {a4t_s} vs {cg_s}");
 }
+
+/// The generator's sensor reads most glass pixels through the glass, centimetres behind
+/// the surface and never in front (DESIGN.md "Details worth knowing"). With the objects'
+/// raw readings observed in every step, as the pipeline observes them with predicted
+/// evidence, the front envelope of `RawLocalFilter` must take a4t's objects nearer the
+/// truth than the readings as read, both in RMSE and in the mean signed error.
+#[test]
+fn test_front_envelope_takes_the_readings_through_the_glass_forward() {
+    use a4t_depth::multistep::{RawLocalFilter, RawReadings};
+    let mut cfg = SynthConfig::default();
+    cfg.image.width = 640;
+    cfg.image.height = 360;
+    cfg.output.write_preview = false;
+    let with = |front_envelope: bool| MultistepParams {
+        raw_readings: Some(RawReadings::EveryStep),
+        raw_local: RawLocalFilter {
+            front_envelope,
+            ..RawLocalFilter::default()
+        },
+        ..MultistepParams::default()
+    };
+    let (mut acc_read, mut acc_env) = (DepthAccumulator::new(), DepthAccumulator::new());
+    let (mut signed_read, mut signed_env, mut n) = (0.0f64, 0.0f64, 0usize);
+    for index in 0..4 {
+        let s = generate_scene(&cfg, 11, index).sample;
+        let w = boundary_weight_from_labels(&s.boundary);
+        let ev = SceneEvidence::oracle(&s, Some(&w));
+        let read = Method::A4t.run(&ev, &with(false)).unwrap();
+        let env = Method::A4t.run(&ev, &with(true)).unwrap();
+        acc_read
+            .add_image(&read, &s.gt_depth, &s.affordance)
+            .unwrap();
+        acc_env.add_image(&env, &s.gt_depth, &s.affordance).unwrap();
+        for p in 0..s.gt_depth.as_slice().len() {
+            let g = s.gt_depth.as_slice()[p] as f64;
+            if s.affordance.as_slice()[p] == 0 || g <= 0.0 {
+                continue;
+            }
+            signed_read += read.as_slice()[p] as f64 - g;
+            signed_env += env.as_slice()[p] as f64 - g;
+            n += 1;
+        }
+    }
+    let rmse = |acc: &DepthAccumulator| acc.mean(DepthRegion::All).map(|m| m.rmse_m).unwrap();
+    let (rmse_read, rmse_env) = (rmse(&acc_read), rmse(&acc_env));
+    let (signed_read, signed_env) = (signed_read / n as f64, signed_env / n as f64);
+    eprintln!(
+        "objects' RMSE as read {rmse_read:.4} → envelope {rmse_env:.4} m; mean signed error {signed_read:.4} → {signed_env:.4} m"
+    );
+    // Measured: RMSE 0.0183 → 0.0099 m, mean signed error +8.0 → −1.3 mm. The readings as
+    // read are behind on average (the mixed returns the drop keeps); the envelope must cut
+    // that bias by more than 40 % without overshooting as far in front, and lower the RMSE.
+    assert!(
+        signed_read > 0.003,
+        "as read: mean signed error {signed_read}"
+    );
+    assert!(
+        signed_env.abs() < 0.6 * signed_read,
+        "envelope: {signed_env} vs {signed_read}"
+    );
+    assert!(
+        rmse_env < 0.9 * rmse_read,
+        "RMSE envelope {rmse_env} vs as read {rmse_read}"
+    );
+}

@@ -5,7 +5,7 @@
 use super::{MultistepParams, ObjectEvidence, RawReadings, StepState, neighbours};
 use crate::DepthError;
 use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
-use a4t_core::{DepthMap, LabelMap};
+use a4t_core::{DepthMap, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::Plane;
 
 /// What a step's attempts left for its trace.
@@ -72,7 +72,7 @@ pub(super) fn solve_step(
         let mut added_readings: Option<Vec<bool>> = None;
         if matches!(attempt, Attempt::CutWithRawDepth | Attempt::RawDepthFirst) {
             // The observations before the readings, to tell which ones were added.
-            // Readings behind their neighbours are dropped in the last-resort attempt
+            // Readings are filtered against their neighbours in the last-resort attempt
             // too: there they anchor objects with no contact edge (a base hidden behind
             // a cup in front), and a reading through the glass pulled the thin far-rim
             // band centimetres down (`a4t eval manipulation --data /tmp/ds200`, oracle
@@ -80,8 +80,21 @@ pub(super) fn solve_step(
             // 85 → 96 %; seed 2: 0.0191 / 0.0176 → 0.0183 / 0.0166).
             let before = o.clone();
             let any = add_plausible_raw_readings(ev, params, table, &remaining, &mut o);
-            let fx = ev.intrinsics.fx;
-            drop_readings_behind_their_neighbours(&before, &mut o, (w, h, fx), &params.raw_local);
+            // The front envelope where no trim follows: the trim's fit, shaped by the
+            // normals, ends on the front of the readings itself.
+            let envelope = (params.raw_local.front_envelope && attempt == Attempt::RawDepthFirst)
+                .then_some(FrontEnvelope {
+                    normals: &ev.normals,
+                    regions: &ev.affordance,
+                });
+            filter_readings_against_their_neighbours(
+                &before,
+                &mut o,
+                (w, h),
+                &ev.intrinsics,
+                &params.raw_local,
+                envelope,
+            );
             if !any {
                 // Nothing to add: a first attempt without readings is the cut one.
                 continue;
@@ -223,69 +236,166 @@ fn add_plausible_raw_readings(
     any
 }
 
-/// Where [`RawReadings::EveryStep`] drops a raw reading that lies behind the readings
-/// around it: the sensor almost never reads glass too near, so among the readings of a
-/// neighbourhood the nearest ones are the glass and one well behind them saw through it
-/// (the table or the background between the object's silhouette edges, which the table
-/// test and the extent test of the last-resort filter keep when they are near enough).
+/// How the object's raw readings are judged against the readings around them, whenever
+/// they enter a solve (every step or last resort). The sensor almost never reads glass too
+/// near, so among the readings of a neighbourhood the nearest ones are the glass: one well
+/// behind them saw through it (the table or the background between the object's
+/// silhouette edges, which the table test and the extent test of the last-resort filter
+/// keep when they are near enough) and is dropped; one a little behind them is a mixed
+/// return, the surface plus part of the depth behind it (DESIGN.md "Details worth
+/// knowing": most glass readings are 2.3–5.6 cm too deep, almost none too near), which the
+/// front envelope moves forward onto the neighbourhood's near surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RawLocalFilter {
     /// Half side of the square window at the reading's depth, m (its pixels: this × fx /
     /// depth, at least 1).
     pub window_m: f64,
-    /// The window's "near" depth is this quantile of its readings (0.1: the nearest tenth,
-    /// not the nearest one, against noise).
+    /// A reading is dropped if it lies more than [`RawLocalFilter::tolerance_m`] behind
+    /// this quantile of its window's readings (0.1: the nearest tenth, not the nearest
+    /// one, against noise).
     pub quantile: f64,
     /// A reading more than this behind its window's near depth is dropped, m.
     pub tolerance_m: f64,
+    /// In the attempt that observes the readings first ([`RawReadings::EveryStep`], the
+    /// pipeline's choice with predicted evidence): windows hold only the readings of the
+    /// pixel's own affordance region (the inside seen past the near rim is not the outer
+    /// wall in front of it), each carried to the centre pixel's ray along its tangent
+    /// plane (the step's normal there), and a kept reading behind the window's
+    /// [`RawLocalFilter::envelope_quantile`] is moved forward to it (the front envelope of
+    /// the readings). Without it the readings kept within the tolerance hold the glass
+    /// back by up to that much: with every input predicted a4t came out 0.9 cm too deep on
+    /// average over the objects of seed 1's test split, 29 % of their pixels by more than
+    /// 1 cm. Without the tangent plane the near depth of a window on a slanted wall is its
+    /// nearest edge's, too near; `tests/multistep_synth.rs` measures both on generated
+    /// scenes with exact normals. The last-resort attempt (exact inputs) keeps the drop
+    /// alone: its readings are trimmed against the normals' fit after it.
+    pub front_envelope: bool,
+    /// The front envelope's near depth is this quantile of the window's carried readings
+    /// (0.02: about the nearest fiftieth).
+    pub envelope_quantile: f64,
 }
 
 impl Default for RawLocalFilter {
-    /// Measured with `a4t eval depth --inputs predicted` (README): 0.043 → 0.034 m on the
-    /// 20 test scenes of seed 1 (contain 0.041 → 0.035), 0.036 → 0.027 on seed 2; windows
-    /// of 3–10 px (0.5–1.2 cm), quantiles 0.05–0.25 and tolerances of 1.5–5 cm all gave
-    /// 0.034–0.037 on seed 1. A metric window, not a pixel one, so that a low-resolution
-    /// frame's window does not span a whole region (a 15 px window on a 160x120 box scene
-    /// dropped the true readings of the inside with the rest).
+    /// The window, quantile and tolerance as first measured without the envelope (`a4t
+    /// eval depth --inputs predicted`: 0.043 → 0.034 m on the 20 test scenes of seed 1,
+    /// 0.036 → 0.027 on seed 2; windows of 3–10 px (0.5–1.2 cm), quantiles 0.05–0.25 and
+    /// tolerances of 1.5–5 cm all gave 0.034–0.037 on seed 1). A metric window, not a pixel
+    /// one, so that a low-resolution frame's window does not span a whole region (a 15 px
+    /// window on a 160x120 box scene dropped the true readings of the inside with the
+    /// rest). The envelope's quantile was chosen on the val splits of seeds 1–3 with
+    /// everything predicted (mean RMSE 0.0243 m without the envelope), first with the drop
+    /// at the same quantile and the envelope facing the camera: 0.2 / 0.1 / 0.05 /
+    /// **0.02** / 0 gave 0.0257 / 0.0222 / 0.0197 / **0.0187** / 0.0194 m; at 0.02 windows
+    /// of 0.5 / 0.8 / 1.2 cm gave 0.0178 / 0.0187 / 0.0213 m while ClearGrasp's real frames
+    /// went the other way (0.0287 / 0.0275 / 0.0264 m), so the window stays. The drop
+    /// stays at 0.1: at 0.02 it drops the rim's readings with the rest (README "Table II on
+    /// the networks' predictions" and Table III: the measurements of this choice and the
+    /// ones tried beside it).
     fn default() -> Self {
         Self {
             window_m: 0.008,
             quantile: 0.1,
             tolerance_m: 0.03,
+            front_envelope: true,
+            envelope_quantile: 0.02,
         }
     }
 }
 
-/// Applies [`RawLocalFilter`] to the readings that `o` has and `before` had not.
-fn drop_readings_behind_their_neighbours(
+/// What [`RawLocalFilter::front_envelope`] needs of the step's evidence.
+#[derive(Clone, Copy)]
+struct FrontEnvelope<'a> {
+    /// The step's normals, for each pixel's tangent plane.
+    normals: &'a NormalMap,
+    /// The affordance map: a window holds only the readings of its pixel's region.
+    regions: &'a LabelMap,
+}
+
+/// Applies [`RawLocalFilter`] to the readings that `o` has and `before` had not, each judged
+/// against the readings of its window as they came in (before any is changed); with
+/// `envelope`, the front envelope too, on windows of the pixel's own region.
+fn filter_readings_against_their_neighbours(
     before: &[f32],
     o: &mut [f32],
-    (w, h, fx): (usize, usize, f64),
+    (w, h): (usize, usize),
+    k: &Intrinsics,
     f: &RawLocalFilter,
+    envelope: Option<FrontEnvelope<'_>>,
 ) {
+    let regions = envelope.map(|e| e.regions.as_slice());
+    let same_region = |p: usize, q: usize| regions.is_none_or(|r| r[p] == r[q]);
     let added = |o: &[f32], p: usize| before[p] <= 0.0 && o[p] > 0.0;
     let mut window = Vec::new();
-    let mut dropped = Vec::new();
+    let mut changed = Vec::new();
     for p in (0..w * h).filter(|&p| added(o, p)) {
-        let r = ((f.window_m * fx / o[p] as f64).round() as usize).clamp(1, w.max(h));
+        let r = ((f.window_m * k.fx / o[p] as f64).round() as usize).clamp(1, w.max(h));
         let (py, px) = (p / w, p % w);
+        let plane = envelope.and_then(|e| tangent_plane(k, e.normals, px, py));
         window.clear();
         for y in py.saturating_sub(r)..=(py + r).min(h - 1) {
             for x in px.saturating_sub(r)..=(px + r).min(w - 1) {
-                if added(o, y * w + x) {
-                    window.push(o[y * w + x]);
+                let q = y * w + x;
+                if added(o, q) && same_region(p, q) {
+                    window.push(match &plane {
+                        Some(t) => t.depth_on_ray(k.unproject(x as f64, y as f64, o[q] as f64)),
+                        None => o[q],
+                    });
                 }
             }
         }
-        let k = ((window.len() - 1) as f64 * f.quantile) as usize;
-        let (_, near, _) = window.select_nth_unstable_by(k, f32::total_cmp);
-        if (o[p] - *near) as f64 > f.tolerance_m {
-            dropped.push(p);
+        if (o[p] - quantile_of(&mut window, f.quantile)) as f64 > f.tolerance_m {
+            changed.push((p, 0.0));
+        } else if envelope.is_some() {
+            let near = quantile_of(&mut window, f.envelope_quantile);
+            if near > 0.0 && o[p] > near {
+                changed.push((p, near));
+            }
         }
     }
-    for p in dropped {
-        o[p] = 0.0;
+    for (p, v) in changed {
+        o[p] = v;
     }
+}
+
+/// The `q`-quantile of a non-empty window (the element at rank ⌊(len − 1) q⌋).
+fn quantile_of(window: &mut [f32], q: f64) -> f32 {
+    let i = ((window.len() - 1) as f64 * q) as usize;
+    *window.select_nth_unstable_by(i, f32::total_cmp).1
+}
+
+/// The plane through a point with pixel `(x, y)`'s normal, to carry a neighbour's reading
+/// to that pixel's ray: the depth z on the ray r with n·(z r) = n·X. `None` where the
+/// normal is unknown or the ray grazes the plane (|n·r̂| ≤ 0.3, about 73° from the
+/// normal), where that depth would swing with the normal's error.
+fn tangent_plane(k: &Intrinsics, normals: &NormalMap, x: usize, y: usize) -> Option<TangentPlane> {
+    let p = 3 * (y * normals.width() + x);
+    let n = &normals.as_slice()[p..p + 3];
+    let n = [n[0] as f64, n[1] as f64, n[2] as f64];
+    let ray = k.ray(x as f64, y as f64);
+    let n_dot_ray = dot3(n, ray);
+    // Written so that a non-finite normal counts as unknown too.
+    let faces_the_ray = n_dot_ray.abs() > 0.3 * dot3(ray, ray).sqrt() * dot3(n, n).sqrt();
+    faces_the_ray.then_some(TangentPlane {
+        normal: n,
+        n_dot_ray,
+    })
+}
+
+/// A pixel's tangent plane's normal and its dot product with the pixel's ray.
+struct TangentPlane {
+    normal: [f64; 3],
+    n_dot_ray: f64,
+}
+
+impl TangentPlane {
+    /// The depth on the pixel's ray of the plane through `point` with this normal.
+    fn depth_on_ray(&self, point: [f64; 3]) -> f32 {
+        (dot3(self.normal, point) / self.n_dot_ray) as f32
+    }
+}
+
+fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// How the raw readings of an attempt are trimmed before its solve. The sensor almost
@@ -526,4 +636,125 @@ fn solve(
         ..params.completion
     };
     complete_depth(&input, &completion).map(|(d, _)| d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use a4t_core::ImageSize;
+
+    /// A row of five pixels (fx = 125, cx = 2), so that an 8 mm window at about 1 m is one
+    /// pixel either side.
+    fn row_camera() -> Intrinsics {
+        Intrinsics::try_new(ImageSize::new(5, 1), 125.0, 125.0, 2.0, 0.0).unwrap()
+    }
+
+    fn normals_of(n: [f32; 3]) -> NormalMap {
+        NormalMap::try_new(ImageSize::new(5, 1), n.repeat(5)).unwrap()
+    }
+
+    /// The near depth the window's nearest reading (quantile 0); pixel 2 was observed
+    /// before the readings came, so it is neither a reading nor in any window. Facing the
+    /// camera, the tangent plane carries every reading to its own depth.
+    #[test]
+    fn test_readings_are_dropped_or_moved_to_their_windows_near_depth_by_hand() {
+        let k = row_camera();
+        let facing = normals_of([0.0, 0.0, -1.0]);
+        let before = [0.0, 0.0, 0.5, 0.0, 0.0];
+        let read = [1.00f32, 1.02, 0.5, 1.05, 1.01];
+        let filter = RawLocalFilter {
+            window_m: 0.008,
+            quantile: 0.0,
+            tolerance_m: 0.03,
+            front_envelope: true,
+            envelope_quantile: 0.0,
+        };
+        let run = |normals: Option<&NormalMap>, regions: [u8; 5]| {
+            let mut o = read;
+            let regions = LabelMap::try_new(ImageSize::new(5, 1), regions.to_vec()).unwrap();
+            let envelope = normals.map(|normals| FrontEnvelope {
+                normals,
+                regions: &regions,
+            });
+            filter_readings_against_their_neighbours(
+                &before,
+                &mut o,
+                (5, 1),
+                &k,
+                &filter,
+                envelope,
+            );
+            o
+        };
+        // Pixel 1's window holds 1.00 and 1.02: 2 cm behind, within the tolerance, it moves
+        // to 1.00. Pixel 3's holds 1.05 and 1.01: 4 cm behind, dropped. The others are their
+        // windows' nearest and stay.
+        let one = [1; 5];
+        assert_eq!(run(Some(&facing), one), [1.00, 1.00, 0.5, 0.0, 1.01]);
+        assert_eq!(run(None, one), [1.00, 1.02, 0.5, 0.0, 1.01]);
+        // With the envelope, in a region of its own pixel 3 has no neighbour to be judged
+        // against; without it the regions do not count.
+        assert_eq!(
+            run(Some(&facing), [1, 1, 1, 2, 1]),
+            [1.00, 1.00, 0.5, 1.05, 1.01]
+        );
+        assert_eq!(run(None, [1, 1, 1, 2, 1]), [1.00, 1.02, 0.5, 0.0, 1.01]);
+    }
+
+    /// A normal that is unknown (zero, not finite) or seen edge-on gives no plane.
+    #[test]
+    fn test_no_tangent_plane_without_a_usable_normal() {
+        let k = row_camera();
+        for n in [[0.0, 0.0, 0.0], [f32::NAN, 0.0, -1.0], [1.0, 0.0, 0.0]] {
+            assert!(tangent_plane(&k, &normals_of(n), 2, 0).is_none(), "{n:?}");
+        }
+        let plane = tangent_plane(&k, &normals_of([0.0, 0.0, -1.0]), 2, 0).unwrap();
+        assert!((plane.depth_on_ray([0.1, 0.0, 0.7]) - 0.7).abs() < 1e-6);
+    }
+
+    /// Readings exactly on a plane whose depth falls by about 1 cm per pixel stay where
+    /// they are with the plane's normal, and move up to the next pixel's depth if the
+    /// window is taken as facing the camera.
+    #[test]
+    fn test_the_tangent_plane_keeps_a_slanted_surface_as_read() {
+        let k = row_camera();
+        // n·X = −1 with n = (−1.25, 0, −1): z = 1 / (1 + 0.01 (u − 2)).
+        let n = [-1.25f64, 0.0, -1.0];
+        let read: [f32; 5] =
+            std::array::from_fn(|u| (1.0 / (1.0 + 0.01 * (u as f64 - 2.0))) as f32);
+        let len = (n[0] * n[0] + n[2] * n[2]).sqrt();
+        let slanted = normals_of([(n[0] / len) as f32, 0.0, (n[2] / len) as f32]);
+        let facing = normals_of([0.0, 0.0, -1.0]);
+        let filter = RawLocalFilter {
+            quantile: 0.0,
+            envelope_quantile: 0.0,
+            ..RawLocalFilter::default()
+        };
+        let regions = LabelMap::try_new(ImageSize::new(5, 1), vec![1; 5]).unwrap();
+        let run = |normals: &NormalMap| {
+            let mut o = read;
+            let envelope = Some(FrontEnvelope {
+                normals,
+                regions: &regions,
+            });
+            filter_readings_against_their_neighbours(
+                &[0.0; 5],
+                &mut o,
+                (5, 1),
+                &k,
+                &filter,
+                envelope,
+            );
+            o
+        };
+        for (got, want) in run(&slanted).iter().zip(&read) {
+            assert!((got - want).abs() < 1e-5, "{got} vs {want}");
+        }
+        // Facing the camera, each pixel's nearest neighbour is the one to its right.
+        let facing = run(&facing);
+        for u in 0..4 {
+            assert_eq!(facing[u], read[u + 1], "pixel {u}");
+        }
+        assert_eq!(facing[4], read[4]);
+    }
 }
