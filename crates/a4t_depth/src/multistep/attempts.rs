@@ -5,6 +5,7 @@
 use super::{MultistepParams, ObjectEvidence, RawReadings, StepState, neighbours};
 use crate::DepthError;
 use crate::solver::{CompletionInput, CompletionParams, PoorlyAnchoredPolicy, complete_depth};
+use a4t_core::pose::{dot, norm};
 use a4t_core::{DepthMap, Intrinsics, LabelMap, NormalMap};
 use a4t_geom::Plane;
 
@@ -368,13 +369,11 @@ fn quantile_of(window: &mut [f32], q: f64) -> f32 {
 /// normal is unknown or the ray grazes the plane (|n·r̂| ≤ 0.3, about 73° from the
 /// normal), where that depth would swing with the normal's error.
 fn tangent_plane(k: &Intrinsics, normals: &NormalMap, x: usize, y: usize) -> Option<TangentPlane> {
-    let p = 3 * (y * normals.width() + x);
-    let n = &normals.as_slice()[p..p + 3];
-    let n = [n[0] as f64, n[1] as f64, n[2] as f64];
+    let n = normals.at(y, x).map(f64::from);
     let ray = k.ray(x as f64, y as f64);
-    let n_dot_ray = dot3(n, ray);
+    let n_dot_ray = dot(n, ray);
     // Written so that a non-finite normal counts as unknown too.
-    let faces_the_ray = n_dot_ray.abs() > 0.3 * dot3(ray, ray).sqrt() * dot3(n, n).sqrt();
+    let faces_the_ray = n_dot_ray.abs() > 0.3 * norm(ray) * norm(n);
     faces_the_ray.then_some(TangentPlane {
         normal: n,
         n_dot_ray,
@@ -390,12 +389,8 @@ struct TangentPlane {
 impl TangentPlane {
     /// The depth on the pixel's ray of the plane through `point` with this normal.
     fn depth_on_ray(&self, point: [f64; 3]) -> f32 {
-        (dot3(self.normal, point) / self.n_dot_ray) as f32
+        (dot(self.normal, point) / self.n_dot_ray) as f32
     }
-}
-
-fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// How the raw readings of an attempt are trimmed before its solve. The sensor almost
